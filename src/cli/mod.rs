@@ -1,0 +1,53 @@
+//! Sub-commands of the `pgae` binary. Each doc comment below is the `--help` text.
+
+mod gae_cmd;
+
+use clap::{Parser, Subcommand};
+use std::process::ExitCode;
+
+/// pgae: see how truncated rollouts bias PPO's advantage estimates, and train with partial GAE.
+#[derive(Debug, Parser)]
+#[command(name = "pgae", version, about, long_about = None)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Partial GAE over one environment's steps read from CSV: truncated and full-episode
+    /// advantages, the bias B_t, and which steps each window trains on.
+    Gae(gae_cmd::GaeArgs),
+}
+
+/// An error that maps to a specific exit code (2: bad input).
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct InputError(pub String);
+
+pub fn main() -> ExitCode {
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env()
+                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info")),
+        )
+        .with_writer(std::io::stderr)
+        .init();
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Gae(args) => gae_cmd::run(args),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            if e.downcast_ref::<InputError>().is_some()
+                || e.downcast_ref::<pgae::gae::GaeError>().is_some()
+            {
+                ExitCode::from(2)
+            } else {
+                ExitCode::FAILURE
+            }
+        }
+    }
+}

@@ -1,0 +1,613 @@
+//! Advantage math over plain slices: no burn, no environments.
+//!
+//! Notation follows the paper ("Partial Advantage Estimator for PPO") and Gymnasium:
+//!
+//! * `reward[t]`, `value[t]` = V(s_t), `next_value[t]` = V(s_{t+1}); for a step that
+//!   ended by time limit (`truncated`) `next_value` is the value of the *final*
+//!   observation before the auto-reset.
+//! * δ_t = r_t + γ·(1 − terminated_t)·next_value_t − value_t.
+//! * Full-episode GAE (Eq. 16): Â^D_t = δ_t + γλ·(1 − done_t)·Â^D_{t+1}, done = terminated ∨ truncated.
+//! * Truncated GAE over a window of T steps (Eq. 13): the same recursion, also cut at the
+//!   window's last step, where δ uses `next_value` ([`Bootstrap::Value`], CleanRL/SB3) or
+//!   is r − V ([`Bootstrap::Zero`], Eq. 12). If the window's last step is itself an episode
+//!   end, the episode-end rule applies in both modes.
+//! * Bias (Eq. 18): B_t = Â^D_t − Â^T_t.
+//! * Partial windows (Algorithm 1): see [`partial_windows`].
+//!
+//! Batched data is *time-major*: element `(t, env)` of a block with `n_envs` columns sits at
+//! `t * n_envs + env`, as in CleanRL's `(num_steps, num_envs)` buffers. A single environment's
+//! sequence is the special case `n_envs = 1`.
+
+use serde::{Deserialize, Serialize};
+
+/// What the last step of a rollout window bootstraps from when the episode goes on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Bootstrap {
+    /// δ_{T} = r_T + γ·V(s_{T+1}) − V(s_T) (CleanRL, Stable-Baselines3).
+    #[default]
+    Value,
+    /// δ_{T} = r_T − V(s_T) (paper Eq. 12 and the authors' code).
+    Zero,
+}
+
+impl std::str::FromStr for Bootstrap {
+    type Err = GaeError;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s.to_ascii_lowercase().as_str() {
+            "value" => Ok(Bootstrap::Value),
+            "zero" => Ok(Bootstrap::Zero),
+            _ => Err(GaeError::Bootstrap(s.to_string())),
+        }
+    }
+}
+
+impl std::fmt::Display for Bootstrap {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Bootstrap::Value => "value",
+            Bootstrap::Zero => "zero",
+        })
+    }
+}
+
+/// Everything that can be wrong with the input of an estimator.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum GaeError {
+    #[error("gamma must be in [0, 1], got {0}")]
+    Gamma(f32),
+    #[error("lambda must be in [0, 1], got {0}")]
+    Lambda(f32),
+    #[error("horizon T must be at least 1, got {0}")]
+    Horizon(usize),
+    #[error(
+        "partial parameter epsilon must satisfy 1 <= epsilon <= T, got epsilon = {epsilon} with T = {horizon}; lower epsilon (--partial) or raise T (--horizon)"
+    )]
+    Partial { epsilon: usize, horizon: usize },
+    #[error("number of environments must be at least 1, got {0}")]
+    Envs(usize),
+    #[error(
+        "`{name}` has {got} elements, expected {expected} (all inputs must have the same length)"
+    )]
+    Length {
+        name: &'static str,
+        got: usize,
+        expected: usize,
+    },
+    #[error(
+        "`{name}` at step {index} is not a finite number ({value}); check the rewards and values for NaN or infinity"
+    )]
+    NonFinite {
+        name: &'static str,
+        index: usize,
+        value: f32,
+    },
+    #[error("bootstrap mode must be `value` or `zero`, got `{0}`")]
+    Bootstrap(String),
+}
+
+/// Discount, GAE λ and the rollout-end bootstrap mode.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct GaeParams {
+    pub gamma: f32,
+    pub lambda: f32,
+    pub bootstrap: Bootstrap,
+}
+
+impl Default for GaeParams {
+    fn default() -> Self {
+        Self {
+            gamma: 0.99,
+            lambda: 0.95,
+            bootstrap: Bootstrap::Value,
+        }
+    }
+}
+
+impl GaeParams {
+    pub fn new(gamma: f32, lambda: f32, bootstrap: Bootstrap) -> Result<Self, GaeError> {
+        let p = Self {
+            gamma,
+            lambda,
+            bootstrap,
+        };
+        p.validate()?;
+        Ok(p)
+    }
+
+    pub fn validate(&self) -> Result<(), GaeError> {
+        if !(0.0..=1.0).contains(&self.gamma) {
+            return Err(GaeError::Gamma(self.gamma));
+        }
+        if !(0.0..=1.0).contains(&self.lambda) {
+            return Err(GaeError::Lambda(self.lambda));
+        }
+        Ok(())
+    }
+}
+
+/// Checks 1 ≤ ε ≤ T.
+pub fn validate_window(horizon: usize, epsilon: usize) -> Result<(), GaeError> {
+    if horizon == 0 {
+        return Err(GaeError::Horizon(horizon));
+    }
+    if epsilon == 0 || epsilon > horizon {
+        return Err(GaeError::Partial { epsilon, horizon });
+    }
+    Ok(())
+}
+
+/// Borrowed per-step data. For batched (time-major) data every slice has `steps * n_envs`
+/// elements.
+#[derive(Debug, Clone, Copy)]
+pub struct Steps<'a> {
+    pub reward: &'a [f32],
+    pub value: &'a [f32],
+    pub next_value: &'a [f32],
+    pub terminated: &'a [bool],
+    pub truncated: &'a [bool],
+}
+
+impl<'a> Steps<'a> {
+    pub fn len(&self) -> usize {
+        self.reward.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.reward.is_empty()
+    }
+
+    /// Equal lengths and finite numbers; the error names the first offender.
+    pub fn validate(&self) -> Result<(), GaeError> {
+        self.validate_lengths()?;
+        for (name, xs) in [
+            ("reward", self.reward),
+            ("value", self.value),
+            ("next_value", self.next_value),
+        ] {
+            if let Some((index, &value)) = xs.iter().enumerate().find(|(_, x)| !x.is_finite()) {
+                return Err(GaeError::NonFinite { name, index, value });
+            }
+        }
+        Ok(())
+    }
+
+    /// Equal lengths only.
+    pub fn validate_lengths(&self) -> Result<(), GaeError> {
+        let n = self.reward.len();
+        for (name, got) in [
+            ("value", self.value.len()),
+            ("next_value", self.next_value.len()),
+            ("terminated", self.terminated.len()),
+            ("truncated", self.truncated.len()),
+        ] {
+            if got != n {
+                return Err(GaeError::Length {
+                    name,
+                    got,
+                    expected: n,
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// The sub-range `[start, end)` (of a single-env sequence, or rows × n_envs of a batch).
+    pub fn slice(&self, start: usize, end: usize) -> Steps<'a> {
+        Steps {
+            reward: &self.reward[start..end],
+            value: &self.value[start..end],
+            next_value: &self.next_value[start..end],
+            terminated: &self.terminated[start..end],
+            truncated: &self.truncated[start..end],
+        }
+    }
+
+    fn done(&self, i: usize) -> bool {
+        self.terminated[i] || self.truncated[i]
+    }
+}
+
+/// The unchecked kernel: the GAE recursion over a time-major block of `rows = len / n_envs`
+/// steps, cut after the last row with the bootstrap rule of `bootstrap`. Returns whether every
+/// output is finite (a NaN or infinity in any input shows up in its own step's output).
+///
+/// This is the fast path. With several envs the inner loop runs over environments, which do
+/// not depend on each other, so it vectorizes; a single env is a plain scalar recursion.
+fn gae_block(
+    gamma: f32,
+    lambda: f32,
+    bootstrap: Bootstrap,
+    n_envs: usize,
+    s: &Steps,
+    out: &mut [f32],
+) -> bool {
+    let len = s.len();
+    debug_assert_eq!(len % n_envs, 0);
+    debug_assert_eq!(out.len(), len);
+    let rows = len / n_envs;
+    if rows == 0 {
+        return true;
+    }
+    let c = gamma * lambda;
+    let boot = |te: bool, tr: bool| -> f32 {
+        let b = match bootstrap {
+            Bootstrap::Value => !te,
+            // A time-limit truncation still bootstraps: it is an episode end, not a cut.
+            Bootstrap::Zero => tr && !te,
+        };
+        b as u8 as f32
+    };
+    if n_envs == 1 {
+        let last = rows - 1;
+        let mut next = s.reward[last]
+            + gamma * boot(s.terminated[last], s.truncated[last]) * s.next_value[last]
+            - s.value[last];
+        out[last] = next;
+        for t in (0..last).rev() {
+            let (te, tr) = (s.terminated[t], s.truncated[t]);
+            let not_term = 1.0 - te as u8 as f32;
+            let not_done = 1.0 - (te | tr) as u8 as f32;
+            next =
+                s.reward[t] + gamma * not_term * s.next_value[t] - s.value[t] + c * not_done * next;
+            out[t] = next;
+        }
+        return all_finite(out);
+    }
+    // Last row: the window cut (or an episode end, whose rule wins).
+    let last = (rows - 1) * n_envs;
+    for i in 0..n_envs {
+        let j = last + i;
+        out[j] = s.reward[j] + gamma * boot(s.terminated[j], s.truncated[j]) * s.next_value[j]
+            - s.value[j];
+    }
+    for t in (0..rows - 1).rev() {
+        let lo = t * n_envs;
+        let hi = lo + n_envs;
+        let (head, tail) = out.split_at_mut(hi);
+        let row = &mut head[lo..];
+        let next = &tail[..n_envs];
+        let inputs = s.reward[lo..hi]
+            .iter()
+            .zip(&s.value[lo..hi])
+            .zip(&s.next_value[lo..hi])
+            .zip(s.terminated[lo..hi].iter().zip(&s.truncated[lo..hi]));
+        for ((o, nx), (((r, v), nv), (te, tr))) in row.iter_mut().zip(next).zip(inputs) {
+            let not_term = 1.0 - *te as u8 as f32;
+            let not_done = 1.0 - (*te | *tr) as u8 as f32;
+            *o = r + gamma * not_term * nv - v + c * not_done * nx;
+        }
+    }
+    all_finite(out)
+}
+
+/// Whether every element is finite, in one vectorizable pass (x·0 is 0 unless x is NaN or ±∞).
+fn all_finite(xs: &[f32]) -> bool {
+    let mut acc = [0.0f32; 8];
+    let chunks = xs.chunks_exact(8);
+    let rest = chunks.remainder();
+    for ch in chunks {
+        for k in 0..8 {
+            acc[k] += ch[k] * 0.0;
+        }
+    }
+    acc.iter().chain(rest).all(|x| (x * 0.0) == 0.0)
+}
+
+/// Truncated GAE (Eq. 13) of one window: all steps of `steps` form the window, so its last
+/// step is the cut. Single environment.
+pub fn truncated_gae(params: &GaeParams, steps: &Steps) -> Result<Vec<f32>, GaeError> {
+    truncated_gae_batch(params, 1, steps)
+}
+
+/// Truncated GAE over a time-major block of `steps.len() / n_envs` rows: every env's window
+/// is cut after the block's last row.
+pub fn truncated_gae_batch(
+    params: &GaeParams,
+    n_envs: usize,
+    steps: &Steps,
+) -> Result<Vec<f32>, GaeError> {
+    let mut out = vec![0.0; steps.len()];
+    truncated_gae_batch_into(params, n_envs, steps, &mut out)?;
+    Ok(out)
+}
+
+/// As [`truncated_gae_batch`], writing into `out` (no allocation: the trainer's path).
+pub fn truncated_gae_batch_into(
+    params: &GaeParams,
+    n_envs: usize,
+    steps: &Steps,
+    out: &mut [f32],
+) -> Result<(), GaeError> {
+    params.validate()?;
+    if n_envs == 0 {
+        return Err(GaeError::Envs(n_envs));
+    }
+    steps.validate_lengths()?;
+    if !steps.len().is_multiple_of(n_envs) {
+        return Err(GaeError::Length {
+            name: "reward",
+            got: steps.len(),
+            expected: steps.len().div_ceil(n_envs) * n_envs,
+        });
+    }
+    if out.len() != steps.len() {
+        return Err(GaeError::Length {
+            name: "out",
+            got: out.len(),
+            expected: steps.len(),
+        });
+    }
+    if !gae_block(
+        params.gamma,
+        params.lambda,
+        params.bootstrap,
+        n_envs,
+        steps,
+        out,
+    ) {
+        // Some input was not finite: name it (the slow path runs only on bad data).
+        steps.validate()?;
+    }
+    Ok(())
+}
+
+/// Full-episode GAE (Eq. 16) of one environment's sequence. `None` for the steps of the
+/// trailing episode that has not ended inside the data (its full GAE is unknown).
+pub fn full_gae(params: &GaeParams, steps: &Steps) -> Result<Vec<Option<f32>>, GaeError> {
+    let adv = truncated_gae(params, steps)?;
+    let complete = steps.len() - trailing_unfinished(steps);
+    Ok(adv
+        .into_iter()
+        .enumerate()
+        .map(|(t, a)| (t < complete).then_some(a))
+        .collect())
+}
+
+/// How many steps at the end of a single-env sequence belong to an episode that has not ended.
+fn trailing_unfinished(steps: &Steps) -> usize {
+    (0..steps.len())
+        .rev()
+        .take_while(|&i| !steps.done(i))
+        .count()
+}
+
+/// Number of steps of a window that are trained on: max(ε, j + 1), j the relative index of the
+/// last episode end in the window (no end: ε). `done[k]` is the episode-end flag of the
+/// window's k-th step. ε = T (= `done.len()`) is plain PPO.
+pub fn used_len(
+    done: impl DoubleEndedIterator<Item = bool> + ExactSizeIterator,
+    epsilon: usize,
+) -> usize {
+    let n = done.len();
+    let last_end = done.rev().position(|d| d).map(|back| n - back);
+    epsilon.max(last_end.unwrap_or(0))
+}
+
+/// One rollout window of a single environment: the steps `[start, start + horizon)` are in it,
+/// `[start, start + used)` are trained on, the rest are carried into the next window, which
+/// starts at `start + used`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Window {
+    pub start: usize,
+    pub horizon: usize,
+    pub used: usize,
+}
+
+impl Window {
+    pub fn end(&self) -> usize {
+        self.start + self.horizon
+    }
+    pub fn carried(&self) -> usize {
+        self.horizon - self.used
+    }
+}
+
+/// Algorithm 1, generalized per environment: windows of length T start at 0; each trains on
+/// its first [`used_len`] steps and the next starts right after them. Steps after the last
+/// complete window are in no window.
+pub fn partial_windows(
+    terminated: &[bool],
+    truncated: &[bool],
+    horizon: usize,
+    epsilon: usize,
+) -> Result<Vec<Window>, GaeError> {
+    validate_window(horizon, epsilon)?;
+    if terminated.len() != truncated.len() {
+        return Err(GaeError::Length {
+            name: "truncated",
+            got: truncated.len(),
+            expected: terminated.len(),
+        });
+    }
+    let mut windows = Vec::new();
+    let mut start = 0;
+    while start + horizon <= terminated.len() {
+        let done = (start..start + horizon).map(|i| terminated[i] || truncated[i]);
+        let used = used_len(done, epsilon);
+        windows.push(Window {
+            start,
+            horizon,
+            used,
+        });
+        start += used;
+    }
+    Ok(windows)
+}
+
+/// Everything known about one step after running partial GAE over a sequence.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct StepReport {
+    pub t: usize,
+    /// Start of the window whose advantage was used for this step (`None`: never used).
+    pub window_start: Option<usize>,
+    pub used: bool,
+    /// Â^T_t from the window it was used in.
+    pub truncated_advantage: Option<f32>,
+    /// Â^D_t; `None` if the episode of t does not end inside the data.
+    pub full_advantage: Option<f32>,
+    /// B_t = Â^D_t − Â^T_t, where both are defined.
+    pub bias: Option<f32>,
+    /// The return target Â^T_t + V(s_t).
+    pub ret: Option<f32>,
+}
+
+/// Partial GAE over one environment's sequence, with the full-episode GAE and the bias of
+/// every used step: the `pgae gae` table.
+pub fn analyze(
+    params: &GaeParams,
+    steps: &Steps,
+    horizon: usize,
+    epsilon: usize,
+) -> Result<Vec<StepReport>, GaeError> {
+    params.validate()?;
+    steps.validate()?;
+    let windows = partial_windows(steps.terminated, steps.truncated, horizon, epsilon)?;
+    let full = full_gae(params, steps)?;
+    let mut reports: Vec<StepReport> = (0..steps.len())
+        .map(|t| StepReport {
+            t,
+            window_start: None,
+            used: false,
+            truncated_advantage: None,
+            full_advantage: full[t],
+            bias: None,
+            ret: None,
+        })
+        .collect();
+    let mut adv = vec![0.0; horizon];
+    for w in &windows {
+        let win = steps.slice(w.start, w.end());
+        gae_block(
+            params.gamma,
+            params.lambda,
+            params.bootstrap,
+            1,
+            &win,
+            &mut adv,
+        );
+        for k in 0..w.used {
+            let rep = &mut reports[w.start + k];
+            rep.window_start = Some(w.start);
+            rep.used = true;
+            rep.truncated_advantage = Some(adv[k]);
+            rep.ret = Some(adv[k] + win.value[k]);
+            rep.bias = rep.full_advantage.map(|d| d - adv[k]);
+        }
+    }
+    Ok(reports)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn steps<'a>(
+        r: &'a [f32],
+        v: &'a [f32],
+        nv: &'a [f32],
+        te: &'a [bool],
+        tr: &'a [bool],
+    ) -> Steps<'a> {
+        Steps {
+            reward: r,
+            value: v,
+            next_value: nv,
+            terminated: te,
+            truncated: tr,
+        }
+    }
+
+    #[test]
+    fn rejects_epsilon_above_horizon() {
+        let e = validate_window(4, 5).unwrap_err();
+        assert_eq!(
+            e,
+            GaeError::Partial {
+                epsilon: 5,
+                horizon: 4
+            }
+        );
+        assert!(e.to_string().contains("--partial"));
+        assert!(validate_window(4, 0).is_err());
+        assert!(validate_window(0, 0).is_err());
+        assert!(validate_window(4, 4).is_ok());
+    }
+
+    #[test]
+    fn rejects_nan_and_bad_lengths() {
+        let f = [false; 3];
+        let e = steps(&[1.0, f32::NAN, 0.0], &[0.0; 3], &[0.0; 3], &f, &f)
+            .validate()
+            .unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "`reward` at step 1 is not a finite number (NaN); check the rewards and values for NaN or infinity"
+        );
+        let e = steps(&[1.0; 3], &[0.0; 2], &[0.0; 3], &f, &f)
+            .validate()
+            .unwrap_err();
+        assert!(matches!(
+            e,
+            GaeError::Length {
+                name: "value",
+                got: 2,
+                expected: 3
+            }
+        ));
+        assert!(GaeParams::new(1.5, 0.9, Bootstrap::Value).is_err());
+        assert!(GaeParams::new(0.9, -0.1, Bootstrap::Value).is_err());
+        assert!(GaeParams::new(f32::NAN, 0.9, Bootstrap::Value).is_err());
+    }
+
+    #[test]
+    fn kernels_report_non_finite_inputs_even_where_they_are_multiplied_by_zero() {
+        // next_value is ignored at a terminated step, and γ = 0 ignores it everywhere: still an error.
+        let (te, tr) = ([false, true, false], [false; 3]);
+        for gamma in [0.0, 0.99] {
+            let p = GaeParams::new(gamma, 0.95, Bootstrap::Value).unwrap();
+            let s = steps(&[1.0; 3], &[0.0; 3], &[0.0, f32::NAN, 0.0], &te, &tr);
+            let e = truncated_gae(&p, &s).unwrap_err();
+            assert!(
+                matches!(
+                    e,
+                    GaeError::NonFinite {
+                        name: "next_value",
+                        index: 1,
+                        ..
+                    }
+                ),
+                "{e}"
+            );
+            let big: Vec<f32> = (0..64)
+                .map(|i| if i == 40 { f32::INFINITY } else { 0.5 })
+                .collect();
+            let f = vec![false; 64];
+            let s = steps(&big, &big, &big, &f, &f);
+            for n in [1, 8, 16] {
+                let e = truncated_gae_batch(&p, n, &s).unwrap_err();
+                assert!(
+                    matches!(
+                        e,
+                        GaeError::NonFinite {
+                            name: "reward",
+                            index: 40,
+                            ..
+                        }
+                    ),
+                    "{e}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn used_len_follows_last_episode_end() {
+        let d = |v: &[u8]| v.iter().map(|&x| x == 1).collect::<Vec<_>>();
+        assert_eq!(used_len(d(&[0, 0, 0, 0]).into_iter(), 2), 2);
+        assert_eq!(used_len(d(&[0, 1, 0, 0]).into_iter(), 2), 2);
+        assert_eq!(used_len(d(&[0, 0, 1, 0]).into_iter(), 2), 3);
+        assert_eq!(used_len(d(&[1, 0, 0, 1]).into_iter(), 1), 4);
+        assert_eq!(used_len(d(&[0, 0, 0, 0]).into_iter(), 4), 4);
+    }
+}

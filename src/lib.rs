@@ -1,0 +1,8 @@
+//! pgae: a lab for partial GAE PPO.
+//!
+//! * [`gae`]: the advantage estimators over plain slices (truncated GAE, full-episode GAE,
+//!   the bias B_t and Algorithm 1's partial windows).
+//!
+//! See `ARCHITECTURE.md` for how the parts fit together.
+
+pub mod gae;
