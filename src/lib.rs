@@ -5,4 +5,5 @@
 //!
 //! See `ARCHITECTURE.md` for how the parts fit together.
 
+pub mod env;
 pub mod gae;

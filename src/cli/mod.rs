@@ -18,6 +18,8 @@ pub enum Command {
     /// Partial GAE over one environment's steps read from CSV: truncated and full-episode
     /// advantages, the bias B_t, and which steps each window trains on.
     Gae(gae_cmd::GaeArgs),
+    /// List the environments of this build with their spaces and time limits.
+    Envs,
 }
 
 /// An error that maps to a specific exit code (2: bad input).
@@ -36,6 +38,7 @@ pub fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Gae(args) => gae_cmd::run(args),
+        Command::Envs => envs(),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -50,4 +53,31 @@ pub fn main() -> ExitCode {
             }
         }
     }
+}
+
+fn envs() -> anyhow::Result<()> {
+    println!(
+        "{:<26} {:<32} {:<14} {:>7}  about",
+        "id", "observation", "action", "limit"
+    );
+    for entry in pgae::env::registry() {
+        let e = (entry.build)()?;
+        let s = e.spec();
+        println!(
+            "{:<26} {:<32} {:<14} {:>7}  {}{}",
+            s.id,
+            s.observation_space.to_string(),
+            s.action_space.to_string(),
+            s.max_episode_steps
+                .map(|m| m.to_string())
+                .unwrap_or_else(|| "-".into()),
+            entry.summary,
+            if entry.native_only {
+                " [native only]"
+            } else {
+                ""
+            }
+        );
+    }
+    Ok(())
 }

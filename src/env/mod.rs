@@ -1,0 +1,243 @@
+//! Environments with Gymnasium semantics.
+//!
+//! * [`Env`]: `reset(seed)` and `step(action)` returning reward, `terminated` (the MDP ended:
+//!   do not bootstrap) and `truncated` (cut by a time limit: bootstrap from the final
+//!   observation). Observations are `f32`, written into caller-owned buffers.
+//! * [`TimeLimit`]: Gymnasium's wrapper (`truncated` once `max_episode_steps` are taken).
+//! * [`VecEnv`]: N copies with same-step auto-reset that keeps each final observation.
+//! * [`make`] / [`registry`]: environments by their Gymnasium names.
+
+pub mod classic;
+pub mod np_random;
+mod time_limit;
+mod vec_env;
+
+pub use time_limit::TimeLimit;
+pub use vec_env::{Parallelism, VecEnv, VecStep};
+
+use serde::{Deserialize, Serialize};
+
+/// An observation or action space.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum Space {
+    /// `Box(low, high)` of `f32` with one bound per dimension (±∞ allowed).
+    Box { low: Vec<f32>, high: Vec<f32> },
+    /// `Discrete(n)`: the integers `0..n`.
+    Discrete(usize),
+}
+
+impl Space {
+    /// Number of `f32` values an element of the space takes in a flat buffer (Discrete: 1).
+    pub fn flat_dim(&self) -> usize {
+        match self {
+            Space::Box { low, .. } => low.len(),
+            Space::Discrete(_) => 1,
+        }
+    }
+}
+
+impl std::fmt::Display for Space {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Space::Discrete(n) => write!(f, "Discrete({n})"),
+            Space::Box { low, high } => {
+                let same = |v: &[f32]| v.iter().all(|x| *x == v[0]);
+                if !low.is_empty() && same(low) && same(high) {
+                    write!(f, "Box({}, {}, ({},))", low[0], high[0], low.len())
+                } else {
+                    write!(f, "Box({:?}, {:?})", low, high)
+                }
+            }
+        }
+    }
+}
+
+/// An action: an index for `Discrete`, a vector for `Box`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Action<'a> {
+    Discrete(usize),
+    Continuous(&'a [f32]),
+}
+
+/// What one step returns besides the observation.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct Transition {
+    pub reward: f64,
+    pub terminated: bool,
+    pub truncated: bool,
+}
+
+impl Transition {
+    pub fn done(&self) -> bool {
+        self.terminated || self.truncated
+    }
+}
+
+/// Static facts about an environment.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EnvSpec {
+    /// Gymnasium id, e.g. `CartPole-v1`.
+    pub id: String,
+    pub observation_space: Space,
+    pub action_space: Space,
+    /// Seconds of simulated time per step.
+    pub dt: f64,
+    /// The time limit (`TimeLimit`) that [`make`] applies.
+    pub max_episode_steps: Option<usize>,
+    /// Gymnasium's `reward_threshold` (the return at which the task counts as solved).
+    pub reward_threshold: Option<f64>,
+}
+
+/// What a renderer needs to draw the current state.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum RenderState {
+    /// Cart position (m) and pole angle (rad, 0 = upright); the track is ±`x_limit`.
+    CartPole { x: f64, theta: f64, x_limit: f64 },
+    /// Pendulum angle (rad, 0 = upright) and the last torque.
+    Pendulum { theta: f64, torque: Option<f64> },
+    /// Car position on the hill y = 0.45·sin(3x) + 0.55, x in [min, max], goal at `goal`.
+    MountainCar {
+        position: f64,
+        min: f64,
+        max: f64,
+        goal: f64,
+    },
+    /// Agent cell on a chain of `len` cells (goal at `len − 1`).
+    Chain { position: usize, len: usize },
+}
+
+/// A saved environment state (for checkpoints): physics numbers, step counter, RNG words.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EnvSnapshot {
+    pub state: Vec<f64>,
+    pub extra: Vec<i64>,
+    pub rng: [u64; 4],
+}
+
+/// Errors of environments, all with the reason in words.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum EnvError {
+    #[error("unknown environment `{0}`; `pgae envs` lists the available ones")]
+    Unknown(String),
+    #[error("{env}: expected {expected}, got {got}")]
+    BadAction {
+        env: String,
+        expected: String,
+        got: String,
+    },
+    #[error("{env}: action contains a non-finite value ({value}) at index {index}")]
+    NonFiniteAction {
+        env: String,
+        index: usize,
+        value: f32,
+    },
+    #[error("{env}: step() called before reset()")]
+    NotReset { env: String },
+    #[error("{env}: snapshot does not fit this environment ({reason})")]
+    BadSnapshot { env: String, reason: String },
+    #[error("{env}: {reason}")]
+    Backend { env: String, reason: String },
+}
+
+/// An environment with Gymnasium's `reset`/`step` semantics.
+pub trait Env: Send {
+    fn spec(&self) -> &EnvSpec;
+
+    /// Starts an episode. `Some(seed)` reseeds the environment's generator (Gymnasium's
+    /// `reset(seed=...)`); `None` continues its stream. An environment that was never seeded
+    /// behaves as if seeded with 0.
+    fn reset(&mut self, seed: Option<u64>, obs: &mut [f32]) -> Result<(), EnvError>;
+
+    /// Applies `action`, writes the next observation into `obs`.
+    fn step(&mut self, action: Action, obs: &mut [f32]) -> Result<Transition, EnvError>;
+
+    /// The state for drawing.
+    fn render_state(&self) -> Option<RenderState> {
+        None
+    }
+
+    /// Everything needed to continue bit-for-bit after [`Env::restore`].
+    fn snapshot(&self) -> EnvSnapshot;
+
+    fn restore(&mut self, snapshot: &EnvSnapshot) -> Result<(), EnvError>;
+}
+
+/// Checks an action against a space; the error says what was expected.
+pub fn check_action(spec: &EnvSpec, action: &Action) -> Result<(), EnvError> {
+    let bad = |got: String| EnvError::BadAction {
+        env: spec.id.clone(),
+        expected: spec.action_space.to_string(),
+        got,
+    };
+    match (&spec.action_space, action) {
+        (Space::Discrete(n), Action::Discrete(a)) => {
+            if a >= n {
+                return Err(bad(format!("Discrete action {a}")));
+            }
+        }
+        (Space::Box { low, .. }, Action::Continuous(a)) => {
+            if a.len() != low.len() {
+                return Err(bad(format!("an action of length {}", a.len())));
+            }
+            if let Some((index, &value)) = a.iter().enumerate().find(|(_, x)| !x.is_finite()) {
+                return Err(EnvError::NonFiniteAction {
+                    env: spec.id.clone(),
+                    index,
+                    value,
+                });
+            }
+        }
+        (_, Action::Discrete(a)) => return Err(bad(format!("Discrete action {a}"))),
+        (_, Action::Continuous(a)) => {
+            return Err(bad(format!("a continuous action of length {}", a.len())));
+        }
+    }
+    Ok(())
+}
+
+/// One registered environment.
+pub struct EnvEntry {
+    pub id: &'static str,
+    pub summary: &'static str,
+    /// Builds the raw environment (no time limit).
+    pub build: fn() -> Result<Box<dyn Env>, EnvError>,
+    /// Whether it needs native code (MuJoCo): not offered in the browser.
+    pub native_only: bool,
+}
+
+/// Every environment this build knows, in display order.
+pub fn registry() -> Vec<EnvEntry> {
+    classic::entries()
+}
+
+/// The environment `id`, wrapped in its time limit, like `gymnasium.make(id)`.
+pub fn make(id: &str) -> Result<Box<dyn Env>, EnvError> {
+    let entry = registry()
+        .into_iter()
+        .find(|e| e.id == id)
+        .ok_or_else(|| EnvError::Unknown(id.to_string()))?;
+    let env = (entry.build)()?;
+    Ok(match env.spec().max_episode_steps {
+        Some(limit) => Box::new(TimeLimit::new(env, limit)),
+        None => env,
+    })
+}
+
+pub(crate) fn snapshot_len_check(
+    spec: &EnvSpec,
+    s: &EnvSnapshot,
+    state: usize,
+    extra: usize,
+) -> Result<(), EnvError> {
+    if s.state.len() != state || s.extra.len() != extra {
+        return Err(EnvError::BadSnapshot {
+            env: spec.id.clone(),
+            reason: format!(
+                "expected {state} state and {extra} extra values, got {} and {}",
+                s.state.len(),
+                s.extra.len()
+            ),
+        });
+    }
+    Ok(())
+}
