@@ -5,5 +5,10 @@
 //!
 //! See `ARCHITECTURE.md` for how the parts fit together.
 
+// Numeric code here indexes the way the equations do.
+#![allow(clippy::needless_range_loop)]
+
 pub mod env;
 pub mod gae;
+pub mod ppo;
+pub mod trainer;

@@ -1,6 +1,7 @@
 //! Sub-commands of the `pgae` binary. Each doc comment below is the `--help` text.
 
 mod gae_cmd;
+mod train_cmd;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
@@ -20,6 +21,12 @@ pub enum Command {
     Gae(gae_cmd::GaeArgs),
     /// List the environments of this build with their spaces and time limits.
     Envs,
+    /// Train PPO with partial GAE; writes metrics.csv, summary.json and checkpoints.
+    Train(Box<train_cmd::TrainArgs>),
+    /// Run a trained policy deterministically and report its returns.
+    Eval(train_cmd::EvalArgs),
+    /// Train briefly and report steps/s split into env, inference, GAE and update time.
+    Bench(Box<train_cmd::BenchArgs>),
 }
 
 /// An error that maps to a specific exit code (2: bad input).
@@ -39,6 +46,9 @@ pub fn main() -> ExitCode {
     let result = match cli.command {
         Command::Gae(args) => gae_cmd::run(args),
         Command::Envs => envs(),
+        Command::Train(args) => train_cmd::run(*args),
+        Command::Eval(args) => train_cmd::eval(args),
+        Command::Bench(args) => train_cmd::bench(*args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

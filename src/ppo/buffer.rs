@@ -1,0 +1,220 @@
+//! The rollout buffer with the carried tail (Algorithm 1).
+//!
+//! Each env owns a ring of T slots (stored time-major, `[slot][env]`). Its window starts at
+//! `head[env]` and holds `len[env]` steps. After an update the env's first `used` steps are
+//! dropped by moving `head` forward: the carried samples stay where they are, and only
+//! `used` new steps are collected into the freed slots before the next update.
+
+use serde::{Deserialize, Serialize};
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RolloutBuffer {
+    pub horizon: usize,
+    pub num_envs: usize,
+    pub obs_dim: usize,
+    pub act_dim: usize,
+    pub obs: Vec<f32>,
+    pub actions: Vec<f32>,
+    pub logprob: Vec<f32>,
+    /// The (possibly normalized) reward used for training.
+    pub reward: Vec<f32>,
+    /// The environment's own reward (for statistics and bias telemetry).
+    pub raw_reward: Vec<f64>,
+    pub terminated: Vec<bool>,
+    pub truncated: Vec<bool>,
+    /// The observation before the auto-reset, valid at episode ends (bootstrap of truncations).
+    pub final_obs: Vec<f32>,
+    /// Global step at which each sample was collected (for telemetry).
+    pub step_index: Vec<u64>,
+    pub head: Vec<usize>,
+    pub len: Vec<usize>,
+}
+
+/// One step of one env, as pushed into the buffer.
+pub struct Sample<'a> {
+    pub obs: &'a [f32],
+    pub action: &'a [f32],
+    pub logprob: f32,
+    pub reward: f32,
+    pub raw_reward: f64,
+    pub terminated: bool,
+    pub truncated: bool,
+    pub final_obs: &'a [f32],
+    pub step_index: u64,
+}
+
+impl RolloutBuffer {
+    pub fn new(horizon: usize, num_envs: usize, obs_dim: usize, act_dim: usize) -> Self {
+        let cells = horizon * num_envs;
+        Self {
+            horizon,
+            num_envs,
+            obs_dim,
+            act_dim,
+            obs: vec![0.0; cells * obs_dim],
+            actions: vec![0.0; cells * act_dim],
+            logprob: vec![0.0; cells],
+            reward: vec![0.0; cells],
+            raw_reward: vec![0.0; cells],
+            terminated: vec![false; cells],
+            truncated: vec![false; cells],
+            final_obs: vec![0.0; cells * obs_dim],
+            step_index: vec![0; cells],
+            head: vec![0; num_envs],
+            len: vec![0; num_envs],
+        }
+    }
+
+    /// Flat index `[slot][env]` of env `env`'s logical step `t`.
+    #[inline]
+    pub fn cell(&self, env: usize, t: usize) -> usize {
+        ((self.head[env] + t) % self.horizon) * self.num_envs + env
+    }
+
+    pub fn is_full(&self, env: usize) -> bool {
+        self.len[env] == self.horizon
+    }
+
+    pub fn all_full(&self) -> bool {
+        (0..self.num_envs).all(|e| self.is_full(e))
+    }
+
+    /// Which envs still need steps.
+    pub fn needs_steps(&self) -> Vec<bool> {
+        (0..self.num_envs).map(|e| !self.is_full(e)).collect()
+    }
+
+    pub fn push(&mut self, env: usize, s: Sample) {
+        assert!(!self.is_full(env), "env {env}'s window is full");
+        let c = self.cell(env, self.len[env]);
+        let (d, a) = (self.obs_dim, self.act_dim);
+        self.obs[c * d..(c + 1) * d].copy_from_slice(s.obs);
+        self.actions[c * a..(c + 1) * a].copy_from_slice(s.action);
+        self.logprob[c] = s.logprob;
+        self.reward[c] = s.reward;
+        self.raw_reward[c] = s.raw_reward;
+        self.terminated[c] = s.terminated;
+        self.truncated[c] = s.truncated;
+        if s.terminated || s.truncated {
+            self.final_obs[c * d..(c + 1) * d].copy_from_slice(s.final_obs);
+        }
+        self.step_index[c] = s.step_index;
+        self.len[env] += 1;
+    }
+
+    /// Drops env `env`'s first `used` steps; the rest stay in place as the next window's start.
+    pub fn consume(&mut self, env: usize, used: usize) {
+        assert!(used <= self.len[env]);
+        self.head[env] = (self.head[env] + used) % self.horizon;
+        self.len[env] -= used;
+    }
+
+    /// Number of carried steps (over all envs).
+    pub fn carried(&self) -> usize {
+        self.len.iter().sum()
+    }
+
+    /// A buffer of another horizon holding the newest `min(len, new_horizon)` steps of each
+    /// env in the same order. Returns it and the number of carried steps that did not fit.
+    pub fn resized(&self, new_horizon: usize) -> (Self, usize) {
+        let mut out = Self::new(new_horizon, self.num_envs, self.obs_dim, self.act_dim);
+        let mut dropped = 0;
+        for e in 0..self.num_envs {
+            let keep = self.len[e].min(new_horizon);
+            dropped += self.len[e] - keep;
+            for t in self.len[e] - keep..self.len[e] {
+                let c = self.cell(e, t);
+                let (d, a) = (self.obs_dim, self.act_dim);
+                out.push(
+                    e,
+                    Sample {
+                        obs: &self.obs[c * d..(c + 1) * d],
+                        action: &self.actions[c * a..(c + 1) * a],
+                        logprob: self.logprob[c],
+                        reward: self.reward[c],
+                        raw_reward: self.raw_reward[c],
+                        terminated: self.terminated[c],
+                        truncated: self.truncated[c],
+                        final_obs: &self.final_obs[c * d..(c + 1) * d],
+                        step_index: self.step_index[c],
+                    },
+                );
+            }
+        }
+        (out, dropped)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn push_n(b: &mut RolloutBuffer, env: usize, from: u64, n: usize) {
+        for k in 0..n {
+            let i = from + k as u64;
+            let x = [i as f32];
+            b.push(
+                env,
+                Sample {
+                    obs: &x,
+                    action: &x,
+                    logprob: 0.0,
+                    reward: i as f32,
+                    raw_reward: i as f64,
+                    terminated: false,
+                    truncated: false,
+                    final_obs: &x,
+                    step_index: i,
+                },
+            );
+        }
+    }
+
+    fn window(b: &RolloutBuffer, env: usize) -> Vec<u64> {
+        (0..b.len[env])
+            .map(|t| b.step_index[b.cell(env, t)])
+            .collect()
+    }
+
+    #[test]
+    fn carried_tail_stays_in_place_and_new_steps_follow_it() {
+        let mut b = RolloutBuffer::new(4, 2, 1, 1);
+        push_n(&mut b, 0, 0, 4);
+        push_n(&mut b, 1, 100, 4);
+        assert!(b.all_full());
+        let slot_of_step2 = b.cell(0, 2);
+        // Env 0 trains on 2 steps, env 1 on 3 (an episode ended at its relative index 2).
+        b.consume(0, 2);
+        b.consume(1, 3);
+        assert_eq!(window(&b, 0), [2, 3]);
+        assert_eq!(window(&b, 1), [103]);
+        assert_eq!(
+            b.cell(0, 0),
+            slot_of_step2,
+            "the carried sample was not moved"
+        );
+        assert_eq!(b.needs_steps(), [true, true]);
+        push_n(&mut b, 0, 4, 2);
+        push_n(&mut b, 1, 104, 3);
+        assert_eq!(window(&b, 0), [2, 3, 4, 5]);
+        assert_eq!(window(&b, 1), [103, 104, 105, 106]);
+        // Wrapping around the ring more than once keeps the order.
+        for round in 0..5u64 {
+            b.consume(0, 3);
+            push_n(&mut b, 0, 6 + round * 3, 3);
+        }
+        assert_eq!(window(&b, 0), [17, 18, 19, 20]);
+    }
+
+    #[test]
+    fn resizing_keeps_the_newest_steps_in_order() {
+        let mut b = RolloutBuffer::new(4, 1, 1, 1);
+        push_n(&mut b, 0, 0, 4);
+        b.consume(0, 1);
+        let (small, dropped) = b.resized(2);
+        assert_eq!((window(&small, 0), dropped), (vec![2, 3], 1));
+        let (big, dropped) = b.resized(8);
+        assert_eq!((window(&big, 0), dropped), (vec![1, 2, 3], 0));
+        assert_eq!(big.needs_steps(), [true]);
+    }
+}

@@ -1,0 +1,13 @@
+//! PPO with partial GAE on burn: hyperparameters, the actor-critic, the loss, the learner,
+//! the rollout buffer with the carried tail, and running normalizers.
+
+pub mod agent;
+pub mod buffer;
+pub mod config;
+pub mod loss;
+pub mod model;
+pub mod normalize;
+
+pub use agent::{Agent, DeviceKind, StepStats, TrainBatch};
+pub use buffer::RolloutBuffer;
+pub use config::{PpoConfig, PpoOverrides, Preset};

@@ -1,0 +1,305 @@
+//! The actor-critic: two tanh MLPs (CleanRL's layout and orthogonal initialization), a
+//! categorical head for `Discrete` actions or a Gaussian with a state-independent log-std for
+//! `Box` actions, and optional NoisyLinear layers appended to the actor.
+//!
+//! Initialization uses pgae's own seeded generator, so a run's seed fixes the initial weights
+//! on every backend and platform.
+
+use burn::module::{Module, Param};
+use burn::nn::Linear;
+use burn::prelude::*;
+use burn::tensor::activation::log_softmax;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+/// Standard normal draws from any `Rng` (Box–Muller; the same numbers everywhere).
+pub fn normal(rng: &mut impl Rng) -> f32 {
+    let u1: f64 = 1.0 - rng.random::<f64>(); // (0, 1]
+    let u2: f64 = rng.random::<f64>();
+    ((-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()) as f32
+}
+
+/// A `rows × cols` matrix (row-major) with orthonormal columns (rows ≥ cols) or rows, times
+/// `gain` (as `torch.nn.init.orthogonal_`).
+pub fn orthogonal(rows: usize, cols: usize, gain: f32, rng: &mut impl Rng) -> Vec<f32> {
+    let (n, k) = if rows >= cols {
+        (rows, cols)
+    } else {
+        (cols, rows)
+    };
+    // k Gaussian vectors of length n, orthonormalized by modified Gram–Schmidt.
+    let mut q: Vec<Vec<f64>> = (0..k)
+        .map(|_| (0..n).map(|_| normal(rng) as f64).collect())
+        .collect();
+    for i in 0..k {
+        for j in 0..i {
+            let dot: f64 = (0..n).map(|r| q[i][r] * q[j][r]).sum();
+            for r in 0..n {
+                q[i][r] -= dot * q[j][r];
+            }
+        }
+        let norm = q[i].iter().map(|x| x * x).sum::<f64>().sqrt().max(1e-12);
+        q[i].iter_mut().for_each(|x| *x /= norm);
+    }
+    let mut out = vec![0.0f32; rows * cols];
+    for r in 0..rows {
+        for c in 0..cols {
+            let v = if rows >= cols { q[c][r] } else { q[r][c] };
+            out[r * cols + c] = (v * gain as f64) as f32;
+        }
+    }
+    out
+}
+
+fn linear(d_in: usize, d_out: usize, gain: f32, rng: &mut impl Rng, device: &Device) -> Linear {
+    // burn's Linear weight is [d_in, d_out].
+    let w = orthogonal(d_in, d_out, gain, rng);
+    Linear {
+        weight: Param::from_tensor(Tensor::from_data(TensorData::new(w, [d_in, d_out]), device)),
+        bias: Some(Param::from_tensor(Tensor::zeros([d_out], device))),
+    }
+}
+
+/// A NoisyLinear layer (Fortunato et al. 2018) with factorized Gaussian noise:
+/// W = μ_W + σ_W ⊙ (f(ε_in) f(ε_out)ᵀ), b = μ_b + σ_b ⊙ f(ε_out), f(x) = sign(x)·√|x|.
+#[derive(Module, Debug)]
+pub struct NoisyLinear {
+    pub weight_mu: Param<Tensor<2>>,
+    pub weight_sigma: Param<Tensor<2>>,
+    pub bias_mu: Param<Tensor<1>>,
+    pub bias_sigma: Param<Tensor<1>>,
+}
+
+/// The noise of one NoisyLinear layer: f(ε_in), f(ε_out).
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct LayerNoise {
+    pub eps_in: Vec<f32>,
+    pub eps_out: Vec<f32>,
+}
+
+impl NoisyLinear {
+    fn new(d_in: usize, d_out: usize, rng: &mut impl Rng, device: &Device) -> Self {
+        let bound = 1.0 / (d_in as f32).sqrt();
+        let sigma0 = 0.5 / (d_in as f32).sqrt();
+        let mu: Vec<f32> = (0..d_in * d_out)
+            .map(|_| rng.random_range(-bound..bound))
+            .collect();
+        let bmu: Vec<f32> = (0..d_out)
+            .map(|_| rng.random_range(-bound..bound))
+            .collect();
+        let t2 = |v: Vec<f32>| {
+            Param::from_tensor(Tensor::from_data(TensorData::new(v, [d_in, d_out]), device))
+        };
+        let t1 = |v: Vec<f32>| {
+            Param::from_tensor(Tensor::from_data(TensorData::new(v, [d_out]), device))
+        };
+        Self {
+            weight_mu: t2(mu),
+            weight_sigma: t2(vec![sigma0; d_in * d_out]),
+            bias_mu: t1(bmu),
+            bias_sigma: t1(vec![sigma0; d_out]),
+        }
+    }
+
+    fn forward(&self, x: Tensor<2>, noise: &LayerNoise) -> Tensor<2> {
+        let device = x.device();
+        let [d_in, d_out] = self.weight_mu.dims();
+        let ein = Tensor::<2>::from_data(TensorData::new(noise.eps_in.clone(), [d_in, 1]), &device);
+        let eout =
+            Tensor::<2>::from_data(TensorData::new(noise.eps_out.clone(), [1, d_out]), &device);
+        let w = self.weight_mu.val() + self.weight_sigma.val() * ein.matmul(eout.clone());
+        let b = self.bias_mu.val() + self.bias_sigma.val() * eout.squeeze_dim::<1>(0);
+        x.matmul(w) + b.unsqueeze_dim(0)
+    }
+
+    pub fn sample_noise(&self, rng: &mut impl Rng) -> LayerNoise {
+        let [d_in, d_out] = self.weight_mu.dims();
+        let f = |x: f32| x.signum() * x.abs().sqrt();
+        LayerNoise {
+            eps_in: (0..d_in).map(|_| f(normal(rng))).collect(),
+            eps_out: (0..d_out).map(|_| f(normal(rng))).collect(),
+        }
+    }
+}
+
+/// What the policy outputs for a batch (short-lived; never stored).
+#[allow(clippy::large_enum_variant)]
+pub enum PolicyHead {
+    /// Log-probabilities over the actions, `[B, n]`.
+    Categorical(Tensor<2>),
+    /// Mean `[B, A]` and log-std `[A]`.
+    Gaussian { mean: Tensor<2>, log_std: Tensor<1> },
+}
+
+/// The action-space kind a model was built for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub enum ActionKind {
+    Discrete(usize),
+    Continuous(usize),
+}
+
+#[derive(Module, Debug)]
+pub struct ActorCritic {
+    pub actor: Vec<Linear>,
+    pub actor_noisy: Vec<NoisyLinear>,
+    pub critic: Vec<Linear>,
+    /// State-independent log-std (Gaussian policies only).
+    pub log_std: Option<Param<Tensor<1>>>,
+}
+
+impl ActorCritic {
+    /// CleanRL's initialization: hidden layers orthogonal with gain √2, the actor's output
+    /// with 0.01, the critic's with 1; zero biases; log-std 0.
+    pub fn new(
+        obs_dim: usize,
+        action: ActionKind,
+        hidden: usize,
+        layers: usize,
+        noisy: bool,
+        seed: u64,
+        device: &Device,
+    ) -> Self {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x5EED_AC7C_121C);
+        let out = match action {
+            ActionKind::Discrete(n) => n,
+            ActionKind::Continuous(a) => a,
+        };
+        let sqrt2 = std::f32::consts::SQRT_2;
+        let mlp = |out_dim: usize, out_gain: f32, with_out: bool, rng: &mut ChaCha8Rng| {
+            let mut v = Vec::new();
+            let mut d = obs_dim;
+            for _ in 0..layers {
+                v.push(linear(d, hidden, sqrt2, rng, device));
+                d = hidden;
+            }
+            if with_out {
+                v.push(linear(d, out_dim, out_gain, rng, device));
+            }
+            v
+        };
+        let critic = mlp(1, 1.0, true, &mut rng);
+        // With noisy layers, the actor's MLP ends in hidden units and two NoisyLinear layers
+        // (hidden → hidden → out) follow it.
+        let actor = mlp(out, 0.01, !noisy, &mut rng);
+        let actor_noisy = if noisy {
+            vec![
+                NoisyLinear::new(hidden, hidden, &mut rng, device),
+                NoisyLinear::new(hidden, out, &mut rng, device),
+            ]
+        } else {
+            vec![]
+        };
+        let log_std = match action {
+            ActionKind::Continuous(a) => Some(Param::from_tensor(Tensor::zeros([a], device))),
+            ActionKind::Discrete(_) => None,
+        };
+        Self {
+            actor,
+            actor_noisy,
+            critic,
+            log_std,
+        }
+    }
+
+    fn mlp(layers: &[Linear], x: Tensor<2>, tanh_last: bool) -> Tensor<2> {
+        let n = layers.len();
+        let mut h = x;
+        for (i, l) in layers.iter().enumerate() {
+            h = l.forward(h);
+            if i + 1 < n || tanh_last {
+                h = h.tanh();
+            }
+        }
+        h
+    }
+
+    /// V(s) for a batch, `[B]`.
+    pub fn value(&self, obs: Tensor<2>) -> Tensor<1> {
+        Self::mlp(&self.critic, obs, false).squeeze_dim::<1>(1)
+    }
+
+    /// The policy head for a batch. `noise` must hold one entry per NoisyLinear layer.
+    pub fn policy(&self, obs: Tensor<2>, noise: &[LayerNoise], action: ActionKind) -> PolicyHead {
+        let mut h = Self::mlp(&self.actor, obs, !self.actor_noisy.is_empty());
+        let n = self.actor_noisy.len();
+        for (i, (layer, eps)) in self.actor_noisy.iter().zip(noise).enumerate() {
+            h = layer.forward(h, eps);
+            if i + 1 < n {
+                h = h.tanh();
+            }
+        }
+        match action {
+            ActionKind::Discrete(_) => PolicyHead::Categorical(log_softmax(h, 1)),
+            ActionKind::Continuous(_) => PolicyHead::Gaussian {
+                mean: h,
+                log_std: self
+                    .log_std
+                    .as_ref()
+                    .expect("Gaussian policy has a log-std")
+                    .val(),
+            },
+        }
+    }
+
+    pub fn sample_noise(&self, rng: &mut impl Rng) -> Vec<LayerNoise> {
+        self.actor_noisy
+            .iter()
+            .map(|l| l.sample_noise(rng))
+            .collect()
+    }
+}
+
+/// log π(a|s) and the entropy of the policy head, both `[B]`. `actions` is `[B, A]` for
+/// Gaussian heads and `[B, 1]` (indices as floats) for categorical ones.
+pub fn log_prob_entropy(head: PolicyHead, actions: Tensor<2>) -> (Tensor<1>, Tensor<1>) {
+    match head {
+        PolicyHead::Categorical(logp) => {
+            let idx = actions.int();
+            let lp = logp.clone().gather(1, idx).squeeze_dim::<1>(1);
+            let ent = (logp.clone().exp() * logp)
+                .sum_dim(1)
+                .squeeze_dim::<1>(1)
+                .neg();
+            (lp, ent)
+        }
+        PolicyHead::Gaussian { mean, log_std } => {
+            let [b, a] = mean.dims();
+            let log_std = log_std.unsqueeze_dim::<2>(0).expand([b, a]);
+            let z = (actions - mean) / log_std.clone().exp();
+            let half_log_2pi = 0.5 * (2.0 * std::f32::consts::PI).ln();
+            let lp = (z.powi_scalar(2).mul_scalar(-0.5) - log_std.clone()).sub_scalar(half_log_2pi);
+            let ent = log_std.add_scalar(0.5 + half_log_2pi);
+            (
+                lp.sum_dim(1).squeeze_dim::<1>(1),
+                ent.sum_dim(1).squeeze_dim::<1>(1),
+            )
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn orthogonal_columns_are_orthonormal() {
+        let mut rng = ChaCha8Rng::seed_from_u64(0);
+        for (r, c) in [(8, 3), (3, 8), (5, 5)] {
+            let m = orthogonal(r, c, 2.0, &mut rng);
+            // Gram matrix of the shorter side = gain² · I.
+            type At = fn(&[f32], usize, usize, usize) -> f32;
+            let (n, k, at): (usize, usize, At) = if r >= c {
+                (r, c, |m, i, j, c| m[i * c + j])
+            } else {
+                (c, r, |m, i, j, c| m[j * c + i])
+            };
+            for a in 0..k {
+                for b in 0..k {
+                    let dot: f32 = (0..n).map(|i| at(&m, i, a, c) * at(&m, i, b, c)).sum();
+                    let want = if a == b { 4.0 } else { 0.0 };
+                    assert!((dot - want).abs() < 1e-4, "{r}x{c}: ({a},{b}) = {dot}");
+                }
+            }
+        }
+    }
+}

@@ -1,0 +1,383 @@
+//! The trainer end to end: it learns, it is deterministic, it resumes exactly, it validates
+//! commands, it carries the tail of each window, and it fails clearly on bad data.
+
+use pgae::env::{
+    self, Action, Env, EnvError, EnvSnapshot, EnvSpec, Parallelism, Transition, VecEnv,
+};
+use pgae::ppo::PpoConfig;
+use pgae::trainer::{
+    Command, CommandSender, Event, EventQueue, IterationMetrics, RunConfig, Status, TrainError,
+    Trainer,
+};
+use std::time::Duration;
+
+fn run_to_end(t: &mut Trainer) -> Vec<Event> {
+    let events = t.events();
+    let mut all = vec![];
+    loop {
+        let s = t
+            .step_for(Duration::from_millis(50))
+            .expect("training runs");
+        all.extend(events.drain());
+        if s == Status::Finished {
+            return all;
+        }
+    }
+}
+
+/// The metrics without the wall-clock fields.
+fn deterministic_part(h: &[IterationMetrics]) -> Vec<IterationMetrics> {
+    h.iter()
+        .map(|m| IterationMetrics {
+            wall_s: 0.0,
+            sps: 0.0,
+            env_s: 0.0,
+            inference_s: 0.0,
+            gae_s: 0.0,
+            update_s: 0.0,
+            ..m.clone()
+        })
+        .collect()
+}
+
+fn cartpole(seed: u64, total: usize) -> RunConfig {
+    let mut cfg = PpoConfig::for_env("CartPole-v1");
+    cfg.seed = seed;
+    cfg.total_steps = total;
+    RunConfig::new("CartPole-v1", cfg)
+}
+
+#[test]
+fn cartpole_default_hyperparameters_solve_it_within_100k_steps() {
+    // Three fixed seeds; the best mean return of the last 20 episodes must reach the
+    // threshold (475) before 100k steps. Seeds 1–8 were measured: first ≥ 475 at 24k–40k steps.
+    let handles: Vec<_> = [1u64, 2, 3]
+        .into_iter()
+        .map(|seed| {
+            std::thread::spawn(move || {
+                let mut t = Trainer::new(cartpole(seed, 100_000)).unwrap();
+                run_to_end(&mut t);
+                let first = t
+                    .history()
+                    .iter()
+                    .find(|m| m.mean_return_last20.is_some_and(|r| r >= 475.0))
+                    .map(|m| m.global_step);
+                (seed, first, t.mean_return_last(20))
+            })
+        })
+        .collect();
+    for h in handles {
+        let (seed, first, last) = h.join().unwrap();
+        assert!(
+            first.is_some_and(|s| s <= 100_000),
+            "seed {seed}: never reached 475 (final {last:?})"
+        );
+    }
+}
+
+#[test]
+fn same_seed_same_metrics() {
+    let a = {
+        let mut t = Trainer::new(cartpole(7, 6_000)).unwrap();
+        run_to_end(&mut t);
+        deterministic_part(t.history())
+    };
+    let mut t = Trainer::new(cartpole(7, 6_000)).unwrap();
+    run_to_end(&mut t);
+    assert_eq!(a, deterministic_part(t.history()));
+    assert!(a.len() > 10);
+    let mut t = Trainer::new(cartpole(8, 6_000)).unwrap();
+    run_to_end(&mut t);
+    assert_ne!(
+        a,
+        deterministic_part(t.history()),
+        "another seed gives other numbers"
+    );
+}
+
+fn resume_matches(run: RunConfig, stop_after: u64) {
+    let mut full = Trainer::new(run.clone()).unwrap();
+    run_to_end(&mut full);
+    let mut first = Trainer::new(run).unwrap();
+    while first.iteration() < stop_after {
+        first.step_for(Duration::from_millis(5)).unwrap();
+    }
+    first.finish_pending_update().unwrap();
+    let bytes = first.checkpoint_bytes().unwrap();
+    drop(first);
+    let mut resumed =
+        Trainer::from_checkpoint(&bytes, CommandSender::default(), EventQueue::new(64)).unwrap();
+    run_to_end(&mut resumed);
+    assert_eq!(
+        deterministic_part(full.history()),
+        deterministic_part(resumed.history())
+    );
+    assert_eq!(full.global_step(), resumed.global_step());
+}
+
+#[test]
+fn resume_reproduces_an_uninterrupted_run() {
+    resume_matches(cartpole(3, 5_000), 7);
+    // Partial GAE (carried samples in the buffer), observation and reward normalization,
+    // a Gaussian policy with NoisyLinear layers.
+    let mut cfg = PpoConfig::for_env("Pendulum-v1");
+    cfg.horizon = 64;
+    cfg.partial = 24;
+    cfg.num_envs = 2;
+    cfg.noisy = true;
+    cfg.total_steps = 1_500;
+    cfg.num_minibatches = 4;
+    resume_matches(RunConfig::new("Pendulum-v1", cfg), 5);
+}
+
+#[test]
+fn corrupt_checkpoints_are_refused_with_a_reason() {
+    let mut t = Trainer::new(cartpole(1, 600)).unwrap();
+    run_to_end(&mut t);
+    let bytes = t.checkpoint_bytes().unwrap();
+    let load = |b: &[u8]| {
+        Trainer::from_checkpoint(b, CommandSender::default(), EventQueue::new(8))
+            .err()
+            .map(|e| e.to_string())
+            .unwrap_or_default()
+    };
+    let mut flipped = bytes.clone();
+    let k = flipped.len() / 2;
+    flipped[k] ^= 0x40;
+    assert!(
+        load(&flipped).contains("checksum mismatch"),
+        "{}",
+        load(&flipped)
+    );
+    assert!(load(&bytes[..bytes.len() - 10]).contains("checksum mismatch"));
+    assert!(load(b"hello").contains("not a pgae checkpoint"));
+    let mut v2 = bytes.clone();
+    v2[8] = 9;
+    assert!(load(&v2).contains("version 9"));
+    assert!(Trainer::from_checkpoint(&bytes, CommandSender::default(), EventQueue::new(8)).is_ok());
+}
+
+#[test]
+fn commands_are_validated_acknowledged_and_applied_at_the_next_boundary() {
+    let mut cfg = PpoConfig::for_env("CartPole-v1");
+    cfg.total_steps = 50_000;
+    let mut t = Trainer::new(RunConfig::new("CartPole-v1", cfg)).unwrap();
+    let (cmd, events) = (t.commands(), t.events());
+    let bad = cmd.send(Command::SetPartial(33)); // T = 32
+    let good = cmd.send(Command::SetWindow {
+        horizon: 48,
+        partial: 16,
+    });
+    let gamma = cmd.send(Command::SetGamma(1.5));
+    // Run past the first boundary and one full iteration.
+    while t.iteration() < 2 {
+        t.step_for(Duration::from_millis(5)).unwrap();
+    }
+    let evs = events.drain();
+    let acks: Vec<_> = evs
+        .iter()
+        .filter_map(|e| {
+            if let Event::Ack(a) = e {
+                Some(a.clone())
+            } else {
+                None
+            }
+        })
+        .collect();
+    let find = |id| acks.iter().find(|a| a.id == id).expect("acknowledged");
+    let e = find(bad).result.clone().unwrap_err();
+    assert!(e.contains("epsilon = 33 with T = 32"), "{e}");
+    assert_eq!(find(good).result, Ok(()));
+    assert_eq!(find(good).iteration, 0);
+    assert!(find(gamma).result.clone().unwrap_err().contains("gamma"));
+    assert_eq!((t.config().horizon, t.config().partial), (48, 16));
+    assert_eq!(t.config().gamma, 0.98, "a refused command changes nothing");
+    let rollouts: Vec<_> = evs
+        .iter()
+        .filter_map(|e| {
+            if let Event::Rollout(r) = e {
+                Some(r.clone())
+            } else {
+                None
+            }
+        })
+        .collect();
+    assert!(rollouts.iter().all(|r| r.horizon == 48 && r.partial == 16));
+    // Pause stops at the next boundary; SingleStep runs one iteration.
+    cmd.send(Command::Pause);
+    let mut s = Status::Running;
+    for _ in 0..10_000 {
+        s = t.step_for(Duration::from_millis(5)).unwrap();
+        if s == Status::Paused {
+            break;
+        }
+    }
+    assert_eq!(s, Status::Paused);
+    let it = t.iteration();
+    let step = t.global_step();
+    assert_eq!(
+        t.step_for(Duration::from_millis(20)).unwrap(),
+        Status::Paused
+    );
+    assert_eq!(t.global_step(), step, "paused: no steps");
+    cmd.send(Command::SingleStep);
+    while t.step_for(Duration::from_millis(5)).unwrap() != Status::Paused {}
+    assert_eq!(t.iteration(), it + 1);
+}
+
+#[test]
+fn partial_windows_carry_their_tail_into_the_next_rollout() {
+    let mut cfg = PpoConfig::for_env("CartPole-v1");
+    cfg.horizon = 40;
+    cfg.partial = 10;
+    cfg.num_envs = 3;
+    cfg.total_steps = 3_000;
+    let mut t = Trainer::new(RunConfig::new("CartPole-v1", cfg)).unwrap();
+    let rollouts: Vec<_> = run_to_end(&mut t)
+        .into_iter()
+        .filter_map(|e| {
+            if let Event::Rollout(r) = e {
+                Some(r)
+            } else {
+                None
+            }
+        })
+        .collect();
+    assert!(rollouts.len() > 5);
+    let n = 3;
+    for w in rollouts.windows(2) {
+        let (a, b) = (&w[0], &w[1]);
+        for e in 0..n {
+            let used = a.used[e];
+            // Used: at least ε; all steps up to the last episode end in the window.
+            let last_end = (0..40)
+                .rev()
+                .find(|&t| a.terminated[t * n + e] || a.truncated[t * n + e]);
+            assert_eq!(used, 10usize.max(last_end.map_or(0, |j| j + 1)));
+            // The next window starts with the carried samples, in order, then new steps.
+            for k in 0..40 - used {
+                assert_eq!(b.step_index[k * n + e], a.step_index[(used + k) * n + e]);
+                assert_eq!(b.raw_reward[k * n + e], a.raw_reward[(used + k) * n + e]);
+            }
+            for k in 1..40 {
+                assert!(b.step_index[k * n + e] > b.step_index[(k - 1) * n + e]);
+            }
+        }
+    }
+    // Every collected step is trained on exactly once (the final window's carried tail aside).
+    let trained: usize = t.history().iter().map(|m| m.used_samples).sum();
+    let carried = t.history().last().unwrap().carried_samples;
+    assert_eq!(trained + carried, t.global_step() as usize);
+}
+
+/// An env whose reward becomes NaN after a few steps.
+struct NanEnv {
+    spec: EnvSpec,
+    t: usize,
+}
+
+impl Env for NanEnv {
+    fn spec(&self) -> &EnvSpec {
+        &self.spec
+    }
+    fn reset(&mut self, _: Option<u64>, obs: &mut [f32]) -> Result<(), EnvError> {
+        self.t = 0;
+        obs[0] = 0.0;
+        Ok(())
+    }
+    fn step(&mut self, _: Action, obs: &mut [f32]) -> Result<Transition, EnvError> {
+        self.t += 1;
+        obs[0] = self.t as f32 / 100.0;
+        Ok(Transition {
+            reward: if self.t > 20 { f64::NAN } else { 1.0 },
+            terminated: false,
+            truncated: false,
+        })
+    }
+    fn snapshot(&self) -> EnvSnapshot {
+        EnvSnapshot {
+            state: vec![],
+            extra: vec![self.t as i64],
+            rng: [0; 4],
+        }
+    }
+    fn restore(&mut self, s: &EnvSnapshot) -> Result<(), EnvError> {
+        self.t = s.extra[0] as usize;
+        Ok(())
+    }
+}
+
+#[test]
+fn nan_rewards_stop_training_with_a_clear_error() {
+    let spec = env::make("CartPole-v1").unwrap().spec().clone();
+    let spec = EnvSpec {
+        id: "Nan-v0".into(),
+        observation_space: env::Space::Box {
+            low: vec![0.0],
+            high: vec![1.0],
+        },
+        ..spec
+    };
+    let envs: Vec<Box<dyn Env>> = (0..2)
+        .map(|_| {
+            Box::new(NanEnv {
+                spec: spec.clone(),
+                t: 0,
+            }) as Box<dyn Env>
+        })
+        .collect();
+    let envs = VecEnv::from_envs(envs, Parallelism::Sequential).unwrap();
+    let mut cfg = PpoConfig::for_env("CartPole-v1");
+    cfg.num_envs = 2;
+    let mut t = Trainer::with_vec_env(
+        RunConfig::new("Nan-v0", cfg),
+        envs,
+        CommandSender::default(),
+        EventQueue::new(64),
+    )
+    .unwrap();
+    let err = loop {
+        match t.step_for(Duration::from_millis(10)) {
+            Ok(_) => continue,
+            Err(e) => break e,
+        }
+    };
+    assert!(matches!(err, TrainError::NonFinite(_)), "{err}");
+    assert!(
+        err.to_string().contains("reward") && err.to_string().contains("non-finite"),
+        "{err}"
+    );
+    assert!(
+        t.events()
+            .drain()
+            .iter()
+            .any(|e| matches!(e, Event::Failed(_)))
+    );
+    // Stepping again returns the same error instead of panicking.
+    assert!(t.step_for(Duration::from_millis(1)).is_err());
+}
+
+#[test]
+fn bad_configuration_is_an_error() {
+    let mut cfg = PpoConfig::for_env("CartPole-v1");
+    cfg.partial = 64;
+    let e = Trainer::new(RunConfig::new("CartPole-v1", cfg))
+        .err()
+        .unwrap();
+    assert!(e.to_string().contains("epsilon = 64 with T = 32"), "{e}");
+    let e = Trainer::new(RunConfig::new("Nope-v0", PpoConfig::default()))
+        .err()
+        .unwrap();
+    assert!(e.to_string().contains("unknown environment"), "{e}");
+}
+
+#[test]
+fn evaluation_runs_the_deterministic_policy() {
+    let mut t = Trainer::new(cartpole(1, 2_000)).unwrap();
+    run_to_end(&mut t);
+    let a = t.evaluate(3, 5).unwrap();
+    let b = t.evaluate(3, 5).unwrap();
+    assert_eq!(a, b);
+    assert_eq!(a.len(), 3);
+    assert!(a.iter().all(|(r, l)| *r == *l as f64 && *l >= 1));
+}
