@@ -146,6 +146,7 @@ pub fn run(args: TrainArgs) -> Result<()> {
             (t, dir.clone())
         }
         None => {
+            pgae::env::make(&args.env)?;
             let cfg = build_config(&args)?;
             let out = args.out.clone().unwrap_or_else(|| {
                 let now = std::time::SystemTime::now()
