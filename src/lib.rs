@@ -11,4 +11,5 @@
 pub mod env;
 pub mod gae;
 pub mod ppo;
+pub mod telemetry;
 pub mod trainer;

@@ -158,6 +158,11 @@ pub enum Event {
         path: Option<String>,
         bytes: Option<Vec<u8>>,
     },
+    /// The state of env 0 for drawing, every [`Trainer::render_every`] steps.
+    Frame {
+        global_step: u64,
+        state: crate::env::RenderState,
+    },
     /// Something went wrong but training goes on (a skipped update, say).
     Warning(String),
     /// Training stopped with an error.
@@ -353,6 +358,9 @@ pub struct Trainer {
     failure: Option<TrainError>,
     /// True at a rollout boundary: after an update (or at the start), before new steps.
     boundary: bool,
+    /// Emit an [`Event::Frame`] of env 0 every this many of its steps (0: never).
+    pub render_every: u64,
+    env0_steps: u64,
 }
 
 fn action_kind(space: &Space) -> ActionKind {
@@ -440,6 +448,8 @@ impl Trainer {
             checkpoint_path: None,
             failure: None,
             boundary: true,
+            render_every: 0,
+            env0_steps: 0,
             cfg,
             run,
         };
@@ -650,6 +660,18 @@ impl Trainer {
                 self.ep_len[i] = 0;
             }
             self.obs[i * d..(i + 1) * d].copy_from_slice(&next_obs[i * d..(i + 1) * d]);
+        }
+        if active[0] {
+            self.env0_steps += 1;
+            if self.render_every > 0
+                && self.env0_steps.is_multiple_of(self.render_every)
+                && let Some(state) = self.envs.envs()[0].render_state()
+            {
+                self.emit(Event::Frame {
+                    global_step: self.global_step,
+                    state,
+                });
+            }
         }
         self.timings.inference_s += (t1 - t0).as_secs_f64();
         self.timings.env_s += (t2 - t1).as_secs_f64();

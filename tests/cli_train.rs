@@ -4,41 +4,101 @@ use std::path::Path;
 use std::process::{Command, Output};
 
 fn pgae(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_pgae")).args(args).output().expect("run pgae")
+    Command::new(env!("CARGO_BIN_EXE_pgae"))
+        .args(args)
+        .output()
+        .expect("run pgae")
 }
 
 fn text(o: &Output) -> String {
-    format!("{}{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr))
+    format!(
+        "{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    )
 }
 
 #[test]
 fn train_writes_the_run_folder_and_resume_continues_it() {
     let dir = tempdir("train");
     let out = dir.join("run");
-    let o = pgae(&["train", "--env", "CartPole-v1", "--total-steps", "3000", "--horizon", "64", "--partial", "16", "--out", out.to_str().unwrap(), "--quiet"]);
+    let o = pgae(&[
+        "train",
+        "--env",
+        "CartPole-v1",
+        "--total-steps",
+        "3000",
+        "--horizon",
+        "64",
+        "--partial",
+        "16",
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+    ]);
     assert!(o.status.success(), "{}", text(&o));
-    for f in ["metrics.csv", "summary.json", "checkpoint.pgae", "config.toml"] {
+    for f in [
+        "metrics.csv",
+        "summary.json",
+        "checkpoint.pgae",
+        "config.toml",
+    ] {
         assert!(out.join(f).exists(), "{f} missing");
     }
-    let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
-    for k in ["env", "total_steps", "episodes", "mean_return_last20", "wall_s", "sps"] {
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    for k in [
+        "env",
+        "total_steps",
+        "episodes",
+        "mean_return_last20",
+        "wall_s",
+        "sps",
+    ] {
         assert!(summary.get(k).is_some(), "summary.json lacks {k}");
     }
     assert_eq!(summary["env"], "CartPole-v1");
-    assert_eq!((summary["horizon"].as_u64(), summary["partial"].as_u64()), (Some(64), Some(16)));
+    assert_eq!(
+        (summary["horizon"].as_u64(), summary["partial"].as_u64()),
+        (Some(64), Some(16))
+    );
     let steps = summary["total_steps"].as_u64().unwrap();
     assert!(steps >= 3000);
-    let rows = std::fs::read_to_string(out.join("metrics.csv")).unwrap().lines().count();
+    let rows = std::fs::read_to_string(out.join("metrics.csv"))
+        .unwrap()
+        .lines()
+        .count();
     // Same folder again without --resume: refused, nothing overwritten.
-    let o = pgae(&["train", "--total-steps", "3000", "--out", out.to_str().unwrap(), "--quiet"]);
+    let o = pgae(&[
+        "train",
+        "--total-steps",
+        "3000",
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+    ]);
     assert!(!o.status.success());
     assert!(text(&o).contains("--resume"), "{}", text(&o));
     // Resume to a larger total: the metrics grow, the first rows stay.
-    let o = pgae(&["train", "--resume", out.to_str().unwrap(), "--total-steps", "6000", "--quiet"]);
+    let o = pgae(&[
+        "train",
+        "--resume",
+        out.to_str().unwrap(),
+        "--total-steps",
+        "6000",
+        "--quiet",
+    ]);
     assert!(o.status.success(), "{}", text(&o));
-    let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
     assert!(summary["total_steps"].as_u64().unwrap() >= 6000);
-    assert!(std::fs::read_to_string(out.join("metrics.csv")).unwrap().lines().count() > rows);
+    assert!(
+        std::fs::read_to_string(out.join("metrics.csv"))
+            .unwrap()
+            .lines()
+            .count()
+            > rows
+    );
     // Eval runs the saved policy.
     let o = pgae(&["eval", "--run", out.to_str().unwrap(), "--episodes", "2"]);
     assert!(o.status.success(), "{}", text(&o));
@@ -53,14 +113,31 @@ fn train_writes_the_run_folder_and_resume_continues_it() {
     assert!(!o.status.success());
     assert!(text(&o).contains("checksum mismatch"), "{}", text(&o));
     let o = pgae(&["eval", "--run", dir.join("nothing").to_str().unwrap()]);
-    assert!(text(&o).contains("is this a pgae run folder"), "{}", text(&o));
+    assert!(
+        text(&o).contains("is this a pgae run folder"),
+        "{}",
+        text(&o)
+    );
 }
 
 #[test]
 fn bad_hyperparameters_are_refused_before_training() {
-    let o = pgae(&["train", "--horizon", "16", "--partial", "32", "--out", "/tmp/never", "--quiet"]);
+    let o = pgae(&[
+        "train",
+        "--horizon",
+        "16",
+        "--partial",
+        "32",
+        "--out",
+        "/tmp/never",
+        "--quiet",
+    ]);
     assert!(!o.status.success());
-    assert!(text(&o).contains("epsilon = 32 with T = 16"), "{}", text(&o));
+    assert!(
+        text(&o).contains("epsilon = 32 with T = 16"),
+        "{}",
+        text(&o)
+    );
     let o = pgae(&["train", "--env", "Nope-v1", "--quiet"]);
     assert!(!o.status.success());
     let dir = tempdir("cfg");
@@ -75,7 +152,12 @@ fn envs_lists_every_registered_env() {
     let o = pgae(&["envs"]);
     assert!(o.status.success());
     let t = text(&o);
-    for id in ["CartPole-v1", "Pendulum-v1", "MountainCarContinuous-v0", "SparseChain-v0"] {
+    for id in [
+        "CartPole-v1",
+        "Pendulum-v1",
+        "MountainCarContinuous-v0",
+        "SparseChain-v0",
+    ] {
         assert!(t.contains(id));
     }
 }

@@ -44,6 +44,14 @@ pub struct TrainArgs {
     /// No progress bar (logs instead).
     #[arg(long)]
     pub quiet: bool,
+    /// Stream to Rerun: `spawn` (start the viewer), `connect[=HOST:PORT]`, `save=FILE.rrd`
+    /// (headless) or `tee=FILE.rrd` (viewer and file).
+    #[cfg(feature = "rerun")]
+    #[arg(long)]
+    pub rerun: Option<pgae::telemetry::rerun_sink::RerunTarget>,
+    /// Draw env 0 in Rerun every this many of its steps (0: never).
+    #[arg(long, default_value_t = 5)]
+    pub render_every: u64,
     #[command(flatten)]
     pub hp: PpoOverrides,
 }
@@ -171,6 +179,21 @@ pub fn run(args: TrainArgs) -> Result<()> {
         }
     };
     trainer.checkpoint_path = Some(out.join("checkpoint.pgae"));
+    #[cfg(feature = "rerun")]
+    let mut rerun = match &args.rerun {
+        Some(target) => {
+            trainer.render_every = args.render_every;
+            Some(
+                pgae::telemetry::rerun_sink::RerunLogger::new(
+                    target,
+                    &trainer.run_config().env_id,
+                    Default::default(),
+                )
+                .map_err(|e| anyhow::anyhow!(e))?,
+            )
+        }
+        None => None,
+    };
     let total = trainer.config().total_steps as u64;
     let interrupted = Arc::new(AtomicBool::new(false));
     {
@@ -201,6 +224,10 @@ pub fn run(args: TrainArgs) -> Result<()> {
     loop {
         let status = trainer.step_for(Duration::from_millis(100));
         for e in events.drain() {
+            #[cfg(feature = "rerun")]
+            if let Some(r) = rerun.as_mut() {
+                r.log(&e);
+            }
             match e {
                 Event::Iteration(m) => {
                     if let Some(r) = m.mean_return_last20 {
@@ -231,6 +258,10 @@ pub fn run(args: TrainArgs) -> Result<()> {
         if interrupted.load(Ordering::SeqCst) {
             trainer.finish_pending_update()?;
             save_all(&trainer, &out, best, events.dropped())?;
+            #[cfg(feature = "rerun")]
+            if let Some(r) = &rerun {
+                r.flush();
+            }
             bar.abandon();
             eprintln!(
                 "interrupted: checkpoint saved; continue with `pgae train --resume {}`",
@@ -250,6 +281,10 @@ pub fn run(args: TrainArgs) -> Result<()> {
         }
     }
     save_all(&trainer, &out, best, events.dropped())?;
+    #[cfg(feature = "rerun")]
+    if let Some(r) = &rerun {
+        r.flush();
+    }
     bar.finish();
     let wall = trainer.wall_s();
     println!(
@@ -316,6 +351,11 @@ pub struct BenchArgs {
     /// Step the environments on a thread pool.
     #[arg(long)]
     pub threads: bool,
+    /// Also train with Rerun logging to this target (e.g. `save=/tmp/bench.rrd`) and print
+    /// its throughput against the run without logging.
+    #[cfg(feature = "rerun")]
+    #[arg(long)]
+    pub rerun: Option<pgae::telemetry::rerun_sink::RerunTarget>,
     #[command(flatten)]
     pub hp: PpoOverrides,
 }
@@ -329,11 +369,7 @@ pub fn bench(args: BenchArgs) -> Result<()> {
     cfg.total_steps = args.steps;
     let mut run = RunConfig::new(&args.env, cfg);
     run.threads = args.threads;
-    let mut t = Trainer::new(run)?;
-    let events = t.events();
-    while t.step_for(Duration::from_millis(200))? != Status::Finished {
-        events.drain();
-    }
+    let t = bench_run(run.clone(), &mut |_| {})?;
     let wall = t.wall_s();
     let tm = t.timings();
     let other = (wall - tm.env_s - tm.inference_s - tm.gae_s - tm.update_s).max(0.0);
@@ -354,5 +390,40 @@ pub fn bench(args: BenchArgs) -> Result<()> {
     ] {
         println!("{name:<12} {s:>9.3} {:>6.1}%", 100.0 * s / wall);
     }
+    #[cfg(feature = "rerun")]
+    if let Some(target) = &args.rerun {
+        let mut log =
+            pgae::telemetry::rerun_sink::RerunLogger::new(target, &args.env, Default::default())
+                .map_err(|e| anyhow::anyhow!(e))?;
+        let logged = bench_run_with_frames(run, 5, &mut |e| log.log(e))?;
+        log.flush();
+        let (a, b) = (
+            t.global_step() as f64 / wall,
+            logged.global_step() as f64 / logged.wall_s(),
+        );
+        println!(
+            "with Rerun logging ({target:?}): {b:.0} steps/s = {:.3}× the run without logging",
+            b / a
+        );
+    }
     Ok(())
+}
+
+fn bench_run(run: RunConfig, sink: &mut dyn FnMut(&Event)) -> Result<Trainer> {
+    bench_run_with_frames(run, 0, sink)
+}
+
+fn bench_run_with_frames(
+    run: RunConfig,
+    render_every: u64,
+    sink: &mut dyn FnMut(&Event),
+) -> Result<Trainer> {
+    let mut t = Trainer::new(run)?;
+    t.render_every = render_every;
+    let events = t.events();
+    while t.step_for(Duration::from_millis(200))? != Status::Finished {
+        events.drain().iter().for_each(&mut *sink);
+    }
+    events.drain().iter().for_each(&mut *sink);
+    Ok(t)
 }

@@ -1,0 +1,108 @@
+//! `cargo bench --bench envs`: environment steps per second, single-threaded for each env,
+//! and vectorized (N = 8, 32) sequentially vs on the thread pool, measured in the same run.
+//! (MuJoCo envs, with the raw `mj_step` rate next to them, come with the `mujoco` feature.)
+
+use criterion::{Criterion, Throughput, criterion_group, criterion_main};
+use pgae::env::{self, Action, Parallelism, Space, VecEnv};
+use std::hint::black_box;
+use std::time::Instant;
+
+fn action_for(space: &Space, t: usize) -> Vec<f32> {
+    match space {
+        Space::Discrete(n) => vec![(t % n) as f32],
+        Space::Box { low, high } => low
+            .iter()
+            .zip(high)
+            .map(|(l, h)| l + (h - l) * (((t * 7919) % 97) as f32 / 97.0))
+            .collect(),
+    }
+}
+
+fn single_steps_per_s(id: &str, steps: usize) -> f64 {
+    let mut e = env::make(id).unwrap();
+    let space = e.spec().action_space.clone();
+    let mut obs = vec![0.0; e.spec().observation_space.flat_dim()];
+    e.reset(Some(0), &mut obs).unwrap();
+    let acts: Vec<Vec<f32>> = (0..64).map(|t| action_for(&space, t)).collect();
+    let t0 = Instant::now();
+    for t in 0..steps {
+        let a = &acts[t % 64];
+        let action = match space {
+            Space::Discrete(_) => Action::Discrete(a[0] as usize),
+            Space::Box { .. } => Action::Continuous(a),
+        };
+        if e.step(action, &mut obs).unwrap().done() {
+            e.reset(None, &mut obs).unwrap();
+        }
+    }
+    black_box(&obs);
+    steps as f64 / t0.elapsed().as_secs_f64()
+}
+
+fn vec_steps_per_s(id: &str, n: usize, par: Parallelism, steps: usize) -> f64 {
+    let mut v = VecEnv::make(id, n, par).unwrap();
+    v.reset(Some(0)).unwrap();
+    let space = v.spec().action_space.clone();
+    let acts: Vec<f32> = (0..n).flat_map(|t| action_for(&space, t)).collect();
+    let iters = steps / n;
+    let t0 = Instant::now();
+    for _ in 0..iters {
+        black_box(v.step(&acts, None).unwrap().reward[0]);
+    }
+    (iters * n) as f64 / t0.elapsed().as_secs_f64()
+}
+
+fn bench(c: &mut Criterion) {
+    let ids: Vec<&str> = env::registry().iter().map(|e| e.id).collect();
+    let mut g = c.benchmark_group("env_step");
+    g.throughput(Throughput::Elements(1));
+    for id in &ids {
+        let mut e = env::make(id).unwrap();
+        let space = e.spec().action_space.clone();
+        let mut obs = vec![0.0; e.spec().observation_space.flat_dim()];
+        e.reset(Some(0), &mut obs).unwrap();
+        let a = action_for(&space, 1);
+        g.bench_function(*id, |b| {
+            b.iter(|| {
+                let action = match space {
+                    Space::Discrete(_) => Action::Discrete(a[0] as usize),
+                    Space::Box { .. } => Action::Continuous(&a),
+                };
+                if e.step(action, &mut obs).unwrap().done() {
+                    e.reset(None, &mut obs).unwrap();
+                }
+            })
+        });
+    }
+    g.finish();
+
+    println!(
+        "\nsteps/s (one thread), and vectorized: sequential vs thread pool ({} cores)",
+        std::thread::available_parallelism()
+            .map(|n| n.get())
+            .unwrap_or(1)
+    );
+    println!(
+        "{:<26} {:>12} {:>12} {:>12} {:>7} {:>12} {:>12} {:>7}",
+        "env", "single", "N=8 seq", "N=8 pool", "ratio", "N=32 seq", "N=32 pool", "ratio"
+    );
+    for id in &ids {
+        let s = single_steps_per_s(id, 200_000);
+        let (a8, b8) = (
+            vec_steps_per_s(id, 8, Parallelism::Sequential, 200_000),
+            vec_steps_per_s(id, 8, Parallelism::Threads, 200_000),
+        );
+        let (a32, b32) = (
+            vec_steps_per_s(id, 32, Parallelism::Sequential, 200_000),
+            vec_steps_per_s(id, 32, Parallelism::Threads, 200_000),
+        );
+        println!(
+            "{id:<26} {s:>12.0} {a8:>12.0} {b8:>12.0} {:>6.2}x {a32:>12.0} {b32:>12.0} {:>6.2}x",
+            b8 / a8,
+            b32 / a32
+        );
+    }
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);

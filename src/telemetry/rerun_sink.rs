@@ -1,0 +1,450 @@
+//! Streams a run to Rerun: advantages, B_t against the full-episode GAE, losses, episodes,
+//! parameters and the rollout scene, with a blueprint so the viewer opens on a useful layout.
+//!
+//! Entity paths (all scalars unless noted):
+//!
+//! | path | what | timelines |
+//! |---|---|---|
+//! | `/advantage/truncated`, `/advantage/full` | Â^T_t and Â^D_t of env 0's used steps | env_step, window_t |
+//! | `/bias/B_t` | B_t = Â^D_t − Â^T_t of env 0's used steps | env_step, window_t |
+//! | `/bias/by_position` | mean B_t by position in the window (bar chart) | iteration |
+//! | `/bias/theory` | (γλ)^{T−1−t} · B_{T−1} (bar chart, Eq. 19) | iteration |
+//! | `/bias/mean_abs`, `/bias/fitted_decay`, `/bias/gamma_lambda`, `/bias/used_share` | per-iteration aggregates | iteration, env_step |
+//! | `/samples/{reward,value,next_value,terminated,truncated}` | env 0's used steps as trained | env_step |
+//! | `/train/{policy_loss,value_loss,entropy,approx_kl,clip_fraction,explained_variance,sps}` | per update | iteration, env_step |
+//! | `/episode/{return,length}` | finished episodes | env_step |
+//! | `/params/{T,epsilon,gamma,lambda}` | the settings in effect | iteration, env_step |
+//! | `/rollout/...` | env 0 drawn every k-th step (2D) | env_step |
+
+use super::bias::{BiasTracker, summarize};
+use crate::env::RenderState;
+use crate::trainer::{Event, IterationMetrics, RolloutEvent};
+use rerun::blueprint::{BarChartView, Blueprint, Grid, Spatial2DView, TimeSeriesView, Vertical};
+use rerun::{RecordingStream, RecordingStreamBuilder};
+use std::path::PathBuf;
+
+/// Where the stream goes.
+#[derive(Debug, Clone, PartialEq)]
+pub enum RerunTarget {
+    /// Start the `rerun` viewer and stream to it.
+    Spawn,
+    /// Stream to a running viewer (default `rerun+http://127.0.0.1:9876/proxy`).
+    Connect(Option<String>),
+    /// Write an `.rrd` file (headless, CI).
+    Save(PathBuf),
+    /// Stream to a viewer and write the file.
+    Tee { url: Option<String>, path: PathBuf },
+}
+
+impl std::str::FromStr for RerunTarget {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        let (kind, arg) = s
+            .split_once('=')
+            .map(|(k, a)| (k, Some(a)))
+            .unwrap_or((s, None));
+        match (kind, arg) {
+            ("spawn", None) => Ok(RerunTarget::Spawn),
+            ("connect", a) => Ok(RerunTarget::Connect(a.map(normalize_url))),
+            ("save", Some(p)) if !p.is_empty() => Ok(RerunTarget::Save(PathBuf::from(p))),
+            ("tee", Some(p)) if !p.is_empty() => Ok(RerunTarget::Tee {
+                url: None,
+                path: PathBuf::from(p),
+            }),
+            _ => Err(format!(
+                "`{s}` is not a Rerun target: use spawn, connect[=HOST:PORT], save=FILE.rrd or tee=FILE.rrd"
+            )),
+        }
+    }
+}
+
+fn normalize_url(a: &str) -> String {
+    if a.contains("://") {
+        a.to_string()
+    } else {
+        format!("rerun+http://{a}/proxy")
+    }
+}
+
+/// How to install the viewer, for error messages.
+pub const INSTALL_HINT: &str = "install the Rerun viewer 0.36.3: `pip install rerun-sdk==0.36.3` (or `cargo install rerun-cli --version 0.36.3 --locked`), or use --rerun save=FILE.rrd and open the file later";
+
+/// What to log and how often.
+#[derive(Debug, Clone)]
+pub struct LogOptions {
+    /// Longest episode (steps) whose bias is computed.
+    pub episode_cap: usize,
+    /// Log per-step samples (advantages, B_t, rewards) of env 0 only for every k-th iteration.
+    pub samples_every: u64,
+}
+
+impl Default for LogOptions {
+    fn default() -> Self {
+        Self {
+            episode_cap: 100_000,
+            samples_every: 1,
+        }
+    }
+}
+
+/// Turns trainer events into Rerun data. Logging never stops training: a closed or unreachable
+/// viewer only loses data.
+pub struct RerunLogger {
+    rec: RecordingStream,
+    tracker: BiasTracker,
+    opts: LogOptions,
+    last_iteration: u64,
+}
+
+/// Colors of the series (RGB).
+const TRUNC: [u8; 3] = [31, 119, 180];
+const FULL: [u8; 3] = [255, 127, 14];
+const BIAS: [u8; 3] = [214, 39, 40];
+
+impl RerunLogger {
+    /// Opens the stream. `env_id` names the recording.
+    pub fn new(target: &RerunTarget, env_id: &str, opts: LogOptions) -> Result<Self, String> {
+        let builder = RecordingStreamBuilder::new("pgae").recording_name(format!("pgae {env_id}"));
+        let rec = match target {
+            RerunTarget::Spawn => builder
+                .spawn()
+                .map_err(|e| format!("cannot start the Rerun viewer ({e}); {INSTALL_HINT}"))?,
+            RerunTarget::Connect(None) => builder.connect_grpc().map_err(|e| e.to_string())?,
+            RerunTarget::Connect(Some(url)) => builder
+                .connect_grpc_opts(url.clone())
+                .map_err(|e| e.to_string())?,
+            RerunTarget::Save(path) => builder
+                .save(path)
+                .map_err(|e| format!("cannot write {}: {e}", path.display()))?,
+            RerunTarget::Tee { url, path } => {
+                let uri = url.clone().unwrap_or_else(|| {
+                    format!(
+                        "rerun+http://127.0.0.1:{}/proxy",
+                        rerun::DEFAULT_SERVER_PORT
+                    )
+                });
+                let uri: rerun::external::re_uri::ProxyUri = uri
+                    .parse()
+                    .map_err(|e| format!("bad viewer address `{uri}`: {e}"))?;
+                let file = rerun::sink::FileSink::new(path.clone())
+                    .map_err(|e| format!("cannot write {}: {e}", path.display()))?;
+                builder
+                    .set_sinks((rerun::sink::GrpcSink::new(uri), file))
+                    .map_err(|e| e.to_string())?
+            }
+        };
+        let logger = Self {
+            rec,
+            tracker: BiasTracker::new(opts.episode_cap),
+            opts,
+            last_iteration: 0,
+        };
+        logger.send_blueprint();
+        logger.style();
+        Ok(logger)
+    }
+
+    /// A logger over an existing stream (e.g. an in-memory one).
+    pub fn with_stream(rec: RecordingStream, opts: LogOptions) -> Self {
+        let l = Self {
+            rec,
+            tracker: BiasTracker::new(opts.episode_cap),
+            opts,
+            last_iteration: 0,
+        };
+        l.send_blueprint();
+        l.style();
+        l
+    }
+
+    pub fn stream(&self) -> &RecordingStream {
+        &self.rec
+    }
+
+    /// Episodes left out of the bias statistics so far.
+    pub fn dropped_episodes(&self) -> u64 {
+        self.tracker.dropped_episodes
+    }
+
+    fn send_blueprint(&self) {
+        let bp = Blueprint::new(Vertical::new([Grid::new([
+            TimeSeriesView::new("Advantages: truncated vs full GAE")
+                .with_contents(["/advantage/**"])
+                .into(),
+            BarChartView::new("B_t by position in the window")
+                .with_origin("/bias/by_position")
+                .into(),
+            BarChartView::new("Eq. 19: (γλ)^(T−1−t) · B_(T−1)")
+                .with_origin("/bias/theory")
+                .into(),
+            TimeSeriesView::new("B_t of env 0")
+                .with_contents(["/bias/B_t"])
+                .into(),
+            TimeSeriesView::new("Returns")
+                .with_contents(["/episode/**"])
+                .into(),
+            TimeSeriesView::new("Losses and diagnostics")
+                .with_contents(["/train/**"])
+                .into(),
+            TimeSeriesView::new("Bias aggregates")
+                .with_contents([
+                    "/bias/mean_abs",
+                    "/bias/fitted_decay",
+                    "/bias/gamma_lambda",
+                    "/bias/used_share",
+                ])
+                .into(),
+            TimeSeriesView::new("Parameters")
+                .with_contents(["/params/**"])
+                .into(),
+            Spatial2DView::new("Rollout").with_origin("/rollout").into(),
+        ])
+        .into()]));
+        if let Err(e) = bp.send(
+            &self.rec,
+            rerun::blueprint::BlueprintActivation {
+                make_active: true,
+                make_default: true,
+            },
+        ) {
+            tracing::warn!("could not send the Rerun blueprint: {e}");
+        }
+    }
+
+    fn style(&self) {
+        let line = |path: &str, name: &str, color: [u8; 3]| {
+            let _ = self.rec.log_static(
+                path,
+                &rerun::SeriesLines::new()
+                    .with_names([name])
+                    .with_colors([color]),
+            );
+        };
+        line("/advantage/truncated", "Â^T (truncated GAE)", TRUNC);
+        line("/advantage/full", "Â^D (full-episode GAE)", FULL);
+        let _ = self.rec.log_static(
+            "/bias/B_t",
+            &rerun::SeriesPoints::new()
+                .with_names(["B_t"])
+                .with_colors([BIAS]),
+        );
+        line("/episode/return", "episode return", [44, 160, 44]);
+        line("/bias/fitted_decay", "fitted decay of |B_t|", BIAS);
+        line("/bias/gamma_lambda", "γλ", [127, 127, 127]);
+    }
+
+    fn scalar(&self, path: &str, v: f64) {
+        if v.is_finite() {
+            let _ = self.rec.log(path, &rerun::Scalars::single(v));
+        }
+    }
+
+    /// Logs one trainer event.
+    pub fn log(&mut self, e: &Event) {
+        match e {
+            Event::Iteration(m) => self.log_iteration(m),
+            Event::Rollout(r) => self.log_rollout(r),
+            Event::Episode(ep) => {
+                self.rec
+                    .set_time_sequence("env_step", ep.global_step as i64);
+                self.scalar("/episode/return", ep.episode_return);
+                self.scalar("/episode/length", ep.length as f64);
+            }
+            Event::Frame { global_step, state } => {
+                self.rec.set_time_sequence("env_step", *global_step as i64);
+                self.log_frame(state);
+            }
+            Event::Ack(a) => {
+                let text = match &a.result {
+                    Ok(()) => format!("applied {:?} from iteration {}", a.command, a.iteration),
+                    Err(r) => format!("refused {:?}: {r}", a.command),
+                };
+                let _ = self.rec.log("/log", &rerun::TextLog::new(text));
+            }
+            Event::Warning(w) | Event::Failed(w) => {
+                let _ = self.rec.log(
+                    "/log",
+                    &rerun::TextLog::new(w.clone()).with_level(rerun::TextLogLevel::WARN),
+                );
+            }
+            Event::Checkpoint { .. } | Event::Finished => {}
+        }
+    }
+
+    fn log_iteration(&mut self, m: &IterationMetrics) {
+        self.rec.reset_time();
+        self.rec.set_time_sequence("iteration", m.iteration as i64);
+        self.rec.set_time_sequence("env_step", m.global_step as i64);
+        for (name, v) in [
+            ("policy_loss", m.policy_loss as f64),
+            ("value_loss", m.value_loss as f64),
+            ("entropy", m.entropy as f64),
+            ("approx_kl", m.approx_kl as f64),
+            ("clip_fraction", m.clip_fraction as f64),
+            ("explained_variance", m.explained_variance as f64),
+            ("sps", m.sps),
+        ] {
+            self.scalar(&format!("/train/{name}"), v);
+        }
+    }
+
+    fn log_rollout(&mut self, r: &RolloutEvent) {
+        let samples = self.tracker.observe(r);
+        self.last_iteration = r.iteration;
+        self.rec.reset_time();
+        self.rec.set_time_sequence("iteration", r.iteration as i64);
+        self.rec.set_time_sequence("env_step", r.global_step as i64);
+        self.scalar("/params/T", r.horizon as f64);
+        self.scalar("/params/epsilon", r.partial as f64);
+        self.scalar("/params/gamma", r.gamma as f64);
+        self.scalar("/params/lambda", r.lambda as f64);
+        let gl = (r.gamma * r.lambda) as f64;
+        let summary = summarize(&samples, r.horizon, gl);
+        let used: usize = r.used.iter().sum();
+        self.scalar(
+            "/bias/used_share",
+            used as f64 / (r.num_envs * r.horizon) as f64,
+        );
+        self.scalar("/bias/gamma_lambda", gl);
+        if summary.count > 0 {
+            self.scalar("/bias/mean_abs", summary.mean_abs_bias);
+            if let Some(d) = summary.fitted_decay {
+                self.scalar("/bias/fitted_decay", d);
+            }
+            let bars = |v: &[Option<f64>]| v.iter().map(|x| x.unwrap_or(0.0)).collect::<Vec<f64>>();
+            let _ = self.rec.log(
+                "/bias/by_position",
+                &rerun::BarChart::new(bars(&summary.mean_by_position)),
+            );
+            let _ = self.rec.log(
+                "/bias/theory",
+                &rerun::BarChart::new(bars(&summary.theory_by_position)),
+            );
+        }
+        if !r.iteration.is_multiple_of(self.opts.samples_every.max(1)) {
+            return;
+        }
+        // Env 0's used steps as the update trained them, on the env_step timeline.
+        let n = r.num_envs;
+        for t in 0..r.used.first().copied().unwrap_or(0) {
+            let k = t * n;
+            self.rec
+                .set_time_sequence("env_step", r.step_index[k] as i64);
+            self.rec.set_time_sequence("window_t", t as i64);
+            self.scalar("/samples/reward", r.reward[k] as f64);
+            self.scalar("/samples/value", r.value[k] as f64);
+            self.scalar("/samples/next_value", r.next_value[k] as f64);
+            self.scalar("/samples/terminated", r.terminated[k] as u8 as f64);
+            self.scalar("/samples/truncated", r.truncated[k] as u8 as f64);
+            self.scalar("/advantage/truncated", r.advantage[k] as f64);
+        }
+        for s in samples.iter().filter(|s| s.env == 0) {
+            self.rec.set_time_sequence("env_step", s.step as i64);
+            self.rec.set_time_sequence("window_t", s.position as i64);
+            self.scalar("/advantage/full", s.full_advantage as f64);
+            self.scalar("/bias/B_t", s.bias as f64);
+        }
+        self.rec.reset_time();
+    }
+
+    fn log_frame(&self, s: &RenderState) {
+        match *s {
+            RenderState::CartPole { x, theta, x_limit } => {
+                let (cx, cy) = (x as f32, 0.0f32);
+                let pole = [
+                    [cx, cy],
+                    [cx + (theta.sin() as f32), cy + theta.cos() as f32],
+                ];
+                let _ = self.rec.log(
+                    "/rollout/track",
+                    &rerun::LineStrips2D::new([[[-x_limit as f32, 0.0], [x_limit as f32, 0.0]]]),
+                );
+                let _ = self.rec.log(
+                    "/rollout/cart",
+                    &rerun::Boxes2D::from_centers_and_sizes([(cx, cy)], [(0.5, 0.3)]),
+                );
+                let _ = self.rec.log(
+                    "/rollout/pole",
+                    &rerun::LineStrips2D::new([pole]).with_colors([[200u8, 120, 40]]),
+                );
+            }
+            RenderState::Pendulum { theta, .. } => {
+                let tip = [theta.sin() as f32, theta.cos() as f32];
+                let _ = self.rec.log(
+                    "/rollout/pendulum",
+                    &rerun::LineStrips2D::new([[[0.0, 0.0], tip]]),
+                );
+            }
+            RenderState::MountainCar {
+                position,
+                min,
+                max,
+                goal,
+            } => {
+                let h = |x: f64| (0.45 * (3.0 * x).sin() + 0.55) as f32;
+                let hill: Vec<[f32; 2]> = (0..=60)
+                    .map(|i| min + (max - min) * i as f64 / 60.0)
+                    .map(|x| [x as f32, h(x)])
+                    .collect();
+                let _ = self
+                    .rec
+                    .log("/rollout/hill", &rerun::LineStrips2D::new([hill]));
+                let _ = self.rec.log(
+                    "/rollout/car",
+                    &rerun::Points2D::new([(position as f32, h(position))]).with_radii([0.04]),
+                );
+                let _ = self.rec.log(
+                    "/rollout/goal",
+                    &rerun::Points2D::new([(goal as f32, h(goal))])
+                        .with_radii([0.02])
+                        .with_colors([[44u8, 160, 44]]),
+                );
+            }
+            RenderState::Chain { position, len } => {
+                let cells: Vec<(f32, f32)> = (0..len).map(|i| (i as f32, 0.0)).collect();
+                let _ = self.rec.log(
+                    "/rollout/cells",
+                    &rerun::Points2D::new(cells).with_radii([0.3]),
+                );
+                let _ = self.rec.log(
+                    "/rollout/agent",
+                    &rerun::Points2D::new([(position as f32, 0.0)])
+                        .with_radii([0.45])
+                        .with_colors([[214u8, 39, 40]]),
+                );
+            }
+        }
+    }
+
+    /// Waits (up to 10 s) until everything logged so far is written; call before exiting.
+    /// Returns false if the sink did not take it (an unreachable viewer).
+    pub fn flush(&self) -> bool {
+        match self
+            .rec
+            .flush_with_timeout(std::time::Duration::from_secs(10))
+        {
+            Ok(()) => true,
+            Err(e) => {
+                tracing::warn!(
+                    "Rerun: could not deliver everything ({e}); training results are unaffected"
+                );
+                false
+            }
+        }
+    }
+}
+
+impl Drop for RerunLogger {
+    fn drop(&mut self) {
+        // Dropping a stream whose viewer never answered would block forever in the SDK's
+        // final flush: give up on such a stream instead (its data was lost anyway).
+        if self
+            .rec
+            .flush_with_timeout(std::time::Duration::from_secs(3))
+            .is_err()
+        {
+            let rec = std::mem::replace(&mut self.rec, RecordingStream::disabled());
+            std::mem::forget(rec);
+        }
+    }
+}

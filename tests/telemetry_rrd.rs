@@ -1,0 +1,213 @@
+//! The Rerun stream of a real (short) CartPole run, read back from the .rrd file with Rerun's
+//! own decoder: the documented entities are there, a blueprint is sent, and `/bias/B_t` equals
+//! an independent recomputation from the logged rewards, values and flags.
+#![cfg(feature = "rerun")]
+
+mod common;
+
+use common::{Seq, naive_gae};
+use pgae::gae::{Bootstrap, GaeParams};
+use pgae::ppo::PpoConfig;
+use pgae::telemetry::rerun_sink::{LogOptions, RerunLogger, RerunTarget};
+use pgae::trainer::{RunConfig, Status, Trainer};
+use re_log_types::{LogMsg, StoreKind};
+use std::collections::{BTreeMap, HashMap};
+use std::time::Duration;
+
+type Series = BTreeMap<i64, f64>;
+
+/// entity path → (env_step → first scalar), plus the set of all entity paths and whether a
+/// blueprint store was present.
+fn read_rrd(path: &std::path::Path) -> (HashMap<String, Series>, Vec<String>, bool) {
+    let file = std::io::BufReader::new(std::fs::File::open(path).unwrap());
+    let mut series: HashMap<String, Series> = HashMap::new();
+    let mut paths = vec![];
+    let mut blueprint = false;
+    for msg in re_log_encoding::DecoderApp::decode_lazy(file) {
+        let msg = msg.expect("the .rrd decodes");
+        let LogMsg::ArrowMsg(store, arrow) = msg else {
+            continue;
+        };
+        if store.kind() == StoreKind::Blueprint {
+            blueprint = true;
+            continue;
+        }
+        let chunk = re_chunk::Chunk::from_arrow_msg(&arrow).unwrap();
+        let entity = chunk.entity_path().to_string();
+        paths.push(entity.clone());
+        let steps = chunk
+            .timelines()
+            .iter()
+            .find(|(name, _)| name.as_str() == "env_step")
+            .map(|(_, c)| c.times_raw().to_vec());
+        let Some(steps) = steps else { continue };
+        for id in chunk.components_identifiers().collect::<Vec<_>>() {
+            if !id.as_str().to_lowercase().contains("scalars") {
+                continue;
+            }
+            let s = series.entry(entity.clone()).or_default();
+            for (row, vals) in chunk.iter_slices::<f64>(id).enumerate() {
+                if let Some(v) = vals.first() {
+                    s.insert(steps[row], *v);
+                }
+            }
+        }
+    }
+    paths.sort();
+    paths.dedup();
+    (series, paths, blueprint)
+}
+
+#[test]
+fn rrd_holds_the_documented_entities_and_correct_biases() {
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR"))
+        .join(format!("rrd-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("run.rrd");
+    let mut cfg = PpoConfig::for_env("CartPole-v1");
+    cfg.total_steps = 4_000;
+    cfg.horizon = 64;
+    cfg.partial = 16;
+    let mut t = Trainer::new(RunConfig::new("CartPole-v1", cfg)).unwrap();
+    t.render_every = 10;
+    let mut log = RerunLogger::new(
+        &RerunTarget::Save(file.clone()),
+        "CartPole-v1",
+        LogOptions::default(),
+    )
+    .unwrap();
+    let events = t.events();
+    while t.step_for(Duration::from_millis(50)).unwrap() != Status::Finished {
+        for e in events.drain() {
+            log.log(&e);
+        }
+    }
+    for e in events.drain() {
+        log.log(&e);
+    }
+    log.flush();
+    drop(log);
+
+    let (series, paths, blueprint) = read_rrd(&file);
+    assert!(blueprint, "a blueprint is sent with the recording");
+    for p in [
+        "/advantage/truncated",
+        "/advantage/full",
+        "/bias/B_t",
+        "/bias/by_position",
+        "/bias/theory",
+        "/bias/mean_abs",
+        "/bias/fitted_decay",
+        "/train/policy_loss",
+        "/train/value_loss",
+        "/train/entropy",
+        "/train/approx_kl",
+        "/train/clip_fraction",
+        "/train/explained_variance",
+        "/train/sps",
+        "/episode/return",
+        "/episode/length",
+        "/params/T",
+        "/params/epsilon",
+        "/params/gamma",
+        "/params/lambda",
+        "/rollout/cart",
+        "/rollout/pole",
+    ] {
+        assert!(paths.iter().any(|x| x == p), "{p} missing; have {paths:?}");
+    }
+    assert_eq!(series["/params/T"].values().next(), Some(&64.0));
+
+    // Independent recomputation: env 0's used steps in time order, split into episodes, the
+    // full GAE summed naively, minus the logged truncated advantage.
+    let gamma = *series["/params/gamma"].values().next().unwrap() as f32;
+    let lambda = *series["/params/lambda"].values().next().unwrap() as f32;
+    let p = GaeParams {
+        gamma,
+        lambda,
+        bootstrap: Bootstrap::Value,
+    };
+    let col = |name: &str| &series[&format!("/samples/{name}")];
+    let adv = &series["/advantage/truncated"];
+    let bias = &series["/bias/B_t"];
+    let steps: Vec<i64> = adv.keys().copied().collect();
+    let mut episode: Vec<i64> = vec![];
+    let mut checked = 0;
+    for &s in &steps {
+        episode.push(s);
+        let done = col("terminated")[&s] == 1.0 || col("truncated")[&s] == 1.0;
+        if !done {
+            continue;
+        }
+        let seq = Seq {
+            reward: episode.iter().map(|k| col("reward")[k] as f32).collect(),
+            value: episode.iter().map(|k| col("value")[k] as f32).collect(),
+            next_value: episode
+                .iter()
+                .map(|k| col("next_value")[k] as f32)
+                .collect(),
+            terminated: episode
+                .iter()
+                .map(|k| col("terminated")[k] == 1.0)
+                .collect(),
+            truncated: episode.iter().map(|k| col("truncated")[k] == 1.0).collect(),
+        };
+        for (i, k) in episode.iter().enumerate() {
+            let want = naive_gae(&seq, i, None, &p).unwrap() - adv[k];
+            let got = bias[k];
+            assert!(
+                (got - want).abs() <= 1e-3 * (1.0 + want.abs()),
+                "B_t at env_step {k}: logged {got}, recomputed {want}"
+            );
+            checked += 1;
+        }
+        episode.clear();
+    }
+    assert!(checked > 300, "checked {checked} biases");
+    // Every logged bias was checked (no bias for a step of an unfinished episode).
+    assert_eq!(bias.len(), checked);
+}
+
+#[test]
+fn an_unreachable_viewer_does_not_stop_training() {
+    let mut cfg = PpoConfig::for_env("CartPole-v1");
+    cfg.total_steps = 1_000;
+    let mut t = Trainer::new(RunConfig::new("CartPole-v1", cfg)).unwrap();
+    // Nothing listens on port 1.
+    let target: RerunTarget = "connect=127.0.0.1:1".parse().unwrap();
+    let mut log = RerunLogger::new(&target, "CartPole-v1", LogOptions::default()).unwrap();
+    let events = t.events();
+    let start = std::time::Instant::now();
+    while t.step_for(Duration::from_millis(20)).unwrap() != Status::Finished {
+        for e in events.drain() {
+            log.log(&e);
+        }
+        assert!(
+            start.elapsed() < Duration::from_secs(60),
+            "training stalled"
+        );
+    }
+    assert!(t.global_step() >= 1_000);
+}
+
+#[test]
+fn targets_parse_with_clear_errors() {
+    assert_eq!("spawn".parse::<RerunTarget>().unwrap(), RerunTarget::Spawn);
+    assert_eq!(
+        "connect".parse::<RerunTarget>().unwrap(),
+        RerunTarget::Connect(None)
+    );
+    assert_eq!(
+        "connect=10.1.2.3:9876".parse::<RerunTarget>().unwrap(),
+        RerunTarget::Connect(Some("rerun+http://10.1.2.3:9876/proxy".into()))
+    );
+    assert_eq!(
+        "save=a.rrd".parse::<RerunTarget>().unwrap(),
+        RerunTarget::Save("a.rrd".into())
+    );
+    let e = "file=a.rrd".parse::<RerunTarget>().unwrap_err();
+    assert!(
+        e.contains("spawn, connect[=HOST:PORT], save=FILE.rrd or tee=FILE.rrd"),
+        "{e}"
+    );
+}
