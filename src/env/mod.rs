@@ -8,14 +8,20 @@
 //! * [`make`] / [`registry`]: environments by their Gymnasium names.
 
 pub mod classic;
+mod geom;
+#[cfg(all(feature = "mujoco", not(target_arch = "wasm32")))]
+pub mod mujoco;
 pub mod np_random;
 mod time_limit;
 mod vec_env;
+mod ziggurat_tables;
 
 pub use time_limit::TimeLimit;
 pub use vec_env::{Parallelism, VecEnv, VecStep};
 
 use serde::{Deserialize, Serialize};
+
+pub use geom::{GeomKind, GeomPose};
 
 /// An observation or action space.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -104,6 +110,8 @@ pub enum RenderState {
     },
     /// Agent cell on a chain of `len` cells (goal at `len − 1`).
     Chain { position: usize, len: usize },
+    /// MuJoCo bodies: every geom's world pose, type and size.
+    Bodies(Vec<GeomPose>),
 }
 
 /// A saved environment state (for checkpoints): physics numbers, step counter, RNG words.
@@ -207,7 +215,11 @@ pub struct EnvEntry {
 
 /// Every environment this build knows, in display order.
 pub fn registry() -> Vec<EnvEntry> {
-    classic::entries()
+    #[allow(unused_mut)]
+    let mut all = classic::entries();
+    #[cfg(all(feature = "mujoco", not(target_arch = "wasm32")))]
+    all.extend(mujoco::entries());
+    all
 }
 
 /// The environment `id`, wrapped in its time limit, like `gymnasium.make(id)`.

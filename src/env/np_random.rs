@@ -111,6 +111,42 @@ impl Pcg64 {
         low + (high - low) * self.random()
     }
 
+    /// `Generator.standard_normal()`: NumPy's 256-layer ziggurat over the same raw stream,
+    /// with NumPy's own tables, so the draws are bit-identical.
+    pub fn standard_normal(&mut self) -> f64 {
+        use super::ziggurat_tables::{FI, KI, WI, ZIGGURAT_NOR_INV_R, ZIGGURAT_NOR_R};
+        loop {
+            let mut r = self.next_u64();
+            let idx = (r & 0xff) as usize;
+            r >>= 8;
+            let sign = r & 1;
+            let rabs = (r >> 1) & 0x000f_ffff_ffff_ffff;
+            let mut x = rabs as f64 * WI[idx];
+            if sign == 1 {
+                x = -x;
+            }
+            if rabs < KI[idx] {
+                return x; // 99.3% of draws
+            }
+            if idx == 0 {
+                // The tail beyond r (1 − U avoids log(0), as NumPy does).
+                loop {
+                    let xx = -ZIGGURAT_NOR_INV_R * (-self.random()).ln_1p();
+                    let yy = -(-self.random()).ln_1p();
+                    if yy + yy > xx * xx {
+                        return if (rabs >> 8) & 1 == 1 {
+                            -(ZIGGURAT_NOR_R + xx)
+                        } else {
+                            ZIGGURAT_NOR_R + xx
+                        };
+                    }
+                }
+            } else if (FI[idx - 1] - FI[idx]) * self.random() + FI[idx] < (-0.5 * x * x).exp() {
+                return x;
+            }
+        }
+    }
+
     /// The raw state, for checkpoints.
     pub fn to_words(&self) -> [u64; 4] {
         [

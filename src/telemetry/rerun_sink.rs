@@ -94,6 +94,8 @@ pub struct RerunLogger {
     tracker: BiasTracker,
     opts: LogOptions,
     last_iteration: u64,
+    /// Whether the (static) shapes of the MuJoCo geoms were logged already.
+    shapes_logged: bool,
 }
 
 /// Colors of the series (RGB).
@@ -138,6 +140,7 @@ impl RerunLogger {
             tracker: BiasTracker::new(opts.episode_cap),
             opts,
             last_iteration: 0,
+            shapes_logged: false,
         };
         logger.send_blueprint();
         logger.style();
@@ -151,6 +154,7 @@ impl RerunLogger {
             tracker: BiasTracker::new(opts.episode_cap),
             opts,
             last_iteration: 0,
+            shapes_logged: false,
         };
         l.send_blueprint();
         l.style();
@@ -347,8 +351,89 @@ impl RerunLogger {
         self.rec.reset_time();
     }
 
-    fn log_frame(&self, s: &RenderState) {
+    /// MuJoCo bodies: each geom's shape once (static, in its local frame), then one
+    /// `Transform3D` per geom and frame under `/rollout/bodies/<geom>`.
+    fn log_bodies(&mut self, geoms: &[crate::env::GeomPose]) {
+        use crate::env::GeomKind;
+        let path = |g: &crate::env::GeomPose, i: usize| {
+            let name: String = g
+                .name
+                .chars()
+                .map(|c| {
+                    if c.is_ascii_alphanumeric() || c == '_' {
+                        c
+                    } else {
+                        '_'
+                    }
+                })
+                .collect();
+            format!("/rollout/bodies/{i:02}_{name}")
+        };
+        if !self.shapes_logged {
+            self.shapes_logged = true;
+            for (i, g) in geoms.iter().enumerate() {
+                let c = g.rgba.map(|x| (x.clamp(0.0, 1.0) * 255.0) as u8);
+                let color = [c[0], c[1], c[2], c[3]];
+                let [a, b, h] = g.size.map(|x| x as f32);
+                let p = path(g, i);
+                let _ = match g.kind {
+                    GeomKind::Capsule => self.rec.log_static(
+                        p,
+                        &rerun::Capsules3D::from_lengths_and_radii([2.0 * b], [a])
+                            .with_translations([[0.0, 0.0, -b]])
+                            .with_colors([color]),
+                    ),
+                    GeomKind::Cylinder => self.rec.log_static(
+                        p,
+                        &rerun::Cylinders3D::from_lengths_and_radii([2.0 * b], [a])
+                            .with_colors([color]),
+                    ),
+                    GeomKind::Sphere => self.rec.log_static(
+                        p,
+                        &rerun::Ellipsoids3D::from_radii([a])
+                            .with_fill_mode(rerun::FillMode::Solid)
+                            .with_colors([color]),
+                    ),
+                    GeomKind::Ellipsoid => self.rec.log_static(
+                        p,
+                        &rerun::Ellipsoids3D::from_half_sizes([[a, b, h]])
+                            .with_fill_mode(rerun::FillMode::Solid)
+                            .with_colors([color]),
+                    ),
+                    GeomKind::Box => self.rec.log_static(
+                        p,
+                        &rerun::Boxes3D::from_half_sizes([[a, b, h]])
+                            .with_fill_mode(rerun::FillMode::Solid)
+                            .with_colors([color]),
+                    ),
+                    GeomKind::Plane => {
+                        // size 0 means an infinite plane in MuJoCo: draw 10 m.
+                        let half = |x: f32| if x > 0.0 { x } else { 10.0 };
+                        self.rec.log_static(
+                            p,
+                            &rerun::Boxes3D::from_half_sizes([[half(a), half(b), 0.001]])
+                                .with_colors([[90u8, 110, 130, 255]]),
+                        )
+                    }
+                    GeomKind::Other => Ok(()),
+                };
+            }
+        }
+        for (i, g) in geoms.iter().enumerate() {
+            let [w, x, y, z] = g.quat.map(|v| v as f32);
+            let _ = self.rec.log(
+                path(g, i),
+                &rerun::Transform3D::from_translation_rotation(
+                    g.pos.map(|v| v as f32),
+                    rerun::Quaternion::from_xyzw([x, y, z, w]),
+                ),
+            );
+        }
+    }
+
+    fn log_frame(&mut self, s: &RenderState) {
         match *s {
+            RenderState::Bodies(ref geoms) => self.log_bodies(geoms),
             RenderState::CartPole { x, theta, x_limit } => {
                 let (cx, cy) = (x as f32, 0.0f32);
                 let pole = [

@@ -67,7 +67,31 @@ def classic():
          "episodes": episodes}))
 
 
+def mujoco():
+    """Hopper/Walker2d/HalfCheetah/Ant-v5: seeded resets (uniform and standard-normal noise),
+    random actions (some beyond the ±1 control range, which MuJoCo clamps), episodes up to
+    `steps` long, plus NumPy's standard_normal stream for the ziggurat port."""
+    import mujoco as mj
+    rng = np.random.default_rng(99)
+    spec = {"Hopper-v5": (3, 150), "Walker2d-v5": (3, 150), "HalfCheetah-v5": (2, 120),
+            "Ant-v5": (2, 60)}
+    episodes = {}
+    for env_id, (n, steps) in spec.items():
+        dim = gym.make(env_id).action_space.shape
+        episodes[env_id] = [
+            record(env_id, 10 * k + 1,
+                   lambda o: rng.uniform(-1.2, 1.2, size=dim).astype(np.float32), steps)
+            for k in range(n)
+        ]
+    normals = {str(s): np.random.default_rng(s).standard_normal(2000).tolist() for s in (0, 7)}
+    (OUT / "mujoco.json").write_text(json.dumps(
+        {"gymnasium": gym.__version__, "mujoco": mj.__version__, "numpy": np.__version__,
+         "standard_normal2000": normals, "episodes": episodes}))
+
+
 if __name__ == "__main__":
-    which = sys.argv[1:] or ["classic"]
+    which = sys.argv[1:] or ["classic", "mujoco"]
     if "classic" in which:
         classic()
+    if "mujoco" in which:
+        mujoco()
