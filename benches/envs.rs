@@ -1,6 +1,8 @@
 //! `cargo bench --bench envs`: environment steps per second, single-threaded for each env,
 //! and vectorized (N = 8, 32) sequentially vs on the thread pool, measured in the same run.
-//! (MuJoCo envs, with the raw `mj_step` rate next to them, come with the `mujoco` feature.)
+//! With the `mujoco` feature the MuJoCo tasks join, and a second table puts each one's
+//! single-thread rate next to bare `mj_step` × frame_skip on the same model (the target is
+//! ≥ 0.95×: the port adds only `mj_rnePostConstraint`, the observation and the reward).
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use pgae::env::{self, Action, Parallelism, Space, VecEnv};
@@ -87,14 +89,19 @@ fn bench(c: &mut Criterion) {
         "env", "single", "N=8 seq", "N=8 pool", "ratio", "N=32 seq", "N=32 pool", "ratio"
     );
     for id in &ids {
-        let s = single_steps_per_s(id, 200_000);
+        let steps = if env::registry().iter().any(|e| e.id == *id && e.native_only) {
+            40_000
+        } else {
+            200_000
+        };
+        let s = single_steps_per_s(id, steps);
         let (a8, b8) = (
-            vec_steps_per_s(id, 8, Parallelism::Sequential, 200_000),
-            vec_steps_per_s(id, 8, Parallelism::Threads, 200_000),
+            vec_steps_per_s(id, 8, Parallelism::Sequential, steps),
+            vec_steps_per_s(id, 8, Parallelism::Threads, steps),
         );
         let (a32, b32) = (
-            vec_steps_per_s(id, 32, Parallelism::Sequential, 200_000),
-            vec_steps_per_s(id, 32, Parallelism::Threads, 200_000),
+            vec_steps_per_s(id, 32, Parallelism::Sequential, steps),
+            vec_steps_per_s(id, 32, Parallelism::Threads, steps),
         );
         println!(
             "{id:<26} {s:>12.0} {a8:>12.0} {b8:>12.0} {:>6.2}x {a32:>12.0} {b32:>12.0} {:>6.2}x",
@@ -104,5 +111,67 @@ fn bench(c: &mut Criterion) {
     }
 }
 
-criterion_group!(benches, bench);
+/// Env steps/s through the port vs bare `mj_step` × frame_skip on the same data, alternating
+/// rounds so that both see the same machine state.
+#[cfg(feature = "mujoco")]
+fn mujoco_vs_raw() {
+    use pgae::env::Env;
+    use pgae::env::mujoco::{MujocoEnv, Task};
+    println!("\nMuJoCo: env step vs bare mj_step x frame_skip (one thread, 5 alternating rounds)");
+    println!(
+        "{:<16} {:>12} {:>12} {:>8}",
+        "env", "env steps/s", "raw steps/s", "ratio"
+    );
+    for task in Task::ALL {
+        let mut e = MujocoEnv::new(task).unwrap();
+        let mut obs = vec![0.0; e.spec().observation_space.flat_dim()];
+        let space = e.spec().action_space.clone();
+        let acts: Vec<Vec<f32>> = (0..64).map(|t| action_for(&space, t)).collect();
+        let (mut env_t, mut raw_t, n) = (0.0, 0.0, 4_000);
+        for _ in 0..5 {
+            e.reset(Some(0), &mut obs).unwrap();
+            let mut resets = vec![false; n];
+            let t0 = Instant::now();
+            for t in 0..n {
+                if e.step(Action::Continuous(&acts[t % 64]), &mut obs)
+                    .unwrap()
+                    .terminated
+                {
+                    resets[t] = true;
+                    e.reset(None, &mut obs).unwrap();
+                }
+            }
+            env_t += t0.elapsed().as_secs_f64();
+            e.reset(Some(0), &mut obs).unwrap();
+            let skip = task.frame_skip();
+            let t0 = Instant::now();
+            for t in 0..n {
+                let d = e.data_mut();
+                for (c, a) in d.ctrl_mut().iter_mut().zip(&acts[t % 64]) {
+                    *c = *a as f64;
+                }
+                for _ in 0..skip {
+                    d.step();
+                }
+                // The same episodes: restart where the env loop did.
+                if resets[t] {
+                    e.reset(None, &mut obs).unwrap();
+                }
+            }
+            raw_t += t0.elapsed().as_secs_f64();
+        }
+        let (a, b) = (5.0 * n as f64 / env_t, 5.0 * n as f64 / raw_t);
+        println!("{:<16} {a:>12.0} {b:>12.0} {:>7.2}x", task.id(), a / b);
+    }
+}
+
+#[cfg(not(feature = "mujoco"))]
+fn mujoco_vs_raw() {}
+
+fn bench_all(c: &mut Criterion) {
+    bench(c);
+    mujoco_vs_raw();
+}
+
+criterion_group!(benches, bench_all);
 criterion_main!(benches);

@@ -8,6 +8,8 @@
 // Numeric code here indexes the way the equations do.
 #![allow(clippy::needless_range_loop)]
 
+#[cfg(feature = "app")]
+pub mod app;
 pub mod env;
 pub mod gae;
 pub mod ppo;

@@ -10,8 +10,9 @@ use std::process::ExitCode;
 #[derive(Debug, Parser)]
 #[command(name = "pgae", version, about, long_about = None)]
 pub struct Cli {
+    /// Without a sub-command: open the notebook app (as `pgae app`).
     #[command(subcommand)]
-    pub command: Command,
+    pub command: Option<Command>,
 }
 
 #[derive(Debug, Subcommand)]
@@ -27,6 +28,8 @@ pub enum Command {
     Eval(train_cmd::EvalArgs),
     /// Train briefly and report steps/s split into env, inference, GAE and update time.
     Bench(Box<train_cmd::BenchArgs>),
+    /// Open the notebook app: live T and ε, advantages vs full GAE, bias by position.
+    App,
 }
 
 /// An error that maps to a specific exit code (2: bad input).
@@ -44,11 +47,12 @@ pub fn main() -> ExitCode {
         .init();
     let cli = Cli::parse();
     let result = match cli.command {
-        Command::Gae(args) => gae_cmd::run(args),
-        Command::Envs => envs(),
-        Command::Train(args) => train_cmd::run(*args),
-        Command::Eval(args) => train_cmd::eval(args),
-        Command::Bench(args) => train_cmd::bench(*args),
+        Some(Command::Gae(args)) => gae_cmd::run(args),
+        Some(Command::Envs) => envs(),
+        Some(Command::Train(args)) => train_cmd::run(*args),
+        Some(Command::Eval(args)) => train_cmd::eval(args),
+        Some(Command::Bench(args)) => train_cmd::bench(*args),
+        Some(Command::App) | None => app(),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -63,6 +67,19 @@ pub fn main() -> ExitCode {
             }
         }
     }
+}
+
+#[cfg(feature = "app")]
+fn app() -> anyhow::Result<()> {
+    pgae::app::run_native().map_err(anyhow::Error::msg)
+}
+
+#[cfg(not(feature = "app"))]
+fn app() -> anyhow::Result<()> {
+    Err(InputError(
+        "this build has no app (built without the `app` feature); see `pgae --help`".into(),
+    )
+    .into())
 }
 
 fn envs() -> anyhow::Result<()> {

@@ -1,0 +1,79 @@
+//! Cell 4: mean B_t by position in the window, with the theory (γλ)^{T−t}·B_T.
+
+use super::{Cell, CellCtx};
+use egui_plot::{Legend, Line, Plot, PlotPoints, Points};
+
+pub struct BiasCell;
+
+const TEXT: &str = "For every step whose episode has ended, B_t = Â^D_t − Â^T_t, averaged by its position t in the window over the last 10 rollouts. Eq. 19 of the paper says B_t = (γλ)^{T−t} B_T: the bias decays geometrically away from the window's end. The theory curve scales that decay to the measured bias at the last position; the fitted decay rate is compared with γλ. With ε < T only the early, nearly unbiased positions are trained on.";
+
+impl Cell for BiasCell {
+    fn id(&self) -> &'static str {
+        "bias"
+    }
+    fn title(&self) -> &'static str {
+        "4 · Bias by position in the window"
+    }
+    fn explanation(&self) -> &'static str {
+        TEXT
+    }
+
+    fn ui(&mut self, ui: &mut egui::Ui, cx: &mut CellCtx) {
+        ui.checkbox(&mut cx.settings.log_scale, "log scale (log₁₀ |B_t|)");
+        let Some(b) = &cx.live.bias else {
+            ui.label("waiting for episodes to end (B_t needs the complete episode)…");
+            return;
+        };
+        let log = cx.settings.log_scale;
+        let tf = |v: f64| {
+            if log { v.abs().max(1e-12).log10() } else { v }
+        };
+        let series = |v: &[Option<f64>], abs: bool| -> Vec<[f64; 2]> {
+            v.iter()
+                .enumerate()
+                .filter_map(|(t, x)| x.map(|x| [t as f64, tf(if abs { x.abs() } else { x })]))
+                .collect()
+        };
+        let measured = if log {
+            series(&b.mean_abs_by_position, true)
+        } else {
+            series(&b.mean_by_position, false)
+        };
+        let theory = series(&b.theory_by_position, log);
+        ui.label(format!(
+            "{} samples · mean |B_t| = {:.4} · mean B_t = {:.4} · fitted decay {} vs γλ = {:.4}",
+            b.count,
+            b.mean_abs_bias,
+            b.mean_bias,
+            b.fitted_decay
+                .map(|d| format!("{d:.4}"))
+                .unwrap_or_else(|| "–".into()),
+            b.gamma_lambda
+        ));
+        if let Some(m) = &cx.live.last_metrics {
+            let total = (m.used_samples + m.carried_samples).max(1);
+            ui.label(format!(
+                "share of samples used by the last update: {:.0}%",
+                100.0 * m.used_samples as f64 / total as f64
+            ));
+        }
+        Plot::new("bias_plot")
+            .height(220.0)
+            .legend(Legend::default())
+            .allow_scroll(false)
+            .show(ui, |p| {
+                p.points(
+                    Points::new(
+                        if log {
+                            "mean |B_t| (log₁₀)"
+                        } else {
+                            "mean B_t"
+                        },
+                        PlotPoints::from(measured),
+                    )
+                    .radius(2.0),
+                );
+                p.line(Line::new("theory (γλ)^{T−t}·B_T", PlotPoints::from(theory)));
+            });
+    }
+}

@@ -1,0 +1,50 @@
+//! The notebook's cells: one concept per file, each a [`Cell`].
+
+mod advantages;
+mod bias;
+mod controls;
+mod learning;
+mod problem;
+mod rollout;
+
+pub use advantages::AdvantagesCell;
+pub use bias::BiasCell;
+pub use controls::{ControlsCell, EPS_LABEL, T_LABEL};
+pub use learning::LearningCell;
+pub use problem::ProblemCell;
+pub use rollout::RolloutCell;
+
+use super::live::LiveState;
+use super::runner::Runner;
+use super::settings::Settings;
+
+/// What a cell may read and change while it draws.
+pub struct CellCtx<'a> {
+    pub live: &'a LiveState,
+    pub runner: &'a mut Runner,
+    pub settings: &'a mut Settings,
+    pub md: &'a mut egui_commonmark::CommonMarkCache,
+    /// Requests from cells to the app (open Rerun, record, restart).
+    pub requests: &'a mut Vec<super::Request>,
+}
+
+/// One cell of the notebook: a title, a short explanation (Markdown) and its widgets.
+pub trait Cell {
+    /// Stable id (persisted open/closed state).
+    fn id(&self) -> &'static str;
+    fn title(&self) -> &'static str;
+    fn explanation(&self) -> &'static str;
+    fn ui(&mut self, ui: &mut egui::Ui, cx: &mut CellCtx);
+}
+
+/// The cells in notebook order.
+pub fn all() -> Vec<Box<dyn Cell>> {
+    vec![
+        Box::new(ProblemCell::default()),
+        Box::new(ControlsCell::default()),
+        Box::new(AdvantagesCell),
+        Box::new(BiasCell),
+        Box::new(LearningCell),
+        Box::new(RolloutCell),
+    ]
+}

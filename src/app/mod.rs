@@ -1,0 +1,389 @@
+//! The notebook app (`pgae app`): an eframe window with a column of cells (see [`cells`]),
+//! a trainer running beside it ([`runner`]), and what it reported folded into [`live`].
+//!
+//! The UI thread never waits on the trainer: commands and events go through bounded queues,
+//! plots keep bounded histories. The same code runs in the browser (`web/`), where the
+//! trainer is stepped inside the frame loop with a time budget per frame.
+
+pub mod cells;
+pub mod live;
+pub mod runner;
+pub mod settings;
+
+use cells::{Cell, CellCtx};
+use live::LiveState;
+use runner::Runner;
+use settings::Settings;
+use std::collections::VecDeque;
+use web_time::Instant;
+
+/// What a cell asks the app to do (outside its own widgets).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Request {
+    /// Start a new run with the current settings.
+    Restart,
+    /// Stream the run to a Rerun viewer (spawned if none is listening).
+    OpenRerun,
+    /// Start or stop recording the run into an .rrd file.
+    ToggleRecord,
+}
+
+/// Frame-time statistics over the last 120 frames.
+#[derive(Debug, Default)]
+pub struct FrameStats {
+    ui_ms: VecDeque<f64>,
+    starts: VecDeque<Instant>,
+}
+
+impl FrameStats {
+    fn push(&mut self, start: Instant, ui_ms: f64) {
+        self.ui_ms.push_back(ui_ms);
+        self.starts.push_back(start);
+        while self.ui_ms.len() > 120 {
+            self.ui_ms.pop_front();
+            self.starts.pop_front();
+        }
+    }
+    /// Mean CPU time of the app's `ui` per frame, in ms.
+    pub fn mean_ui_ms(&self) -> f64 {
+        if self.ui_ms.is_empty() {
+            0.0
+        } else {
+            self.ui_ms.iter().sum::<f64>() / self.ui_ms.len() as f64
+        }
+    }
+    /// Frames per second over the window.
+    pub fn fps(&self) -> f64 {
+        match (self.starts.front(), self.starts.back()) {
+            (Some(a), Some(b)) if self.starts.len() > 1 => {
+                (self.starts.len() - 1) as f64 / (*b - *a).as_secs_f64().max(1e-9)
+            }
+            _ => 0.0,
+        }
+    }
+}
+
+pub struct PgaeApp {
+    pub settings: Settings,
+    pub runner: Runner,
+    pub live: LiveState,
+    cells: Vec<Box<dyn Cell>>,
+    md: egui_commonmark::CommonMarkCache,
+    pub frames: FrameStats,
+    /// Messages for the status line (Rerun, recording).
+    pub notice: Option<String>,
+    #[cfg(not(target_arch = "wasm32"))]
+    screenshot: Option<Screenshot>,
+    #[cfg(all(feature = "rerun", not(target_arch = "wasm32")))]
+    viewer: Option<crate::telemetry::rerun_sink::RerunLogger>,
+    #[cfg(all(feature = "rerun", not(target_arch = "wasm32")))]
+    recorder: Option<(
+        crate::telemetry::rerun_sink::RerunLogger,
+        std::path::PathBuf,
+    )>,
+    /// Per-frame training budget in the browser.
+    pub frame_budget: std::time::Duration,
+}
+
+const SETTINGS_KEY: &str = "pgae-settings";
+
+impl PgaeApp {
+    /// The app with `settings`, training at once.
+    pub fn new(settings: Settings) -> Self {
+        let runner = Runner::start(settings.run_config());
+        Self {
+            settings,
+            runner,
+            live: LiveState::new(),
+            cells: cells::all(),
+            md: Default::default(),
+            frames: FrameStats::default(),
+            notice: None,
+            #[cfg(not(target_arch = "wasm32"))]
+            screenshot: Screenshot::from_env(),
+            #[cfg(all(feature = "rerun", not(target_arch = "wasm32")))]
+            viewer: None,
+            #[cfg(all(feature = "rerun", not(target_arch = "wasm32")))]
+            recorder: None,
+            frame_budget: std::time::Duration::from_millis(8),
+        }
+    }
+
+    /// The app with its trainer paused before the first rollout (for pictures and tests).
+    pub fn new_paused(settings: Settings) -> Self {
+        let app = Self::new(settings);
+        app.runner.send(crate::trainer::Command::Pause);
+        app
+    }
+
+    /// Restores the last settings from eframe's storage (or the URL hash on the web).
+    pub fn from_creation_context(cc: &eframe::CreationContext<'_>, hash: Option<&str>) -> Self {
+        let stored: Option<Settings> = cc.storage.and_then(|s| eframe::get_value(s, SETTINGS_KEY));
+        let settings = hash
+            .and_then(Settings::from_hash)
+            .or(stored)
+            .filter(|s| crate::env::registry().iter().any(|e| e.id == s.env_id))
+            .unwrap_or_default();
+        Self::new(settings)
+    }
+
+    fn restart(&mut self) {
+        self.runner.restart(self.settings.run_config());
+        self.live = LiveState::new();
+    }
+
+    fn handle(&mut self, r: Request) {
+        match r {
+            Request::Restart => self.restart(),
+            #[cfg(all(feature = "rerun", not(target_arch = "wasm32")))]
+            Request::OpenRerun => {
+                use crate::telemetry::rerun_sink::{LogOptions, RerunLogger, RerunTarget};
+                match RerunLogger::new(
+                    &RerunTarget::Spawn,
+                    &self.settings.env_id,
+                    LogOptions::default(),
+                ) {
+                    Ok(l) => {
+                        self.viewer = Some(l);
+                        self.notice = Some("streaming to the Rerun viewer".into());
+                    }
+                    Err(e) => self.notice = Some(e),
+                }
+            }
+            #[cfg(all(feature = "rerun", not(target_arch = "wasm32")))]
+            Request::ToggleRecord => {
+                use crate::telemetry::rerun_sink::{LogOptions, RerunLogger, RerunTarget};
+                if let Some((l, path)) = self.recorder.take() {
+                    l.flush();
+                    self.notice = Some(format!("recording saved to {}", path.display()));
+                } else {
+                    let secs = web_time::SystemTime::now()
+                        .duration_since(web_time::UNIX_EPOCH)
+                        .map(|d| d.as_secs())
+                        .unwrap_or(0);
+                    let path = std::path::PathBuf::from("runs")
+                        .join(format!("app-{}-{secs}.rrd", self.settings.env_id));
+                    let _ = std::fs::create_dir_all("runs");
+                    match RerunLogger::new(
+                        &RerunTarget::Save(path.clone()),
+                        &self.settings.env_id,
+                        LogOptions::default(),
+                    ) {
+                        Ok(l) => {
+                            self.notice = Some(format!("recording to {}", path.display()));
+                            self.recorder = Some((l, path));
+                        }
+                        Err(e) => self.notice = Some(e),
+                    }
+                }
+            }
+            #[allow(unreachable_patterns)]
+            _ => {
+                self.notice =
+                    Some("Rerun streaming needs the desktop build with the `rerun` feature".into())
+            }
+        }
+    }
+
+    /// Takes the trainer's events (and feeds the Rerun sinks).
+    pub fn poll(&mut self) {
+        self.runner.frame_step(self.frame_budget);
+        let events = self.runner.poll();
+        #[cfg(all(feature = "rerun", not(target_arch = "wasm32")))]
+        for e in &events {
+            if let Some(v) = &mut self.viewer {
+                v.log(e);
+            }
+            if let Some((r, _)) = &mut self.recorder {
+                r.log(e);
+            }
+        }
+        self.live.apply(events);
+    }
+
+    /// The whole notebook (the eframe app calls this each frame; the UI tests too).
+    pub fn ui(&mut self, ui: &mut egui::Ui) {
+        let start = Instant::now();
+        self.poll();
+        egui::Panel::top("status").show(ui, |ui| self.status_bar(ui));
+        egui::CentralPanel::default().show(ui, |ui| {
+            egui::ScrollArea::vertical().show(ui, |ui| {
+                ui.set_max_width(900.0);
+                self.error_cell(ui);
+                let mut requests = Vec::new();
+                for cell in self.cells.iter_mut() {
+                    egui::CollapsingHeader::new(egui::RichText::new(cell.title()).heading())
+                        .id_salt(cell.id())
+                        .default_open(true)
+                        .show(ui, |ui| {
+                            egui_commonmark::CommonMarkViewer::new().show(
+                                ui,
+                                &mut self.md,
+                                cell.explanation(),
+                            );
+                            let mut cx = CellCtx {
+                                live: &self.live,
+                                runner: &mut self.runner,
+                                settings: &mut self.settings,
+                                md: &mut self.md,
+                                requests: &mut requests,
+                            };
+                            cell.ui(ui, &mut cx);
+                        });
+                    ui.add_space(6.0);
+                }
+                for r in requests {
+                    self.handle(r);
+                }
+            });
+        });
+        self.frames
+            .push(start, start.elapsed().as_secs_f64() * 1000.0);
+        #[cfg(not(target_arch = "wasm32"))]
+        if let Some(s) = &mut self.screenshot
+            && s.poll(ui.ctx())
+        {
+            self.screenshot = None;
+        }
+        ui.ctx().request_repaint();
+    }
+
+    fn status_bar(&mut self, ui: &mut egui::Ui) {
+        ui.horizontal_wrapped(|ui| {
+            ui.strong("pgae");
+            ui.label(format!(
+                "{} · step {} · {} episodes · mean return {}",
+                self.settings.env_id,
+                self.live.global_step,
+                self.live.episodes,
+                self.live
+                    .mean_return_last20()
+                    .map(|r| format!("{r:.1}"))
+                    .unwrap_or_else(|| "–".into())
+            ));
+            if let Some(m) = &self.live.last_metrics {
+                ui.label(format!("{:.0} steps/s", m.sps));
+            }
+            ui.label(format!(
+                "UI {:.1} ms/frame · {:.0} fps",
+                self.frames.mean_ui_ms(),
+                self.frames.fps()
+            ));
+            #[cfg(all(feature = "rerun", not(target_arch = "wasm32")))]
+            if self.recorder.is_some() {
+                ui.colored_label(egui::Color32::RED, "● recording");
+            }
+            if let Some(n) = &self.notice {
+                ui.small(n);
+            }
+        });
+    }
+
+    /// Shown when the trainer stopped with an error or panicked: the message and a restart.
+    fn error_cell(&mut self, ui: &mut egui::Ui) {
+        let msg = self.runner.error().or_else(|| self.live.failed.clone());
+        if let Some(msg) = msg {
+            egui::Frame::group(ui.style())
+                .fill(ui.visuals().faint_bg_color)
+                .show(ui, |ui| {
+                    ui.colored_label(
+                        ui.visuals().error_fg_color,
+                        egui::RichText::new("Training stopped").heading(),
+                    );
+                    ui.label(&msg);
+                    if ui.button("Restart training").clicked() {
+                        self.restart();
+                    }
+                });
+        }
+    }
+}
+
+impl eframe::App for PgaeApp {
+    fn ui(&mut self, ui: &mut egui::Ui, _frame: &mut eframe::Frame) {
+        PgaeApp::ui(self, ui);
+    }
+
+    fn save(&mut self, storage: &mut dyn eframe::Storage) {
+        eframe::set_value(storage, SETTINGS_KEY, &self.settings);
+    }
+}
+
+/// `PGAE_SCREENSHOT=app.png PGAE_SCREENSHOT_AFTER=20 pgae app`: after that many seconds the
+/// app captures its own window (`ViewportCommand::Screenshot`, which works under Xvfb where
+/// grabbing the X display may not), writes the PNG and closes (scripts/screenshot.sh).
+#[cfg(not(target_arch = "wasm32"))]
+struct Screenshot {
+    path: std::path::PathBuf,
+    at: Instant,
+    requested: bool,
+}
+
+#[cfg(not(target_arch = "wasm32"))]
+impl Screenshot {
+    fn from_env() -> Option<Self> {
+        let path = std::env::var_os("PGAE_SCREENSHOT")?;
+        let after: f64 = std::env::var("PGAE_SCREENSHOT_AFTER")
+            .ok()
+            .and_then(|s| s.parse().ok())
+            .unwrap_or(10.0);
+        Some(Self {
+            path: path.into(),
+            at: Instant::now() + std::time::Duration::from_secs_f64(after),
+            requested: false,
+        })
+    }
+
+    /// Returns true when done (written or failed).
+    fn poll(&mut self, ctx: &egui::Context) -> bool {
+        if !self.requested {
+            if Instant::now() >= self.at {
+                ctx.send_viewport_cmd(egui::ViewportCommand::Screenshot(Default::default()));
+                self.requested = true;
+            }
+            return false;
+        }
+        let image = ctx.input(|i| {
+            i.raw.events.iter().find_map(|e| match e {
+                egui::Event::Screenshot { image, .. } => Some(image.clone()),
+                _ => None,
+            })
+        });
+        let Some(image) = image else { return false };
+        let [w, h] = image.size;
+        let bytes: Vec<u8> = image.pixels.iter().flat_map(|c| c.to_array()).collect();
+        match image::save_buffer(
+            &self.path,
+            &bytes,
+            w as u32,
+            h as u32,
+            image::ColorType::Rgba8,
+        ) {
+            Ok(()) => eprintln!("screenshot written to {}", self.path.display()),
+            Err(e) => eprintln!("cannot write {}: {e}", self.path.display()),
+        }
+        ctx.send_viewport_cmd(egui::ViewportCommand::Close);
+        true
+    }
+}
+
+/// Opens the notebook window.
+#[cfg(not(target_arch = "wasm32"))]
+pub fn run_native() -> Result<(), String> {
+    let options = eframe::NativeOptions {
+        viewport: egui::ViewportBuilder::default()
+            .with_title("pgae: partial GAE lab")
+            .with_inner_size([1000.0, 900.0]),
+        ..Default::default()
+    };
+    eframe::run_native(
+        "pgae",
+        options,
+        Box::new(|cc| Ok(Box::new(PgaeApp::from_creation_context(cc, None)))),
+    )
+    .map_err(|e| {
+        format!(
+            "cannot open the app window ({e}); on a machine without a display use `pgae train` (headless), or run under Xvfb"
+        )
+    })
+}
