@@ -1,16 +1,22 @@
 #!/usr/bin/env bash
-# The test command of the README: sets up what the tests need on a fresh machine (MuJoCo
-# 3.17.0 into vendor/mujoco), then runs every test target with every feature (unit,
-# integration, doc, and each bench once as a smoke test) and the headless CI example end to
-# end, and closes with one line: "summary: N passed, M failed".
+# The test command of the README: sets up what the tests need on a fresh machine (Debian's
+# Mesa, Xvfb and chromium; MuJoCo 3.17.0 into vendor/mujoco), then runs every test target
+# with every feature (unit, integration, UI, doc, and each bench once as a smoke test), the
+# headless CI example end to end, and the browser build in headless chromium, and closes with
+# one line: "summary: N passed, M failed".
 set -euo pipefail
 cd "$(dirname "$0")/.."
+bash scripts/setup-test-deps.sh
 bash scripts/fetch-mujoco.sh
+export XDG_RUNTIME_DIR="${XDG_RUNTIME_DIR:-$(mktemp -d)}"
 features="${PGAE_TEST_FEATURES:-mujoco}"
 log=$(mktemp)
 trap 'rm -f "$log"' EXIT
 cargo test --release --features "$features" --all-targets "$@" 2>&1 | tee -a "$log"
 cargo test --release --features "$features" --doc 2>&1 | tee -a "$log"
 cargo run --release --features "$features" --example headless_ci -- "${TMPDIR:-/tmp}/pgae_headless_ci.rrd"
+web=0
+if bash scripts/test-web.sh 2>&1 | tee -a "$log"; then web=1; fi
+echo "test result: web. $web passed; $((1 - web)) failed" >>"$log"
 awk '/^test result:/ { for (i = 1; i <= NF; i++) { if ($(i+1) ~ /^passed/) p += $i; if ($(i+1) ~ /^failed/) f += $i } }
-     END { printf "summary: %d passed, %d failed\n", p, f }' "$log"
+     END { printf "summary: %d passed, %d failed\n", p, f; exit (f > 0) }' "$log"

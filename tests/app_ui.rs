@@ -107,8 +107,10 @@ fn a_refused_command_shows_the_reason() {
 #[test]
 fn a_failing_trainer_shows_an_error_cell_with_restart() {
     // A NaN reward stops training with an error naming the env; the app must show it.
-    let mut s = Settings::default();
-    s.learning_rate = f32::NAN;
+    let s = Settings {
+        learning_rate: f32::NAN,
+        ..Default::default()
+    };
     let mut h = harness(PgaeApp::new(s));
     wait_until(&mut h, "the error", |a| {
         a.runner.error().is_some() || a.live.failed.is_some()

@@ -9,6 +9,8 @@ pub mod cells;
 pub mod live;
 pub mod runner;
 pub mod settings;
+#[cfg(target_arch = "wasm32")]
+mod web;
 
 use cells::{Cell, CellCtx};
 use live::LiveState;
@@ -187,6 +189,15 @@ impl PgaeApp {
 
     /// Takes the trainer's events (and feeds the Rerun sinks).
     pub fn poll(&mut self) {
+        // In the browser training shares the frame: about half of the frame interval (so a
+        // slow, software-rendered page still trains), at least 8 ms, at most 30 ms.
+        #[cfg(target_arch = "wasm32")]
+        {
+            let fps = self.frames.fps();
+            let interval_ms = if fps > 0.0 { 1000.0 / fps } else { 16.0 };
+            self.frame_budget =
+                std::time::Duration::from_secs_f64((0.5 * interval_ms).clamp(8.0, 30.0) / 1000.0);
+        }
         self.runner.frame_step(self.frame_budget);
         let events = self.runner.poll();
         #[cfg(all(feature = "rerun", not(target_arch = "wasm32")))]
@@ -196,6 +207,15 @@ impl PgaeApp {
             }
             if let Some((r, _)) = &mut self.recorder {
                 r.log(e);
+            }
+        }
+        #[cfg(target_arch = "wasm32")]
+        for e in &events {
+            if let crate::trainer::Event::Checkpoint { bytes: Some(b), .. } = e {
+                let name = format!("pgae-{}.pgae", self.settings.env_id);
+                if let Err(err) = web::download(b, &name, "application/octet-stream") {
+                    self.notice = Some(format!("download failed: {err}"));
+                }
             }
         }
         self.live.apply(events);
@@ -239,6 +259,18 @@ impl PgaeApp {
         });
         self.frames
             .push(start, start.elapsed().as_secs_f64() * 1000.0);
+        #[cfg(target_arch = "wasm32")]
+        {
+            web::set_title(&format!(
+                "pgae · step {} · return {}",
+                self.live.global_step,
+                self.live
+                    .mean_return_last20()
+                    .map(|r| format!("{r:.1}"))
+                    .unwrap_or_else(|| "-".into())
+            ));
+            web::set_hash(&self.settings.to_hash());
+        }
         #[cfg(not(target_arch = "wasm32"))]
         if let Some(s) = &mut self.screenshot
             && s.poll(ui.ctx())

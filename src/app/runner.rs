@@ -5,7 +5,9 @@
 //! budget per frame. A panic in the trainer thread is caught and kept as an error message
 //! (the notebook shows it with a restart button).
 
-use crate::trainer::{Command, CommandSender, Event, EventQueue, RunConfig, Status, Trainer};
+#[cfg(not(target_arch = "wasm32"))]
+use crate::trainer::Status;
+use crate::trainer::{Command, CommandSender, Event, EventQueue, RunConfig, Trainer};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 

@@ -1,0 +1,32 @@
+#!/usr/bin/env bash
+# Builds the browser version of the notebook into web/dist/ (index.html, pgae.js,
+# pgae_bg.wasm). Installs what it needs from the registries only: the wasm32 target through
+# rustup and wasm-bindgen-cli at exactly the version of the wasm-bindgen crate in Cargo.lock
+# (cached in ~/.cache/pgae/tools, outside the clone). No wasm-opt: Debian's (108) breaks the
+# output; set PGAE_WASM_OPT=1 to run npm's binaryen@132 instead.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+tools="${PGAE_TOOLS_DIR:-${HOME:-/tmp}/.cache/pgae/tools}"
+target_dir="${CARGO_TARGET_DIR:-target}"
+rustup target list --installed | grep -qx wasm32-unknown-unknown || rustup target add wasm32-unknown-unknown
+ver=$(awk '/^name = "wasm-bindgen"$/ { getline; gsub(/"/, "", $3); print $3 }' Cargo.lock)
+[ -n "$ver" ] || { echo "build-web.sh: no wasm-bindgen in Cargo.lock" >&2; exit 1; }
+if ! "$tools/bin/wasm-bindgen" --version 2>/dev/null | grep -q " $ver\$"; then
+  echo "installing wasm-bindgen-cli $ver into $tools (once; a few minutes)"
+  # --locked first; its lock file can name a yanked crate, then let cargo resolve afresh.
+  cargo install --locked --quiet wasm-bindgen-cli --version "$ver" --root "$tools" ||
+    cargo install --quiet wasm-bindgen-cli --version "$ver" --root "$tools"
+fi
+cargo build --profile web --target wasm32-unknown-unknown --bin pgae-web \
+  --no-default-features --features app
+rm -rf web/dist && mkdir -p web/dist
+"$tools/bin/wasm-bindgen" --target web --no-typescript --out-dir web/dist --out-name pgae \
+  "$target_dir/wasm32-unknown-unknown/web/pgae-web.wasm"
+if [ "${PGAE_WASM_OPT:-0}" = 1 ]; then
+  npx --yes binaryen@132 -- wasm-opt -O2 --enable-bulk-memory --enable-nontrapping-float-to-int \
+    web/dist/pgae_bg.wasm -o web/dist/pgae_bg.wasm
+fi
+cp web/index.html web/dist/
+raw=$(stat -c %s web/dist/pgae_bg.wasm)
+gz=$(gzip -9 -c web/dist/pgae_bg.wasm | wc -c)
+echo "web/dist: pgae_bg.wasm $((raw / 1024)) KiB, gzipped $((gz / 1024)) KiB"

@@ -1,0 +1,75 @@
+// Loads the page in headless Chromium (Debian's /usr/bin/chromium, WebGL2 via SwiftShader),
+// waits real seconds, and checks: the wasm loads, the canvas is not blank, training
+// progresses (the app writes the step count and mean return into the document title), the
+// URL hash holds the settings, and a hash in the link restores them.
+// Usage: node check.mjs http://127.0.0.1:8765/ [seconds] [screenshot.png]
+import { chromium } from "playwright-core";
+
+const url = process.argv[2] ?? "http://127.0.0.1:8765/";
+const seconds = Number(process.argv[3] ?? 20);
+const shot = process.argv[4];
+const fail = (msg) => { console.error("web check FAILED: " + msg); process.exit(1); };
+
+const browser = await chromium.launch({
+  executablePath: process.env.CHROMIUM ?? "/usr/bin/chromium",
+  args: ["--no-sandbox", "--disable-gpu", "--disable-background-networking",
+         "--disable-component-update", "--disable-quic", "--no-first-run", "--disable-sync",
+         "--use-angle=swiftshader", "--enable-unsafe-swiftshader"],
+});
+try {
+  const page = await browser.newPage({ viewport: { width: 1100, height: 900 } });
+  const errors = [];
+  page.on("pageerror", (e) => errors.push(String(e)));
+  page.on("console", (m) => { if (m.type() === "error") errors.push(m.text()); });
+
+  const t0 = Date.now();
+  await page.goto(url, { waitUntil: "load" });
+  await page.waitForFunction(() => document.title.startsWith("pgae · step"), null, { timeout: 30000 })
+    .catch(() => fail("the app did not start within 30 s; errors: " + errors.join(" | ")));
+  const loadMs = Date.now() - t0;
+  console.log(`app running ${loadMs} ms after navigation`);
+
+  const step = (t) => Number((/step (\d+)/.exec(t) ?? [0, 0])[1]);
+  const first = step(await page.title());
+  await page.waitForTimeout(seconds * 1000);
+  const title = await page.title();
+  const later = step(title);
+  console.log(`after ${seconds} s: "${title}" (${((later - first) / seconds).toFixed(0)} steps/s in the page)`);
+  if (!(later > first)) fail(`training did not progress (${first} -> ${later})`);
+
+  // Non-blank canvas: sample the rendered pixels through a screenshot of the canvas.
+  const png = await page.locator("#pgae_canvas").screenshot(shot ? { path: shot } : {});
+  const distinct = await page.evaluate(async (b64) => {
+    const img = new Image();
+    img.src = "data:image/png;base64," + b64;
+    await img.decode();
+    const c = new OffscreenCanvas(img.width, img.height);
+    const ctx = c.getContext("2d");
+    ctx.drawImage(img, 0, 0);
+    const d = ctx.getImageData(0, 0, img.width, img.height).data;
+    const seen = new Set();
+    for (let i = 0; i < d.length; i += 4 * 97) seen.add((d[i] << 16) | (d[i + 1] << 8) | d[i + 2]);
+    return seen.size;
+  }, png.toString("base64"));
+  console.log(`canvas: ${distinct} distinct colours sampled`);
+  if (distinct < 8) fail("the canvas looks blank");
+
+  const hash = await page.evaluate(() => location.hash);
+  console.log(`URL hash: ${hash}`);
+  if (!hash.includes("env=CartPole-v1") || !hash.includes("T=")) fail("settings are not in the URL hash");
+
+  // A shared link restores its settings.
+  const page2 = await browser.newPage();
+  await page2.goto(url.replace(/#.*$/, "") + "#env=Pendulum-v1&T=64&eps=16&gamma=0.95&lambda=0.9&seed=3");
+  await page2.waitForFunction(() => document.title.startsWith("pgae · step"), null, { timeout: 30000 });
+  await page2.waitForTimeout(1500);
+  const hash2 = await page2.evaluate(() => location.hash);
+  console.log(`restored from link: ${hash2}`);
+  for (const kv of ["env=Pendulum-v1", "T=64", "eps=16", "gamma=0.95", "lambda=0.9", "seed=3"]) {
+    if (!hash2.includes(kv)) fail(`the link's ${kv} was not restored (${hash2})`);
+  }
+  if (errors.length) console.log("console errors (not fatal): " + errors.slice(0, 3).join(" | "));
+  console.log("web check passed");
+} finally {
+  await browser.close();
+}
