@@ -211,3 +211,75 @@ fn targets_parse_with_clear_errors() {
         "{e}"
     );
 }
+
+/// A short Hopper-v5 run: the rollout scene holds one entity per geom, with its static shape
+/// (capsules for the hopper's limbs) and a `Transform3D` per frame.
+#[cfg(feature = "mujoco")]
+#[test]
+fn mujoco_rollout_scene_has_geoms_with_transforms() {
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR"))
+        .join(format!("rrd-mj-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("hopper.rrd");
+    let mut cfg = PpoConfig::for_env("Hopper-v5");
+    cfg.num_envs = 2;
+    cfg.horizon = 64;
+    cfg.partial = 32;
+    cfg.total_steps = 400;
+    let mut t = Trainer::new(RunConfig::new("Hopper-v5", cfg)).unwrap();
+    t.render_every = 5;
+    let mut log = RerunLogger::new(
+        &RerunTarget::Save(file.clone()),
+        "Hopper-v5",
+        LogOptions::default(),
+    )
+    .unwrap();
+    let events = t.events();
+    while t.step_for(Duration::from_millis(50)).unwrap() != Status::Finished {
+        for e in events.drain() {
+            log.log(&e);
+        }
+    }
+    for e in events.drain() {
+        log.log(&e);
+    }
+    assert!(log.flush());
+    drop(log);
+    let file_reader = std::io::BufReader::new(std::fs::File::open(&file).unwrap());
+    let mut components: BTreeMap<String, Vec<String>> = BTreeMap::new();
+    for msg in re_log_encoding::DecoderApp::decode_lazy(file_reader) {
+        let LogMsg::ArrowMsg(store, arrow) = msg.unwrap() else {
+            continue;
+        };
+        if store.kind() == StoreKind::Blueprint {
+            continue;
+        }
+        let chunk = re_chunk::Chunk::from_arrow_msg(&arrow).unwrap();
+        let entity = chunk.entity_path().to_string();
+        if entity.starts_with("/rollout/bodies/") {
+            let c = components.entry(entity).or_default();
+            c.extend(
+                chunk
+                    .components_identifiers()
+                    .map(|i| i.as_str().to_string()),
+            );
+        }
+    }
+    // floor, torso, thigh, leg, foot
+    assert_eq!(
+        components.len(),
+        5,
+        "{:?}",
+        components.keys().collect::<Vec<_>>()
+    );
+    let has = |entity: &str, what: &str| {
+        components
+            .iter()
+            .any(|(e, c)| e.contains(entity) && c.iter().any(|x| x.contains(what)))
+    };
+    for limb in ["torso", "thigh", "leg", "foot"] {
+        assert!(has(limb, "Capsules3D"), "{limb}: {components:?}");
+        assert!(has(limb, "Transform3D"), "{limb}: {components:?}");
+    }
+    assert!(has("floor", "Boxes3D"), "{components:?}");
+}

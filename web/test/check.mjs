@@ -29,13 +29,25 @@ try {
   const loadMs = Date.now() - t0;
   console.log(`app running ${loadMs} ms after navigation`);
 
+  // Train for `seconds` of real time, noting when CartPole's mean return (last 20
+  // episodes) first reaches 475.
   const step = (t) => Number((/step (\d+)/.exec(t) ?? [0, 0])[1]);
+  const ret = (t) => Number((/return ([0-9.]+)/.exec(t) ?? [0, NaN])[1]);
   const first = step(await page.title());
-  await page.waitForTimeout(seconds * 1000);
+  const tTrain = Date.now();
+  let solvedAt = null;
+  while (Date.now() - tTrain < seconds * 1000) {
+    await page.waitForTimeout(1000);
+    if (solvedAt === null && ret(await page.title()) >= 475) solvedAt = (Date.now() - t0) / 1000;
+  }
   const title = await page.title();
   const later = step(title);
   console.log(`after ${seconds} s: "${title}" (${((later - first) / seconds).toFixed(0)} steps/s in the page)`);
+  console.log(solvedAt === null
+    ? `mean return 475 not reached within ${seconds} s`
+    : `mean return >= 475 reached ${solvedAt.toFixed(1)} s after navigation`);
   if (!(later > first)) fail(`training did not progress (${first} -> ${later})`);
+  if (process.env.PGAE_WEB_REQUIRE_SOLVE === "1" && solvedAt === null) fail("CartPole was not solved in time");
 
   // Non-blank canvas: sample the rendered pixels through a screenshot of the canvas.
   const png = await page.locator("#pgae_canvas").screenshot(shot ? { path: shot } : {});
