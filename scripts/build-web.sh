@@ -3,7 +3,8 @@
 # pgae_bg.wasm). Installs what it needs from the registries only: the wasm32 target through
 # rustup and wasm-bindgen-cli at exactly the version of the wasm-bindgen crate in Cargo.lock
 # (cached in ~/.cache/pgae/tools, outside the clone). No wasm-opt: Debian's (108) breaks the
-# output; set PGAE_WASM_OPT=1 to run npm's binaryen@132 instead.
+# output, and npm's binaryen@132 `wasm-opt -Oz` (6.99 MB instead of 8.9) gave a page that
+# never started here; the size comes from the `web` profile instead.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 tools="${PGAE_TOOLS_DIR:-${HOME:-/tmp}/.cache/pgae/tools}"
@@ -22,10 +23,6 @@ cargo build --profile web --target wasm32-unknown-unknown --bin pgae-web \
 rm -rf web/dist && mkdir -p web/dist
 "$tools/bin/wasm-bindgen" --target web --no-typescript --out-dir web/dist --out-name pgae \
   "$target_dir/wasm32-unknown-unknown/web/pgae-web.wasm"
-if [ "${PGAE_WASM_OPT:-0}" = 1 ]; then
-  npx --yes binaryen@132 -- wasm-opt -O2 --enable-bulk-memory --enable-nontrapping-float-to-int \
-    web/dist/pgae_bg.wasm -o web/dist/pgae_bg.wasm
-fi
 cp web/index.html web/dist/
 raw=$(stat -c %s web/dist/pgae_bg.wasm)
 gz=$(gzip -9 -c web/dist/pgae_bg.wasm | wc -c)

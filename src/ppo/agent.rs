@@ -24,7 +24,9 @@ impl DeviceKind {
     pub fn device(&self) -> Result<Device, String> {
         match self {
             DeviceKind::Flex => Ok(Device::flex()),
+            // Deprecated by burn in favour of flex; offered because users name it.
             #[cfg(feature = "ndarray")]
+            #[allow(deprecated)]
             DeviceKind::Ndarray => Ok(Device::ndarray()),
             #[cfg(not(feature = "ndarray"))]
             DeviceKind::Ndarray => {
