@@ -11,12 +11,16 @@ fn pgae(args: &[&str], stdin: &str) -> Output {
         .stderr(Stdio::piped())
         .spawn()
         .expect("spawn pgae");
-    child
-        .stdin
-        .take()
-        .unwrap()
-        .write_all(stdin.as_bytes())
-        .unwrap();
+    // pgae stops reading at the first bad line, so the rest of the input may meet a closed
+    // pipe: that is expected, not an error of the test.
+    let written = child.stdin.take().unwrap().write_all(stdin.as_bytes());
+    if let Err(e) = written {
+        assert_eq!(
+            e.kind(),
+            std::io::ErrorKind::BrokenPipe,
+            "writing pgae's stdin: {e}"
+        );
+    }
     child.wait_with_output().unwrap()
 }
 
