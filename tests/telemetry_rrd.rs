@@ -58,21 +58,14 @@ fn read_rrd(path: &std::path::Path) -> (HashMap<String, Series>, Vec<String>, bo
     (series, paths, blueprint)
 }
 
-#[test]
-fn rrd_holds_the_documented_entities_and_correct_biases() {
-    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR"))
-        .join(format!("rrd-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let file = dir.join("run.rrd");
-    let mut cfg = PpoConfig::for_env("CartPole-v1");
-    cfg.total_steps = 4_000;
-    cfg.horizon = 64;
-    cfg.partial = 16;
-    let mut t = Trainer::new(RunConfig::new("CartPole-v1", cfg)).unwrap();
-    t.render_every = 10;
+/// Trains `run` to its step budget, logging every event into the .rrd file `file`.
+fn train_into_rrd(run: RunConfig, render_every: u64, file: &std::path::Path) {
+    let env_id = run.env_id.clone();
+    let mut t = Trainer::new(run).unwrap();
+    t.render_every = render_every;
     let mut log = RerunLogger::new(
-        &RerunTarget::Save(file.clone()),
-        "CartPole-v1",
+        &RerunTarget::Save(file.to_path_buf()),
+        &env_id,
         LogOptions::default(),
     )
     .unwrap();
@@ -85,8 +78,20 @@ fn rrd_holds_the_documented_entities_and_correct_biases() {
     for e in events.drain() {
         log.log(&e);
     }
-    log.flush();
-    drop(log);
+    assert!(log.flush(), "the .rrd file took everything");
+}
+
+#[test]
+fn rrd_holds_the_documented_entities_and_correct_biases() {
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR"))
+        .join(format!("rrd-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("run.rrd");
+    let mut cfg = PpoConfig::for_env("CartPole-v1");
+    cfg.total_steps = 4_000;
+    cfg.horizon = 64;
+    cfg.partial = 16;
+    train_into_rrd(RunConfig::new("CartPole-v1", cfg), 10, &file);
 
     let (series, paths, blueprint) = read_rrd(&file);
     assert!(blueprint, "a blueprint is sent with the recording");
@@ -226,25 +231,7 @@ fn mujoco_rollout_scene_has_geoms_with_transforms() {
     cfg.horizon = 64;
     cfg.partial = 32;
     cfg.total_steps = 400;
-    let mut t = Trainer::new(RunConfig::new("Hopper-v5", cfg)).unwrap();
-    t.render_every = 5;
-    let mut log = RerunLogger::new(
-        &RerunTarget::Save(file.clone()),
-        "Hopper-v5",
-        LogOptions::default(),
-    )
-    .unwrap();
-    let events = t.events();
-    while t.step_for(Duration::from_millis(50)).unwrap() != Status::Finished {
-        for e in events.drain() {
-            log.log(&e);
-        }
-    }
-    for e in events.drain() {
-        log.log(&e);
-    }
-    assert!(log.flush());
-    drop(log);
+    train_into_rrd(RunConfig::new("Hopper-v5", cfg), 5, &file);
     let file_reader = std::io::BufReader::new(std::fs::File::open(&file).unwrap());
     let mut components: BTreeMap<String, Vec<String>> = BTreeMap::new();
     for msg in re_log_encoding::DecoderApp::decode_lazy(file_reader) {
