@@ -28,3 +28,10 @@ pub struct GeomPose {
     pub quat: [f64; 4],
     pub rgba: [f32; 4],
 }
+
+impl GeomPose {
+    /// The colour as 8-bit RGBA, for drawing.
+    pub fn rgba_u8(&self) -> [u8; 4] {
+        self.rgba.map(|x| (x.clamp(0.0, 1.0) * 255.0) as u8)
+    }
+}

@@ -372,8 +372,7 @@ impl RerunLogger {
         if !self.shapes_logged {
             self.shapes_logged = true;
             for (i, g) in geoms.iter().enumerate() {
-                let c = g.rgba.map(|x| (x.clamp(0.0, 1.0) * 255.0) as u8);
-                let color = [c[0], c[1], c[2], c[3]];
+                let color = g.rgba_u8();
                 let [a, b, h] = g.size.map(|x| x as f32);
                 let p = path(g, i);
                 let _ = match g.kind {

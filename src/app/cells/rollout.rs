@@ -166,7 +166,7 @@ fn draw(painter: &egui::Painter, rect: Rect, s: &RenderState) {
                 ink,
             );
             for g in geoms {
-                let c = g.rgba.map(|x| (x.clamp(0.0, 1.0) * 255.0) as u8);
+                let c = g.rgba_u8();
                 let color = Color32::from_rgb(c[0], c[1], c[2]);
                 let [w, x, y, z] = g.quat;
                 // The geom's local z axis in world coordinates (third column of R).
