@@ -3,8 +3,9 @@
 # pgae_bg.wasm). Installs what it needs from the registries only: the wasm32 target through
 # rustup and wasm-bindgen-cli at exactly the version of the wasm-bindgen crate in Cargo.lock
 # (cached in ~/.cache/pgae/tools, outside the clone). No wasm-opt: Debian's (108) breaks the
-# output, and npm's binaryen@132 `wasm-opt -Oz` (6.99 MB instead of 8.9) gave a page that
-# never started here; the size comes from the `web` profile instead.
+# output, and npm's binaryen@132 `wasm-opt -Oz` gave a page that never started here; the size
+# comes from the `web` profile, from what Cargo.toml leaves out on wasm32 (rayon, ron, the
+# emoji fonts) and from dropping the name section (function names in panic traces).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 tools="${PGAE_TOOLS_DIR:-${HOME:-/tmp}/.cache/pgae/tools}"
@@ -19,9 +20,9 @@ if ! "$tools/bin/wasm-bindgen" --version 2>/dev/null | grep -q " $ver\$"; then
     cargo install --quiet wasm-bindgen-cli --version "$ver" --root "$tools"
 fi
 cargo build --profile web --target wasm32-unknown-unknown --bin pgae-web \
-  --no-default-features --features app
+  --no-default-features --features app,rrd
 rm -rf web/dist && mkdir -p web/dist
-"$tools/bin/wasm-bindgen" --target web --no-typescript --out-dir web/dist --out-name pgae \
+"$tools/bin/wasm-bindgen" --target web --no-typescript --remove-name-section --out-dir web/dist --out-name pgae \
   "$target_dir/wasm32-unknown-unknown/web/pgae-web.wasm"
 cp web/index.html web/dist/
 raw=$(stat -c %s web/dist/pgae_bg.wasm)

@@ -2,7 +2,8 @@
 # The browser test: builds web/dist, serves it on 127.0.0.1, loads it in headless Debian
 # chromium (installed with apt if absent) through playwright-core (npm, pinned in
 # web/test/package-lock.json), waits real seconds and checks that the canvas renders, that
-# training progresses and that the URL hash round-trips. Usage: bash scripts/test-web.sh [secs]
+# training progresses, that the URL hash round-trips, and that "Download .rrd" saves a
+# recording that Rerun's decoder reads (examples/rrd_summary.rs). Usage: bash scripts/test-web.sh [secs]
 set -euo pipefail
 cd "$(dirname "$0")/.."
 secs="${1:-20}"
@@ -12,6 +13,12 @@ if [ ! -x /usr/bin/chromium ]; then
   apt-get install -y --no-install-recommends chromium >/dev/null
 fi
 bash scripts/build-web.sh
+# The issue's size budget: the page's wasm under 8 MB (8 000 000 bytes).
+size=$(stat -c %s web/dist/pgae_bg.wasm)
+if [ "$size" -ge 8000000 ]; then
+  echo "web check FAILED: web/dist/pgae_bg.wasm is $size bytes, over the 8 MB budget"
+  exit 1
+fi
 (cd web/test && npm ci --no-audit --no-fund --silent)
 port=$((18000 + RANDOM % 2000))
 python3 -m http.server "$port" --bind 127.0.0.1 --directory web/dist >/dev/null 2>&1 &
@@ -25,4 +32,17 @@ sys.exit(0 if s.connect_ex(("127.0.0.1", int(sys.argv[1]))) == 0 else 1)
 PY
   sleep 0.1
 done
-node web/test/check.mjs "http://127.0.0.1:$port/" "$secs" "${TMPDIR:-/tmp}/pgae-web.png"
+rrd="${TMPDIR:-/tmp}/pgae-web-download.rrd"
+rm -f "$rrd"
+node web/test/check.mjs "http://127.0.0.1:$port/" "$secs" "${TMPDIR:-/tmp}/pgae-web.png" "$rrd"
+# The downloaded recording, decoded by Rerun's own decoder, holds the run.
+summary="$rrd.txt"
+if ! cargo run --quiet --release --features "${PGAE_TEST_FEATURES:-rrd}" --example rrd_summary -- "$rrd" \
+  --require /advantage/truncated,/advantage/full,/bias/B_t,/bias/by_position,/train/policy_loss,/episode/return,/params/epsilon,/rollout/cart \
+  >"$summary" 2>&1; then
+  cat "$summary"
+  echo "web check FAILED: the downloaded .rrd"
+  exit 1
+fi
+head -12 "$summary"
+echo "downloaded .rrd check passed"

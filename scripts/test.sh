@@ -10,6 +10,7 @@ bash scripts/setup-test-deps.sh
 bash scripts/fetch-mujoco.sh
 export XDG_RUNTIME_DIR="${XDG_RUNTIME_DIR:-$(mktemp -d)}"
 features="${PGAE_TEST_FEATURES:-mujoco}"
+export PGAE_TEST_FEATURES="$features"
 log=$(mktemp)
 trap 'rm -f "$log"' EXIT
 cargo test --release --features "$features" --all-targets "$@" 2>&1 | tee -a "$log"

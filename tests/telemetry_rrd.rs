@@ -18,12 +18,11 @@ type Series = BTreeMap<i64, f64>;
 
 /// entity path → (env_step → first scalar), plus the set of all entity paths and whether a
 /// blueprint store was present.
-fn read_rrd(path: &std::path::Path) -> (HashMap<String, Series>, Vec<String>, bool) {
-    let file = std::io::BufReader::new(std::fs::File::open(path).unwrap());
+fn read_rrd(rrd: impl std::io::BufRead) -> (HashMap<String, Series>, Vec<String>, bool) {
     let mut series: HashMap<String, Series> = HashMap::new();
     let mut paths = vec![];
     let mut blueprint = false;
-    for msg in re_log_encoding::DecoderApp::decode_lazy(file) {
+    for msg in re_log_encoding::DecoderApp::decode_lazy(rrd) {
         let msg = msg.expect("the .rrd decodes");
         let LogMsg::ArrowMsg(store, arrow) = msg else {
             continue;
@@ -60,15 +59,19 @@ fn read_rrd(path: &std::path::Path) -> (HashMap<String, Series>, Vec<String>, bo
 
 /// Trains `run` to its step budget, logging every event into the .rrd file `file`.
 fn train_into_rrd(run: RunConfig, render_every: u64, file: &std::path::Path) {
-    let env_id = run.env_id.clone();
-    let mut t = Trainer::new(run).unwrap();
-    t.render_every = render_every;
-    let mut log = RerunLogger::new(
+    let log = RerunLogger::new(
         &RerunTarget::Save(file.to_path_buf()),
-        &env_id,
+        &run.env_id,
         LogOptions::default(),
     )
     .unwrap();
+    train_into(run, render_every, log);
+}
+
+/// Trains `run` to its step budget, logging every event through `log`; returns the logger.
+fn train_into(run: RunConfig, render_every: u64, mut log: RerunLogger) -> RerunLogger {
+    let mut t = Trainer::new(run).unwrap();
+    t.render_every = render_every;
     let events = t.events();
     while t.step_for(Duration::from_millis(50)).unwrap() != Status::Finished {
         for e in events.drain() {
@@ -79,6 +82,16 @@ fn train_into_rrd(run: RunConfig, render_every: u64, file: &std::path::Path) {
         log.log(&e);
     }
     assert!(log.flush(), "the .rrd file took everything");
+    log
+}
+
+/// The short CartPole run both rrd tests record.
+fn cartpole_run() -> RunConfig {
+    let mut cfg = PpoConfig::for_env("CartPole-v1");
+    cfg.total_steps = 4_000;
+    cfg.horizon = 64;
+    cfg.partial = 16;
+    RunConfig::new("CartPole-v1", cfg)
 }
 
 #[test]
@@ -87,14 +100,54 @@ fn rrd_holds_the_documented_entities_and_correct_biases() {
         .join(format!("rrd-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let file = dir.join("run.rrd");
-    let mut cfg = PpoConfig::for_env("CartPole-v1");
-    cfg.total_steps = 4_000;
-    cfg.horizon = 64;
-    cfg.partial = 16;
-    train_into_rrd(RunConfig::new("CartPole-v1", cfg), 10, &file);
-
-    let (series, paths, blueprint) = read_rrd(&file);
+    train_into_rrd(cartpole_run(), 10, &file);
+    let rrd = std::io::BufReader::new(std::fs::File::open(&file).unwrap());
+    let (series, paths, blueprint) = read_rrd(rrd);
     assert!(blueprint, "a blueprint is sent with the recording");
+    check_entities_and_biases(&series, &paths);
+}
+
+/// The in-memory recording (the browser's "Download .rrd", no threads) holds the same
+/// entities and the same correct biases, decoded by Rerun's own decoder, and stays usable
+/// after a download.
+#[test]
+fn in_memory_recording_encodes_a_valid_rrd() {
+    let log = RerunLogger::in_memory("CartPole-v1", LogOptions::default());
+    let mut log = train_into(cartpole_run(), 10, log);
+    let bytes = log.to_rrd_bytes().unwrap();
+    let rows_then = log.memory().unwrap().rows();
+    assert!(rows_then > 1_000, "{rows_then} rows");
+    assert_eq!(log.memory().unwrap().errors(), 0);
+    let (series, paths, blueprint) = read_rrd(&bytes[..]);
+    assert!(!blueprint, "no blueprint store without the SDK");
+    check_entities_and_biases(&series, &paths);
+    // The recording's name, as `RecordingStreamBuilder::recording_name` would send it.
+    assert!(paths.iter().any(|p| p == "/__properties"), "{paths:?}");
+
+    // Logging goes on after a download; the next download holds both parts.
+    log.log(&pgae::trainer::Event::Episode(
+        pgae::trainer::EpisodeEvent {
+            env: 0,
+            episode_return: 12.5,
+            length: 7,
+            global_step: 999_999,
+            truncated: false,
+        },
+    ));
+    let again = log.to_rrd_bytes().unwrap();
+    assert!(again.len() > bytes.len());
+    let (series2, _, _) = read_rrd(&again[..]);
+    assert_eq!(series2["/episode/return"].get(&999_999), Some(&12.5));
+    assert_eq!(
+        series2["/bias/B_t"].len(),
+        series["/bias/B_t"].len(),
+        "the earlier rows are all still there"
+    );
+}
+
+/// The documented entities are present and every logged B_t equals a naive recomputation
+/// from the logged rewards, values and flags.
+fn check_entities_and_biases(series: &HashMap<String, Series>, paths: &[String]) {
     for p in [
         "/advantage/truncated",
         "/advantage/full",

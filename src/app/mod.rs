@@ -6,6 +6,7 @@
 //! trainer is stepped inside the frame loop with a time budget per frame.
 
 pub mod cells;
+pub mod fonts;
 pub mod live;
 pub mod runner;
 pub mod settings;
@@ -28,7 +29,14 @@ pub enum Request {
     OpenRerun,
     /// Start or stop recording the run into an .rrd file.
     ToggleRecord,
+    /// Save the recording kept in the page as an .rrd file (the browser build).
+    DownloadRrd,
 }
+
+/// The browser build records every run in memory for "Download .rrd" up to this many bytes
+/// of Rerun chunks, then stops recording (and says so) rather than exhaust the tab's memory.
+#[cfg(all(feature = "rrd", target_arch = "wasm32"))]
+const PAGE_RECORDING_CAP: u64 = 128 << 20;
 
 /// Frame-time statistics over the last 120 frames.
 #[derive(Debug, Default)]
@@ -83,10 +91,17 @@ pub struct PgaeApp {
         crate::telemetry::rerun_sink::RerunLogger,
         std::path::PathBuf,
     )>,
+    /// The run recorded in the page (the browser build's "Download .rrd"); `None` once the
+    /// cap was reached.
+    #[cfg(all(feature = "rrd", target_arch = "wasm32"))]
+    page_recording: Option<crate::telemetry::rerun_sink::RerunLogger>,
     /// Per-frame training budget in the browser.
     pub frame_budget: std::time::Duration,
+    /// Whether [`fonts::definitions`] was handed to egui yet.
+    fonts_set: bool,
 }
 
+#[cfg(not(target_arch = "wasm32"))]
 const SETTINGS_KEY: &str = "pgae-settings";
 
 impl PgaeApp {
@@ -94,7 +109,6 @@ impl PgaeApp {
     pub fn new(settings: Settings) -> Self {
         let runner = Runner::start(settings.run_config());
         Self {
-            settings,
             runner,
             live: LiveState::new(),
             cells: cells::all(),
@@ -107,7 +121,11 @@ impl PgaeApp {
             viewer: None,
             #[cfg(all(feature = "rerun", not(target_arch = "wasm32")))]
             recorder: None,
+            #[cfg(all(feature = "rrd", target_arch = "wasm32"))]
+            page_recording: Some(Self::page_recording(&settings.env_id)),
+            settings,
             frame_budget: std::time::Duration::from_millis(8),
+            fonts_set: false,
         }
     }
 
@@ -120,7 +138,14 @@ impl PgaeApp {
 
     /// Restores the last settings from eframe's storage (or the URL hash on the web).
     pub fn from_creation_context(cc: &eframe::CreationContext<'_>, hash: Option<&str>) -> Self {
+        #[cfg(not(target_arch = "wasm32"))]
         let stored: Option<Settings> = cc.storage.and_then(|s| eframe::get_value(s, SETTINGS_KEY));
+        // In the page the URL hash is the only store (eframe's persistence is not built there).
+        #[cfg(target_arch = "wasm32")]
+        let stored: Option<Settings> = {
+            let _ = cc;
+            None
+        };
         let settings = hash
             .and_then(Settings::from_hash)
             .or(stored)
@@ -129,9 +154,42 @@ impl PgaeApp {
         Self::new(settings)
     }
 
+    #[cfg(all(feature = "rrd", target_arch = "wasm32"))]
+    fn page_recording(env_id: &str) -> crate::telemetry::rerun_sink::RerunLogger {
+        use crate::telemetry::rerun_sink::{LogOptions, RerunLogger};
+        RerunLogger::in_memory(env_id, LogOptions::default())
+    }
+
     fn restart(&mut self) {
         self.runner.restart(self.settings.run_config());
         self.live = LiveState::new();
+        // A new run, a new recording (download the old one first to keep it).
+        #[cfg(all(feature = "rrd", target_arch = "wasm32"))]
+        {
+            self.page_recording = Some(Self::page_recording(&self.settings.env_id));
+        }
+    }
+
+    #[cfg(all(feature = "rrd", target_arch = "wasm32"))]
+    fn download_rrd(&mut self) {
+        let Some(rec) = &mut self.page_recording else {
+            self.notice = Some(format!(
+                "the recording stopped at its {} MiB cap; restart to record a new run",
+                PAGE_RECORDING_CAP >> 20
+            ));
+            return;
+        };
+        let name = format!("pgae-{}.rrd", self.settings.env_id);
+        self.notice = Some(match rec.to_rrd_bytes() {
+            Ok(bytes) => match web::download(&bytes, &name, "application/octet-stream") {
+                Ok(()) => format!(
+                    "{name}: {} KiB; open it with `rerun {name}` or at app.rerun.io (0.36)",
+                    bytes.len() / 1024
+                ),
+                Err(e) => format!("download failed: {e}"),
+            },
+            Err(e) => e,
+        });
     }
 
     fn handle(&mut self, r: Request) {
@@ -155,7 +213,7 @@ impl PgaeApp {
             #[cfg(all(feature = "rerun", not(target_arch = "wasm32")))]
             Request::ToggleRecord => {
                 use crate::telemetry::rerun_sink::{LogOptions, RerunLogger, RerunTarget};
-                if let Some((l, path)) = self.recorder.take() {
+                if let Some((mut l, path)) = self.recorder.take() {
                     l.flush();
                     self.notice = Some(format!("recording saved to {}", path.display()));
                 } else {
@@ -179,6 +237,8 @@ impl PgaeApp {
                     }
                 }
             }
+            #[cfg(all(feature = "rrd", target_arch = "wasm32"))]
+            Request::DownloadRrd => self.download_rrd(),
             #[allow(unreachable_patterns)]
             _ => {
                 self.notice =
@@ -209,6 +269,28 @@ impl PgaeApp {
                 r.log(e);
             }
         }
+        #[cfg(all(feature = "rrd", target_arch = "wasm32"))]
+        {
+            if let Some(rec) = &mut self.page_recording {
+                for e in &events {
+                    rec.log(e);
+                }
+                if rec
+                    .memory()
+                    .is_some_and(|m| m.approx_bytes() > PAGE_RECORDING_CAP)
+                {
+                    self.page_recording = None;
+                    self.notice = Some(format!(
+                        "the in-page recording reached {} MiB and stopped; restart to record again",
+                        PAGE_RECORDING_CAP >> 20
+                    ));
+                }
+            }
+            // `window.pgae.download_rrd()` from the page's JavaScript (and the web test).
+            if web::take_download_request() {
+                self.download_rrd();
+            }
+        }
         #[cfg(target_arch = "wasm32")]
         for e in &events {
             if let crate::trainer::Event::Checkpoint { bytes: Some(b), .. } = e {
@@ -224,6 +306,10 @@ impl PgaeApp {
     /// The whole notebook (the eframe app calls this each frame; the UI tests too).
     pub fn ui(&mut self, ui: &mut egui::Ui) {
         let start = Instant::now();
+        if !self.fonts_set {
+            self.fonts_set = true;
+            ui.ctx().set_fonts(fonts::definitions());
+        }
         self.poll();
         egui::Panel::top("status").show(ui, |ui| self.status_bar(ui));
         egui::CentralPanel::default().show(ui, |ui| {
@@ -305,6 +391,14 @@ impl PgaeApp {
             if self.recorder.is_some() {
                 ui.colored_label(egui::Color32::RED, "● recording");
             }
+            #[cfg(all(feature = "rrd", target_arch = "wasm32"))]
+            if let Some(m) = self.page_recording.as_ref().and_then(|r| r.memory()) {
+                ui.small(format!(
+                    "● recording in the page: {} rows, {:.1} MiB",
+                    m.rows(),
+                    m.approx_bytes() as f64 / (1u64 << 20) as f64
+                ));
+            }
             if let Some(n) = &self.notice {
                 ui.small(n);
             }
@@ -336,6 +430,7 @@ impl eframe::App for PgaeApp {
         PgaeApp::ui(self, ui);
     }
 
+    #[cfg(not(target_arch = "wasm32"))]
     fn save(&mut self, storage: &mut dyn eframe::Storage) {
         eframe::set_value(storage, SETTINGS_KEY, &self.settings);
     }

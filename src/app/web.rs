@@ -1,7 +1,23 @@
 //! Browser glue: the document title (the web test reads training progress there), the URL
 //! hash (shareable settings) and file downloads (checkpoints, .rrd recordings).
 
+use std::sync::atomic::{AtomicBool, Ordering};
 use wasm_bindgen::JsCast as _;
+
+static DOWNLOAD_RRD: AtomicBool = AtomicBool::new(false);
+
+/// Asks the app to download its in-page Rerun recording at the next frame, as the
+/// "Download .rrd" button does: `window.pgae.download_rrd()` in the page (index.html puts the
+/// module's exports on `window.pgae`).
+#[wasm_bindgen::prelude::wasm_bindgen]
+pub fn download_rrd() {
+    DOWNLOAD_RRD.store(true, Ordering::Relaxed);
+}
+
+/// Whether [`download_rrd`] was called since the last time this returned true.
+pub fn take_download_request() -> bool {
+    DOWNLOAD_RRD.swap(false, Ordering::Relaxed)
+}
 
 pub fn set_title(title: &str) {
     if let Some(d) = web_sys::window().and_then(|w| w.document()) {
@@ -40,7 +56,14 @@ pub fn download(bytes: &[u8], name: &str, mime: &str) -> Result<(), String> {
     a.set_href(&url);
     a.set_download(name);
     a.click();
-    let _ = web_sys::Url::revoke_object_url(&url);
+    // Revoked a minute later: revoking at once can cancel the download before it starts.
+    let revoke = wasm_bindgen::closure::Closure::once_into_js(move || {
+        let _ = web_sys::Url::revoke_object_url(&url);
+    });
+    if let Some(w) = web_sys::window() {
+        let _ =
+            w.set_timeout_with_callback_and_timeout_and_arguments_0(revoke.unchecked_ref(), 60_000);
+    }
     Ok(())
 }
 

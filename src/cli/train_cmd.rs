@@ -259,7 +259,7 @@ pub fn run(args: TrainArgs) -> Result<()> {
             trainer.finish_pending_update()?;
             save_all(&trainer, &out, best, events.dropped())?;
             #[cfg(feature = "rerun")]
-            if let Some(r) = &rerun {
+            if let Some(r) = &mut rerun {
                 r.flush();
             }
             bar.abandon();
@@ -282,7 +282,7 @@ pub fn run(args: TrainArgs) -> Result<()> {
     }
     save_all(&trainer, &out, best, events.dropped())?;
     #[cfg(feature = "rerun")]
-    if let Some(r) = &rerun {
+    if let Some(r) = &mut rerun {
         r.flush();
     }
     bar.finish();

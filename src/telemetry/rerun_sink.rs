@@ -17,13 +17,22 @@
 //! | `/rollout/...` | env 0 drawn every k-th step (2D) | env_step |
 
 use super::bias::{BiasTracker, summarize};
+use super::memory::MemoryRecording;
+use super::recorder::Recorder;
 use crate::env::RenderState;
 use crate::trainer::{Event, IterationMetrics, RolloutEvent};
+use re_sdk_types::archetypes as ar;
+use re_sdk_types::components::{FillMode, TextLogLevel};
+use re_sdk_types::datatypes::Quaternion;
+#[cfg(feature = "rerun")]
 use rerun::blueprint::{BarChartView, Blueprint, Grid, Spatial2DView, TimeSeriesView, Vertical};
+#[cfg(feature = "rerun")]
 use rerun::{RecordingStream, RecordingStreamBuilder};
+#[cfg(feature = "rerun")]
 use std::path::PathBuf;
 
 /// Where the stream goes.
+#[cfg(feature = "rerun")]
 #[derive(Debug, Clone, PartialEq)]
 pub enum RerunTarget {
     /// Start the `rerun` viewer and stream to it.
@@ -36,6 +45,7 @@ pub enum RerunTarget {
     Tee { url: Option<String>, path: PathBuf },
 }
 
+#[cfg(feature = "rerun")]
 impl std::str::FromStr for RerunTarget {
     type Err = String;
     fn from_str(s: &str) -> Result<Self, String> {
@@ -58,6 +68,7 @@ impl std::str::FromStr for RerunTarget {
     }
 }
 
+#[cfg(feature = "rerun")]
 fn normalize_url(a: &str) -> String {
     if a.contains("://") {
         a.to_string()
@@ -87,10 +98,29 @@ impl Default for LogOptions {
     }
 }
 
+/// The recording a [`RerunLogger`] writes to.
+pub enum Sink {
+    /// The SDK's stream: viewer, gRPC or file, batched on background threads.
+    #[cfg(feature = "rerun")]
+    Stream(RecordingStream),
+    /// In memory, no threads (the browser build): [`MemoryRecording::to_rrd_bytes`].
+    Memory(MemoryRecording),
+}
+
+impl Sink {
+    fn rec(&mut self) -> &mut dyn Recorder {
+        match self {
+            #[cfg(feature = "rerun")]
+            Sink::Stream(s) => s,
+            Sink::Memory(m) => m,
+        }
+    }
+}
+
 /// Turns trainer events into Rerun data. Logging never stops training: a closed or unreachable
 /// viewer only loses data.
 pub struct RerunLogger {
-    rec: RecordingStream,
+    sink: Sink,
     tracker: BiasTracker,
     opts: LogOptions,
     last_iteration: u64,
@@ -105,6 +135,7 @@ const BIAS: [u8; 3] = [214, 39, 40];
 
 impl RerunLogger {
     /// Opens the stream. `env_id` names the recording.
+    #[cfg(feature = "rerun")]
     pub fn new(target: &RerunTarget, env_id: &str, opts: LogOptions) -> Result<Self, String> {
         let builder = RecordingStreamBuilder::new("pgae").recording_name(format!("pgae {env_id}"));
         let rec = match target {
@@ -135,34 +166,69 @@ impl RerunLogger {
                     .map_err(|e| e.to_string())?
             }
         };
-        let logger = Self {
-            rec,
-            tracker: BiasTracker::new(opts.episode_cap),
-            opts,
-            last_iteration: 0,
-            shapes_logged: false,
-        };
-        logger.send_blueprint();
-        logger.style();
-        Ok(logger)
+        Ok(Self::with_stream(rec, opts))
     }
 
-    /// A logger over an existing stream (e.g. an in-memory one).
+    /// A logger over an existing stream (e.g. the SDK's in-memory one).
+    #[cfg(feature = "rerun")]
     pub fn with_stream(rec: RecordingStream, opts: LogOptions) -> Self {
-        let l = Self {
-            rec,
+        Self::with_sink(Sink::Stream(rec), opts)
+    }
+
+    /// A logger into a [`MemoryRecording`] named after `env_id` (no threads; the browser's
+    /// "Download .rrd"). [`RerunLogger::to_rrd_bytes`] encodes it.
+    pub fn in_memory(env_id: &str, opts: LogOptions) -> Self {
+        Self::with_sink(
+            Sink::Memory(MemoryRecording::new("pgae", &format!("pgae {env_id}"))),
+            opts,
+        )
+    }
+
+    fn with_sink(sink: Sink, opts: LogOptions) -> Self {
+        let mut l = Self {
+            sink,
             tracker: BiasTracker::new(opts.episode_cap),
             opts,
             last_iteration: 0,
             shapes_logged: false,
         };
+        #[cfg(feature = "rerun")]
         l.send_blueprint();
         l.style();
         l
     }
 
-    pub fn stream(&self) -> &RecordingStream {
-        &self.rec
+    /// The SDK stream, if this logger writes to one.
+    #[cfg(feature = "rerun")]
+    pub fn stream(&self) -> Option<&RecordingStream> {
+        match &self.sink {
+            Sink::Stream(s) => Some(s),
+            Sink::Memory(_) => None,
+        }
+    }
+
+    /// The in-memory recording, if this logger writes to one.
+    pub fn memory(&self) -> Option<&MemoryRecording> {
+        match &self.sink {
+            Sink::Memory(m) => Some(m),
+            #[cfg(feature = "rerun")]
+            Sink::Stream(_) => None,
+        }
+    }
+
+    /// Everything logged so far as `.rrd` bytes (in-memory loggers only).
+    pub fn to_rrd_bytes(&mut self) -> Result<Vec<u8>, String> {
+        match &mut self.sink {
+            Sink::Memory(m) => m.to_rrd_bytes(),
+            #[cfg(feature = "rerun")]
+            Sink::Stream(_) => {
+                Err("this run streams to Rerun; it keeps no recording in memory".into())
+            }
+        }
+    }
+
+    fn rec(&mut self) -> &mut dyn Recorder {
+        self.sink.rec()
     }
 
     /// Episodes left out of the bias statistics so far.
@@ -170,7 +236,11 @@ impl RerunLogger {
         self.tracker.dropped_episodes
     }
 
+    #[cfg(feature = "rerun")]
     fn send_blueprint(&self) {
+        let Sink::Stream(rec) = &self.sink else {
+            return;
+        };
         let bp = Blueprint::new(Vertical::new([Grid::new([
             TimeSeriesView::new("Advantages: truncated vs full GAE")
                 .with_contents(["/advantage/**"])
@@ -205,7 +275,7 @@ impl RerunLogger {
         ])
         .into()]));
         if let Err(e) = bp.send(
-            &self.rec,
+            rec,
             rerun::blueprint::BlueprintActivation {
                 make_active: true,
                 make_default: true,
@@ -215,31 +285,32 @@ impl RerunLogger {
         }
     }
 
-    fn style(&self) {
-        let line = |path: &str, name: &str, color: [u8; 3]| {
-            let _ = self.rec.log_static(
+    fn style(&mut self) {
+        let rec = self.rec();
+        let mut line = |path: &str, name: &str, color: [u8; 3]| {
+            rec.log_static(
                 path,
-                &rerun::SeriesLines::new()
+                &ar::SeriesLines::new()
                     .with_names([name])
                     .with_colors([color]),
             );
         };
         line("/advantage/truncated", "Â^T (truncated GAE)", TRUNC);
         line("/advantage/full", "Â^D (full-episode GAE)", FULL);
-        let _ = self.rec.log_static(
-            "/bias/B_t",
-            &rerun::SeriesPoints::new()
-                .with_names(["B_t"])
-                .with_colors([BIAS]),
-        );
         line("/episode/return", "episode return", [44, 160, 44]);
         line("/bias/fitted_decay", "fitted decay of |B_t|", BIAS);
         line("/bias/gamma_lambda", "γλ", [127, 127, 127]);
+        self.rec().log_static(
+            "/bias/B_t",
+            &ar::SeriesPoints::new()
+                .with_names(["B_t"])
+                .with_colors([BIAS]),
+        );
     }
 
-    fn scalar(&self, path: &str, v: f64) {
+    fn scalar(&mut self, path: &str, v: f64) {
         if v.is_finite() {
-            let _ = self.rec.log(path, &rerun::Scalars::single(v));
+            self.rec().log(path, &ar::Scalars::single(v));
         }
     }
 
@@ -249,13 +320,14 @@ impl RerunLogger {
             Event::Iteration(m) => self.log_iteration(m),
             Event::Rollout(r) => self.log_rollout(r),
             Event::Episode(ep) => {
-                self.rec
+                self.rec()
                     .set_time_sequence("env_step", ep.global_step as i64);
                 self.scalar("/episode/return", ep.episode_return);
                 self.scalar("/episode/length", ep.length as f64);
             }
             Event::Frame { global_step, state } => {
-                self.rec.set_time_sequence("env_step", *global_step as i64);
+                self.rec()
+                    .set_time_sequence("env_step", *global_step as i64);
                 self.log_frame(state);
             }
             Event::Ack(a) => {
@@ -263,12 +335,12 @@ impl RerunLogger {
                     Ok(()) => format!("applied {:?} from iteration {}", a.command, a.iteration),
                     Err(r) => format!("refused {:?}: {r}", a.command),
                 };
-                let _ = self.rec.log("/log", &rerun::TextLog::new(text));
+                self.rec().log("/log", &ar::TextLog::new(text));
             }
             Event::Warning(w) | Event::Failed(w) => {
-                let _ = self.rec.log(
+                self.rec().log(
                     "/log",
-                    &rerun::TextLog::new(w.clone()).with_level(rerun::TextLogLevel::WARN),
+                    &ar::TextLog::new(w.clone()).with_level(TextLogLevel::WARN),
                 );
             }
             Event::Checkpoint { .. } | Event::Finished => {}
@@ -276,9 +348,11 @@ impl RerunLogger {
     }
 
     fn log_iteration(&mut self, m: &IterationMetrics) {
-        self.rec.reset_time();
-        self.rec.set_time_sequence("iteration", m.iteration as i64);
-        self.rec.set_time_sequence("env_step", m.global_step as i64);
+        self.rec().reset_time();
+        self.rec()
+            .set_time_sequence("iteration", m.iteration as i64);
+        self.rec()
+            .set_time_sequence("env_step", m.global_step as i64);
         for (name, v) in [
             ("policy_loss", m.policy_loss as f64),
             ("value_loss", m.value_loss as f64),
@@ -295,9 +369,11 @@ impl RerunLogger {
     fn log_rollout(&mut self, r: &RolloutEvent) {
         let samples = self.tracker.observe(r);
         self.last_iteration = r.iteration;
-        self.rec.reset_time();
-        self.rec.set_time_sequence("iteration", r.iteration as i64);
-        self.rec.set_time_sequence("env_step", r.global_step as i64);
+        self.rec().reset_time();
+        self.rec()
+            .set_time_sequence("iteration", r.iteration as i64);
+        self.rec()
+            .set_time_sequence("env_step", r.global_step as i64);
         self.scalar("/params/T", r.horizon as f64);
         self.scalar("/params/epsilon", r.partial as f64);
         self.scalar("/params/gamma", r.gamma as f64);
@@ -316,13 +392,13 @@ impl RerunLogger {
                 self.scalar("/bias/fitted_decay", d);
             }
             let bars = |v: &[Option<f64>]| v.iter().map(|x| x.unwrap_or(0.0)).collect::<Vec<f64>>();
-            let _ = self.rec.log(
+            self.rec().log(
                 "/bias/by_position",
-                &rerun::BarChart::new(bars(&summary.mean_by_position)),
+                &ar::BarChart::new(bars(&summary.mean_by_position)),
             );
-            let _ = self.rec.log(
+            self.rec().log(
                 "/bias/theory",
-                &rerun::BarChart::new(bars(&summary.theory_by_position)),
+                &ar::BarChart::new(bars(&summary.theory_by_position)),
             );
         }
         if !r.iteration.is_multiple_of(self.opts.samples_every.max(1)) {
@@ -332,9 +408,9 @@ impl RerunLogger {
         let n = r.num_envs;
         for t in 0..r.used.first().copied().unwrap_or(0) {
             let k = t * n;
-            self.rec
+            self.rec()
                 .set_time_sequence("env_step", r.step_index[k] as i64);
-            self.rec.set_time_sequence("window_t", t as i64);
+            self.rec().set_time_sequence("window_t", t as i64);
             self.scalar("/samples/reward", r.reward[k] as f64);
             self.scalar("/samples/value", r.value[k] as f64);
             self.scalar("/samples/next_value", r.next_value[k] as f64);
@@ -343,12 +419,12 @@ impl RerunLogger {
             self.scalar("/advantage/truncated", r.advantage[k] as f64);
         }
         for s in samples.iter().filter(|s| s.env == 0) {
-            self.rec.set_time_sequence("env_step", s.step as i64);
-            self.rec.set_time_sequence("window_t", s.position as i64);
+            self.rec().set_time_sequence("env_step", s.step as i64);
+            self.rec().set_time_sequence("window_t", s.position as i64);
             self.scalar("/advantage/full", s.full_advantage as f64);
             self.scalar("/bias/B_t", s.bias as f64);
         }
-        self.rec.reset_time();
+        self.rec().reset_time();
     }
 
     /// MuJoCo bodies: each geom's shape once (static, in its local frame), then one
@@ -375,56 +451,56 @@ impl RerunLogger {
                 let color = g.rgba_u8();
                 let [a, b, h] = g.size.map(|x| x as f32);
                 let p = path(g, i);
-                let _ = match g.kind {
-                    GeomKind::Capsule => self.rec.log_static(
-                        p,
-                        &rerun::Capsules3D::from_lengths_and_radii([2.0 * b], [a])
+                match g.kind {
+                    GeomKind::Capsule => self.rec().log_static(
+                        &p,
+                        &ar::Capsules3D::from_lengths_and_radii([2.0 * b], [a])
                             .with_translations([[0.0, 0.0, -b]])
                             .with_colors([color]),
                     ),
-                    GeomKind::Cylinder => self.rec.log_static(
-                        p,
-                        &rerun::Cylinders3D::from_lengths_and_radii([2.0 * b], [a])
+                    GeomKind::Cylinder => self.rec().log_static(
+                        &p,
+                        &ar::Cylinders3D::from_lengths_and_radii([2.0 * b], [a])
                             .with_colors([color]),
                     ),
-                    GeomKind::Sphere => self.rec.log_static(
-                        p,
-                        &rerun::Ellipsoids3D::from_radii([a])
-                            .with_fill_mode(rerun::FillMode::Solid)
+                    GeomKind::Sphere => self.rec().log_static(
+                        &p,
+                        &ar::Ellipsoids3D::from_radii([a])
+                            .with_fill_mode(FillMode::Solid)
                             .with_colors([color]),
                     ),
-                    GeomKind::Ellipsoid => self.rec.log_static(
-                        p,
-                        &rerun::Ellipsoids3D::from_half_sizes([[a, b, h]])
-                            .with_fill_mode(rerun::FillMode::Solid)
+                    GeomKind::Ellipsoid => self.rec().log_static(
+                        &p,
+                        &ar::Ellipsoids3D::from_half_sizes([[a, b, h]])
+                            .with_fill_mode(FillMode::Solid)
                             .with_colors([color]),
                     ),
-                    GeomKind::Box => self.rec.log_static(
-                        p,
-                        &rerun::Boxes3D::from_half_sizes([[a, b, h]])
-                            .with_fill_mode(rerun::FillMode::Solid)
+                    GeomKind::Box => self.rec().log_static(
+                        &p,
+                        &ar::Boxes3D::from_half_sizes([[a, b, h]])
+                            .with_fill_mode(FillMode::Solid)
                             .with_colors([color]),
                     ),
                     GeomKind::Plane => {
                         // size 0 means an infinite plane in MuJoCo: draw 10 m.
                         let half = |x: f32| if x > 0.0 { x } else { 10.0 };
-                        self.rec.log_static(
-                            p,
-                            &rerun::Boxes3D::from_half_sizes([[half(a), half(b), 0.001]])
+                        self.rec().log_static(
+                            &p,
+                            &ar::Boxes3D::from_half_sizes([[half(a), half(b), 0.001]])
                                 .with_colors([[90u8, 110, 130, 255]]),
                         )
                     }
-                    GeomKind::Other => Ok(()),
-                };
+                    GeomKind::Other => {}
+                }
             }
         }
         for (i, g) in geoms.iter().enumerate() {
             let [w, x, y, z] = g.quat.map(|v| v as f32);
-            let _ = self.rec.log(
-                path(g, i),
-                &rerun::Transform3D::from_translation_rotation(
+            self.rec().log(
+                &path(g, i),
+                &ar::Transform3D::from_translation_rotation(
                     g.pos.map(|v| v as f32),
-                    rerun::Quaternion::from_xyzw([x, y, z, w]),
+                    Quaternion::from_xyzw([x, y, z, w]),
                 ),
             );
         }
@@ -439,24 +515,24 @@ impl RerunLogger {
                     [cx, cy],
                     [cx + (theta.sin() as f32), cy + theta.cos() as f32],
                 ];
-                let _ = self.rec.log(
+                self.rec().log(
                     "/rollout/track",
-                    &rerun::LineStrips2D::new([[[-x_limit as f32, 0.0], [x_limit as f32, 0.0]]]),
+                    &ar::LineStrips2D::new([[[-x_limit as f32, 0.0], [x_limit as f32, 0.0]]]),
                 );
-                let _ = self.rec.log(
+                self.rec().log(
                     "/rollout/cart",
-                    &rerun::Boxes2D::from_centers_and_sizes([(cx, cy)], [(0.5, 0.3)]),
+                    &ar::Boxes2D::from_centers_and_sizes([(cx, cy)], [(0.5, 0.3)]),
                 );
-                let _ = self.rec.log(
+                self.rec().log(
                     "/rollout/pole",
-                    &rerun::LineStrips2D::new([pole]).with_colors([[200u8, 120, 40]]),
+                    &ar::LineStrips2D::new([pole]).with_colors([[200u8, 120, 40]]),
                 );
             }
             RenderState::Pendulum { theta, .. } => {
                 let tip = [theta.sin() as f32, theta.cos() as f32];
-                let _ = self.rec.log(
+                self.rec().log(
                     "/rollout/pendulum",
-                    &rerun::LineStrips2D::new([[[0.0, 0.0], tip]]),
+                    &ar::LineStrips2D::new([[[0.0, 0.0], tip]]),
                 );
             }
             RenderState::MountainCar {
@@ -470,29 +546,28 @@ impl RerunLogger {
                     .map(|i| min + (max - min) * i as f64 / 60.0)
                     .map(|x| [x as f32, h(x)])
                     .collect();
-                let _ = self
-                    .rec
-                    .log("/rollout/hill", &rerun::LineStrips2D::new([hill]));
-                let _ = self.rec.log(
+                self.rec()
+                    .log("/rollout/hill", &ar::LineStrips2D::new([hill]));
+                self.rec().log(
                     "/rollout/car",
-                    &rerun::Points2D::new([(position as f32, h(position))]).with_radii([0.04]),
+                    &ar::Points2D::new([(position as f32, h(position))]).with_radii([0.04]),
                 );
-                let _ = self.rec.log(
+                self.rec().log(
                     "/rollout/goal",
-                    &rerun::Points2D::new([(goal as f32, h(goal))])
+                    &ar::Points2D::new([(goal as f32, h(goal))])
                         .with_radii([0.02])
                         .with_colors([[44u8, 160, 44]]),
                 );
             }
             RenderState::Chain { position, len } => {
                 let cells: Vec<(f32, f32)> = (0..len).map(|i| (i as f32, 0.0)).collect();
-                let _ = self.rec.log(
+                self.rec().log(
                     "/rollout/cells",
-                    &rerun::Points2D::new(cells).with_radii([0.3]),
+                    &ar::Points2D::new(cells).with_radii([0.3]),
                 );
-                let _ = self.rec.log(
+                self.rec().log(
                     "/rollout/agent",
-                    &rerun::Points2D::new([(position as f32, 0.0)])
+                    &ar::Points2D::new([(position as f32, 0.0)])
                         .with_radii([0.45])
                         .with_colors([[214u8, 39, 40]]),
                 );
@@ -502,32 +577,37 @@ impl RerunLogger {
 
     /// Waits (up to 10 s) until everything logged so far is written; call before exiting.
     /// Returns false if the sink did not take it (an unreachable viewer).
-    pub fn flush(&self) -> bool {
-        match self
-            .rec
-            .flush_with_timeout(std::time::Duration::from_secs(10))
-        {
-            Ok(()) => true,
-            Err(e) => {
-                tracing::warn!(
-                    "Rerun: could not deliver everything ({e}); training results are unaffected"
-                );
-                false
+    pub fn flush(&mut self) -> bool {
+        match &mut self.sink {
+            #[cfg(feature = "rerun")]
+            Sink::Stream(rec) => match rec.flush_with_timeout(std::time::Duration::from_secs(10)) {
+                Ok(()) => true,
+                Err(e) => {
+                    tracing::warn!(
+                        "Rerun: could not deliver everything ({e}); training results are unaffected"
+                    );
+                    false
+                }
+            },
+            Sink::Memory(m) => {
+                m.flush();
+                true
             }
         }
     }
 }
 
+#[cfg(feature = "rerun")]
 impl Drop for RerunLogger {
     fn drop(&mut self) {
         // Dropping a stream whose viewer never answered would block forever in the SDK's
         // final flush: give up on such a stream instead (its data was lost anyway).
-        if self
-            .rec
-            .flush_with_timeout(std::time::Duration::from_secs(3))
-            .is_err()
+        if let Sink::Stream(rec) = &mut self.sink
+            && rec
+                .flush_with_timeout(std::time::Duration::from_secs(3))
+                .is_err()
         {
-            let rec = std::mem::replace(&mut self.rec, RecordingStream::disabled());
+            let rec = std::mem::replace(rec, RecordingStream::disabled());
             std::mem::forget(rec);
         }
     }

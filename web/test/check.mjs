@@ -1,13 +1,15 @@
 // Loads the page in headless Chromium (Debian's /usr/bin/chromium, WebGL2 via SwiftShader),
 // waits real seconds, and checks: the wasm loads, the canvas is not blank, training
 // progresses (the app writes the step count and mean return into the document title), the
-// URL hash holds the settings, and a hash in the link restores them.
-// Usage: node check.mjs http://127.0.0.1:8765/ [seconds] [screenshot.png]
+// URL hash holds the settings, a hash in the link restores them, and "Download .rrd" (through
+// `window.pgae.download_rrd()`, what the button calls) saves a recording.
+// Usage: node check.mjs http://127.0.0.1:8765/ [seconds] [screenshot.png] [download.rrd]
 import { chromium } from "playwright-core";
 
 const url = process.argv[2] ?? "http://127.0.0.1:8765/";
 const seconds = Number(process.argv[3] ?? 20);
 const shot = process.argv[4];
+const rrdPath = process.argv[5];
 const fail = (msg) => { console.error("web check FAILED: " + msg); process.exit(1); };
 
 const browser = await chromium.launch({
@@ -69,6 +71,25 @@ try {
   const hash = await page.evaluate(() => location.hash);
   console.log(`URL hash: ${hash}`);
   if (!hash.includes("env=CartPole-v1") || !hash.includes("T=")) fail("settings are not in the URL hash");
+
+  // "Download .rrd": the recording of this run so far, saved where the caller asked (the
+  // caller decodes it with Rerun's decoder: examples/rrd_summary.rs).
+  if (rrdPath) {
+    const t = Date.now();
+    const [download] = await Promise.all([
+      page.waitForEvent("download", { timeout: 30000 }),
+      page.evaluate(() => window.pgae.download_rrd()),
+    ]).catch((e) => fail("no .rrd download: " + e));
+    await download.saveAs(rrdPath);
+    const { statSync } = await import("node:fs");
+    const bytes = statSync(rrdPath).size;
+    console.log(`download: ${download.suggestedFilename()} ${(bytes / 1024).toFixed(0)} KiB in ${Date.now() - t} ms`);
+    if (!download.suggestedFilename().endsWith(".rrd") || bytes < 1024) fail("the .rrd download is empty");
+    // The page keeps training after a download.
+    const before = step(await page.title());
+    await page.waitForTimeout(2000);
+    if (!(step(await page.title()) > before)) fail("training stopped after the download");
+  }
 
   // A shared link restores its settings.
   const page2 = await browser.newPage();

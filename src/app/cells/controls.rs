@@ -196,24 +196,24 @@ impl Cell for ControlsCell {
                 if ui.button("▶ Resume").clicked() {
                     self.send(cx, Command::Resume, "resume".into());
                 }
-            } else if ui.button("⏸ Pause").clicked() {
+            } else if ui.button("‖ Pause").clicked() {
                 self.send(cx, Command::Pause, "pause".into());
             }
             if ui
-                .button("⏭ Step")
+                .button("⇥ Step")
                 .on_hover_text("run one iteration, then pause")
                 .clicked()
             {
                 self.send(cx, Command::SingleStep, "single step".into());
             }
             if ui
-                .button("⟲ Reset")
+                .button("↺ Reset")
                 .on_hover_text("fresh networks and environments, current settings")
                 .clicked()
             {
                 self.send(cx, Command::Reset, "reset".into());
             }
-            if ui.button("💾 Save checkpoint").clicked() {
+            if ui.button("⬇ Save checkpoint").clicked() {
                 self.send(cx, Command::Save, "save".into());
             }
         });

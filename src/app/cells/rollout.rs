@@ -9,7 +9,10 @@ use egui::{Color32, Pos2, Rect, Stroke, Vec2};
 
 pub struct RolloutCell;
 
+#[cfg(not(target_arch = "wasm32"))]
 const TEXT: &str = "Env 0 as it trains. The full 3-D scene, every advantage and bias series and the learning curves stream to the Rerun viewer with “Open in Rerun”; “Record” writes them to an .rrd file.";
+#[cfg(target_arch = "wasm32")]
+const TEXT: &str = "Env 0 as it trains. The page records every advantage and bias series, the learning curves and these drawings; “Download .rrd” saves the recording so far, which opens in the Rerun viewer (0.36).";
 
 impl Cell for RolloutCell {
     fn id(&self) -> &'static str {
@@ -24,11 +27,24 @@ impl Cell for RolloutCell {
 
     fn ui(&mut self, ui: &mut egui::Ui, cx: &mut CellCtx) {
         ui.horizontal(|ui| {
-            if ui.button("Open in Rerun").clicked() {
-                cx.requests.push(Request::OpenRerun);
+            #[cfg(not(target_arch = "wasm32"))]
+            {
+                if ui.button("Open in Rerun").clicked() {
+                    cx.requests.push(Request::OpenRerun);
+                }
+                if ui.button("Record to .rrd").clicked() {
+                    cx.requests.push(Request::ToggleRecord);
+                }
             }
-            if ui.button("Record to .rrd").clicked() {
-                cx.requests.push(Request::ToggleRecord);
+            #[cfg(target_arch = "wasm32")]
+            {
+                if ui
+                    .button("Download .rrd")
+                    .on_hover_text("everything this run logged, as a Rerun 0.36 recording")
+                    .clicked()
+                {
+                    cx.requests.push(Request::DownloadRrd);
+                }
             }
         });
         let (rect, _) = ui.allocate_exact_size(
