@@ -12,7 +12,7 @@ pub struct RolloutCell;
 #[cfg(not(target_arch = "wasm32"))]
 const TEXT: &str = "Env 0 as it trains. The full 3-D scene, every advantage and bias series and the learning curves stream to the Rerun viewer with “Open in Rerun”; “Record” writes them to an .rrd file.";
 #[cfg(target_arch = "wasm32")]
-const TEXT: &str = "Env 0 as it trains. The page records every advantage and bias series, the learning curves and these drawings; “Download .rrd” saves the recording so far, which opens in the Rerun viewer (0.36).";
+const TEXT: &str = "Env 0 as it trains. The page records every advantage and bias series, the learning curves and these drawings; “Download .rrd” saves the recording of this run so far (a restart begins a new one), which opens in the Rerun viewer (0.36).";
 
 impl Cell for RolloutCell {
     fn id(&self) -> &'static str {
