@@ -356,6 +356,12 @@ pub struct BenchArgs {
     #[cfg(feature = "rerun")]
     #[arg(long)]
     pub rerun: Option<pgae::telemetry::rerun_sink::RerunTarget>,
+    /// Also train logging into an in-memory recording (no threads; what the browser build
+    /// does for "Download .rrd"), encode it, and print its throughput against the run without
+    /// logging, and the recording's size.
+    #[cfg(feature = "rerun")]
+    #[arg(long)]
+    pub memory_rrd: bool,
     #[command(flatten)]
     pub hp: PpoOverrides,
 }
@@ -395,7 +401,7 @@ pub fn bench(args: BenchArgs) -> Result<()> {
         let mut log =
             pgae::telemetry::rerun_sink::RerunLogger::new(target, &args.env, Default::default())
                 .map_err(|e| anyhow::anyhow!(e))?;
-        let logged = bench_run_with_frames(run, 5, &mut |e| log.log(e))?;
+        let logged = bench_run_with_frames(run.clone(), 5, &mut |e| log.log(e))?;
         log.flush();
         let (a, b) = (
             t.global_step() as f64 / wall,
@@ -404,6 +410,28 @@ pub fn bench(args: BenchArgs) -> Result<()> {
         println!(
             "with Rerun logging ({target:?}): {b:.0} steps/s = {:.3}× the run without logging",
             b / a
+        );
+    }
+    #[cfg(feature = "rerun")]
+    if args.memory_rrd {
+        let mut log =
+            pgae::telemetry::rerun_sink::RerunLogger::in_memory(&args.env, Default::default());
+        let logged = bench_run_with_frames(run, 4, &mut |e| log.log(e))?;
+        let start = std::time::Instant::now();
+        let bytes = log.to_rrd_bytes().map_err(|e| anyhow::anyhow!(e))?;
+        let encode_s = start.elapsed().as_secs_f64();
+        let (a, b) = (
+            t.global_step() as f64 / wall,
+            logged.global_step() as f64 / logged.wall_s(),
+        );
+        let m = log.memory().expect("an in-memory logger");
+        println!(
+            "with the in-memory recording: {b:.0} steps/s = {:.3}× the run without logging; \
+             {} rows, {:.1} MiB of chunks, .rrd {:.1} MiB encoded in {encode_s:.2} s",
+            b / a,
+            m.rows(),
+            m.approx_bytes() as f64 / (1u64 << 20) as f64,
+            bytes.len() as f64 / (1u64 << 20) as f64,
         );
     }
     Ok(())
