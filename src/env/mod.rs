@@ -114,6 +114,14 @@ pub enum RenderState {
     Bodies(Vec<GeomPose>),
 }
 
+impl RenderState {
+    /// Height of MountainCar's hill at `x` (how Gymnasium draws it: 0.45·sin(3x) + 0.55), for
+    /// the drawings of [`RenderState::MountainCar`].
+    pub fn mountain_car_height(x: f64) -> f64 {
+        0.45 * (3.0 * x).sin() + 0.55
+    }
+}
+
 /// A saved environment state (for checkpoints): physics numbers, step counter, RNG words.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct EnvSnapshot {

@@ -541,7 +541,7 @@ impl RerunLogger {
                 max,
                 goal,
             } => {
-                let h = |x: f64| (0.45 * (3.0 * x).sin() + 0.55) as f32;
+                let h = |x: f64| RenderState::mountain_car_height(x) as f32;
                 let hill: Vec<[f32; 2]> = (0..=60)
                     .map(|i| min + (max - min) * i as f64 / 60.0)
                     .map(|x| [x as f32, h(x)])

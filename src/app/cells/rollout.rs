@@ -133,7 +133,7 @@ fn draw(painter: &egui::Painter, rect: Rect, s: &RenderState) {
                 ),
                 scale: (rect.width() - 20.0) / (max - min) as f32,
             };
-            let h = |x: f64| 0.45 * (3.0 * x).sin() + 0.55;
+            let h = RenderState::mountain_car_height;
             let pts: Vec<Pos2> = (0..=80)
                 .map(|i| min + (max - min) * i as f64 / 80.0)
                 .map(|x| v.p(x, h(x) * 0.8))
