@@ -183,7 +183,7 @@ impl PgaeApp {
         self.notice = Some(match rec.to_rrd_bytes() {
             Ok(bytes) => match web::download(&bytes, &name, "application/octet-stream") {
                 Ok(()) => format!(
-                    "{name}: {} KiB; open it with `rerun {name}` or at app.rerun.io (0.36)",
+                    "{name}: {} KiB; open it with the Rerun viewer 0.36: `rerun {name}`",
                     bytes.len() / 1024
                 ),
                 Err(e) => format!("download failed: {e}"),
