@@ -120,6 +120,13 @@ impl RenderState {
     pub fn mountain_car_height(x: f64) -> f64 {
         0.45 * (3.0 * x).sin() + 0.55
     }
+
+    /// The hill as `n + 1` evenly spaced points `(x, height)` from `min` to `max`.
+    pub fn mountain_car_hill(min: f64, max: f64, n: usize) -> impl Iterator<Item = (f64, f64)> {
+        (0..=n)
+            .map(move |i| min + (max - min) * i as f64 / n as f64)
+            .map(|x| (x, Self::mountain_car_height(x)))
+    }
 }
 
 /// A saved environment state (for checkpoints): physics numbers, step counter, RNG words.

@@ -542,9 +542,8 @@ impl RerunLogger {
                 goal,
             } => {
                 let h = |x: f64| RenderState::mountain_car_height(x) as f32;
-                let hill: Vec<[f32; 2]> = (0..=60)
-                    .map(|i| min + (max - min) * i as f64 / 60.0)
-                    .map(|x| [x as f32, h(x)])
+                let hill: Vec<[f32; 2]> = RenderState::mountain_car_hill(min, max, 60)
+                    .map(|(x, y)| [x as f32, y as f32])
                     .collect();
                 self.rec()
                     .log("/rollout/hill", &ar::LineStrips2D::new([hill]));

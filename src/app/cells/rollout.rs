@@ -134,9 +134,8 @@ fn draw(painter: &egui::Painter, rect: Rect, s: &RenderState) {
                 scale: (rect.width() - 20.0) / (max - min) as f32,
             };
             let h = RenderState::mountain_car_height;
-            let pts: Vec<Pos2> = (0..=80)
-                .map(|i| min + (max - min) * i as f64 / 80.0)
-                .map(|x| v.p(x, h(x) * 0.8))
+            let pts: Vec<Pos2> = RenderState::mountain_car_hill(*min, *max, 80)
+                .map(|(x, y)| v.p(x, y * 0.8))
                 .collect();
             painter.add(egui::Shape::line(pts, ink));
             painter.circle_filled(v.p(*goal, h(*goal) * 0.8), 5.0, Color32::GREEN);
