@@ -6,8 +6,9 @@
 //! Open the file later with `rerun OUT.rrd` (pip install rerun-sdk==0.36.3).
 
 use pgae::ppo::PpoConfig;
-use pgae::telemetry::{BiasTracker, summarize};
-use pgae::trainer::{Event, RunConfig, Status, Trainer};
+use pgae::events::Event;
+use pgae::gae::{BiasSample, summarize};
+use pgae::trainer::{RunConfig, Status, Trainer};
 use std::time::Duration;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
@@ -20,22 +21,21 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut cfg = PpoConfig::for_env("CartPole-v1");
     cfg.total_steps = 20_000;
     cfg.horizon = 64;
-    cfg.partial = 16;
+    cfg.partial = 16.into();
     let mut trainer = Trainer::new(RunConfig::new("CartPole-v1", cfg))?;
     trainer.render_every = 10;
     let target = pgae::telemetry::rerun_sink::RerunTarget::Save(out.clone().into());
     let mut rerun =
         pgae::telemetry::rerun_sink::RerunLogger::new(&target, "CartPole-v1", Default::default())?;
-    // A second tracker of our own for the summary printed below.
-    let mut tracker = BiasTracker::new(100_000);
-    let mut samples = vec![];
+    // The run's own bias measurement: every iteration's samples (env 0's, per rollout).
+    let mut samples: Vec<BiasSample> = vec![];
     let events = trainer.events();
     loop {
         let status = trainer.step_for(Duration::from_millis(100))?;
         for e in events.drain() {
             rerun.log(&e);
             if let Event::Rollout(r) = &e {
-                samples.extend(tracker.observe(r));
+                samples.extend(r.env0_bias.iter().copied());
             }
         }
         if status == Status::Finished {
@@ -48,13 +48,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     println!(
         "CartPole-v1, T = {}, ε = {}: {} steps, {} episodes, mean return of the last 20: {:.1}",
         trainer.config().horizon,
-        trainer.config().partial,
+        trainer.epsilon(),
         trainer.global_step(),
         trainer.episodes(),
         trainer.mean_return_last(20).unwrap_or(f64::NAN)
     );
     println!(
-        "B_t over {} used samples: mean {:+.4}, mean |B_t| {:.4}",
+        "B_t over {} used samples of env 0: mean {:+.4}, mean |B_t| {:.4}",
         s.count, s.mean_bias, s.mean_abs_bias
     );
     if let Some(d) = s.fitted_decay {

@@ -11,7 +11,9 @@
 #[cfg(feature = "app")]
 pub mod app;
 pub mod env;
+pub mod events;
 pub mod gae;
 pub mod ppo;
+pub mod sweep;
 pub mod telemetry;
 pub mod trainer;

@@ -9,7 +9,7 @@ use egui_kittest::kittest::{NodeT, Queryable};
 use pgae::app::PgaeApp;
 use pgae::app::cells::{EPS_LABEL, T_LABEL};
 use pgae::app::settings::Settings;
-use pgae::trainer::Command;
+use pgae::events::Command;
 use std::time::{Duration, Instant};
 
 fn harness(app: PgaeApp) -> Harness<'static, PgaeApp> {
@@ -55,7 +55,7 @@ fn moving_epsilon_reaches_the_trainer_and_the_cell_shows_it() {
     assert_eq!(h.state().settings.partial, 5);
     let want = Command::SetWindow {
         horizon,
-        partial: 5,
+        partial: 5.into(),
     };
     wait_until(&mut h, "the trainer's acknowledgement", |a| {
         a.live
@@ -79,7 +79,7 @@ fn moving_epsilon_reaches_the_trainer_and_the_cell_shows_it() {
     h.get_by_label_contains("ε must not exceed T, so ε was lowered from 5 to 3");
     let want = Command::SetWindow {
         horizon: 3,
-        partial: 3,
+        partial: 3.into(),
     };
     wait_until(&mut h, "T = 3 acknowledged", |a| {
         a.live
@@ -94,7 +94,7 @@ fn a_refused_command_shows_the_reason() {
     let mut h = harness(PgaeApp::new(Settings::default()));
     wait_until(&mut h, "the first rollout", |a| a.live.latest.is_some());
     // Not reachable through the widgets (they keep ε ≤ T): send it directly as a script would.
-    let id = h.state().runner.send(Command::SetPartial(1000));
+    let id = h.state().runner.send(Command::SetPartial(1000.into()));
     wait_until(&mut h, "the refusal", |a| a.live.acks.contains_key(&id));
     let ack = &h.state().live.acks[&id];
     let reason = ack.result.clone().unwrap_err();

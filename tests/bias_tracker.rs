@@ -5,8 +5,9 @@ mod common;
 
 use common::{Seq, close, naive_gae};
 use pgae::gae::{Bootstrap, GaeParams};
-use pgae::telemetry::{BiasTracker, summarize};
-use pgae::trainer::RolloutEvent;
+use pgae::events::RolloutEvent;
+use pgae::gae::summarize;
+use pgae::trainer::BiasTracker;
 use rand::{Rng, SeedableRng};
 
 /// Replays Algorithm 1 over one sequence per env (env e's windows advance independently) and
@@ -38,6 +39,7 @@ fn rollouts(seqs: &[Seq], horizon: usize, epsilon: usize, p: &GaeParams) -> Vec<
             advantage: vec![0.0; len],
             used: vec![0; n],
             step_index: vec![0; len],
+            env0_bias: vec![],
         };
         for e in 0..n {
             let s = &seqs[e];
@@ -159,7 +161,7 @@ fn truncation_bootstraps_and_termination_does_not() {
     };
     let (a, b) = (run(&term), run(&trunc));
     let last =
-        |v: &[pgae::telemetry::BiasSample]| v.iter().find(|s| s.step == 11).unwrap().full_advantage;
+        |v: &[pgae::gae::BiasSample]| v.iter().find(|s| s.step == 11).unwrap().full_advantage;
     let diff = last(&b) - last(&a);
     assert!((diff - 0.95 * base.next_value[11]).abs() < 1e-5, "{diff}");
 }

@@ -90,7 +90,7 @@ fn cartpole_run() -> RunConfig {
     let mut cfg = PpoConfig::for_env("CartPole-v1");
     cfg.total_steps = 4_000;
     cfg.horizon = 64;
-    cfg.partial = 16;
+    cfg.partial = 16.into();
     RunConfig::new("CartPole-v1", cfg)
 }
 
@@ -125,8 +125,8 @@ fn in_memory_recording_encodes_a_valid_rrd() {
     assert!(paths.iter().any(|p| p == "/__properties"), "{paths:?}");
 
     // Logging goes on after a download; the next download holds both parts.
-    log.log(&pgae::trainer::Event::Episode(
-        pgae::trainer::EpisodeEvent {
+    log.log(&pgae::events::Event::Episode(
+        pgae::events::EpisodeEvent {
             env: 0,
             episode_return: 12.5,
             length: 7,
@@ -165,8 +165,8 @@ fn check_entities_and_biases(series: &HashMap<String, Series>, paths: &[String])
         "/train/sps",
         "/episode/return",
         "/episode/length",
-        "/params/T",
-        "/params/epsilon",
+        "/params/horizon",
+        "/params/partial",
         "/params/gamma",
         "/params/lambda",
         "/rollout/cart",
@@ -174,7 +174,7 @@ fn check_entities_and_biases(series: &HashMap<String, Series>, paths: &[String])
     ] {
         assert!(paths.iter().any(|x| x == p), "{p} missing; have {paths:?}");
     }
-    assert_eq!(series["/params/T"].values().next(), Some(&64.0));
+    assert_eq!(series["/params/horizon"].values().next(), Some(&64.0));
 
     // Independent recomputation: env 0's used steps in time order, split into episodes, the
     // full GAE summed naively, minus the logged truncated advantage.
@@ -282,7 +282,7 @@ fn mujoco_rollout_scene_has_geoms_with_transforms() {
     let mut cfg = PpoConfig::for_env("Hopper-v5");
     cfg.num_envs = 2;
     cfg.horizon = 64;
-    cfg.partial = 32;
+    cfg.partial = 32.into();
     cfg.total_steps = 400;
     train_into_rrd(RunConfig::new("Hopper-v5", cfg), 5, &file);
     let file_reader = std::io::BufReader::new(std::fs::File::open(&file).unwrap());

@@ -25,6 +25,17 @@ fn run_to_end(t: &mut Trainer) -> Vec<Event> {
     }
 }
 
+/// The iteration metrics among `events`.
+fn metrics(events: &[Event]) -> Vec<IterationMetrics> {
+    events
+        .iter()
+        .filter_map(|e| match e {
+            Event::Iteration(m) => Some(m.as_ref().clone()),
+            _ => None,
+        })
+        .collect()
+}
+
 /// The metrics without the wall-clock fields.
 fn deterministic_part(h: &[IterationMetrics]) -> Vec<IterationMetrics> {
     h.iter()
@@ -56,9 +67,8 @@ fn cartpole_default_hyperparameters_solve_it_within_100k_steps() {
         .map(|seed| {
             std::thread::spawn(move || {
                 let mut t = Trainer::new(cartpole(seed, 100_000)).unwrap();
-                run_to_end(&mut t);
-                let first = t
-                    .history()
+                let history = metrics(&run_to_end(&mut t));
+                let first = history
                     .iter()
                     .find(|m| m.mean_return_last20.is_some_and(|r| r >= 475.0))
                     .map(|m| m.global_step);
@@ -79,40 +89,46 @@ fn cartpole_default_hyperparameters_solve_it_within_100k_steps() {
 fn same_seed_same_metrics() {
     let a = {
         let mut t = Trainer::new(cartpole(7, 6_000)).unwrap();
-        run_to_end(&mut t);
-        deterministic_part(t.history())
+        deterministic_part(&metrics(&run_to_end(&mut t)))
     };
     let mut t = Trainer::new(cartpole(7, 6_000)).unwrap();
-    run_to_end(&mut t);
-    assert_eq!(a, deterministic_part(t.history()));
+    assert_eq!(a, deterministic_part(&metrics(&run_to_end(&mut t))));
     assert!(a.len() > 10);
     let mut t = Trainer::new(cartpole(8, 6_000)).unwrap();
-    run_to_end(&mut t);
     assert_ne!(
         a,
-        deterministic_part(t.history()),
+        deterministic_part(&metrics(&run_to_end(&mut t))),
         "another seed gives other numbers"
     );
 }
 
 fn resume_matches(run: RunConfig, stop_after: u64) {
     let mut full = Trainer::new(run.clone()).unwrap();
-    run_to_end(&mut full);
+    let want = metrics(&run_to_end(&mut full));
     let mut first = Trainer::new(run).unwrap();
+    let mut got = vec![];
     while first.iteration() < stop_after {
         first.step_for(Duration::from_millis(5)).unwrap();
+        got.extend(first.events().drain());
     }
     first.finish_pending_update().unwrap();
+    got.extend(first.events().drain());
     let bytes = first.checkpoint_bytes().unwrap();
     drop(first);
     let mut resumed =
-        Trainer::from_checkpoint(&bytes, CommandSender::default(), EventQueue::new(64)).unwrap();
-    run_to_end(&mut resumed);
-    assert_eq!(
-        deterministic_part(full.history()),
-        deterministic_part(resumed.history())
-    );
+        Trainer::from_checkpoint(&bytes, CommandSender::default(), EventQueue::new(1 << 16))
+            .unwrap();
+    got.extend(run_to_end(&mut resumed));
+    // Every iteration, its bias report (the tracker is restored) and ε included.
+    assert_eq!(deterministic_part(&want), deterministic_part(&metrics(&got)));
     assert_eq!(full.global_step(), resumed.global_step());
+    let timeless = |t: &Trainer| {
+        let mut s = t.state().clone();
+        s.wall_s = 0.0;
+        s.timings = Default::default();
+        s
+    };
+    assert!(timeless(&full) == timeless(&resumed), "the whole saved state");
 }
 
 #[test]
@@ -122,7 +138,7 @@ fn resume_reproduces_an_uninterrupted_run() {
     // a Gaussian policy with NoisyLinear layers.
     let mut cfg = PpoConfig::for_env("Pendulum-v1");
     cfg.horizon = 64;
-    cfg.partial = 24;
+    cfg.partial = 24.into();
     cfg.num_envs = 2;
     cfg.noisy = true;
     cfg.total_steps = 1_500;
@@ -163,10 +179,10 @@ fn commands_are_validated_acknowledged_and_applied_at_the_next_boundary() {
     cfg.total_steps = 50_000;
     let mut t = Trainer::new(RunConfig::new("CartPole-v1", cfg)).unwrap();
     let (cmd, events) = (t.commands(), t.events());
-    let bad = cmd.send(Command::SetPartial(33)); // T = 32
+    let bad = cmd.send(Command::SetPartial(33.into())); // T = 32
     let good = cmd.send(Command::SetWindow {
         horizon: 48,
-        partial: 16,
+        partial: 16.into(),
     });
     let gamma = cmd.send(Command::SetGamma(1.5));
     // Run past the first boundary and one full iteration.
@@ -190,7 +206,7 @@ fn commands_are_validated_acknowledged_and_applied_at_the_next_boundary() {
     assert_eq!(find(good).result, Ok(()));
     assert_eq!(find(good).iteration, 0);
     assert!(find(gamma).result.clone().unwrap_err().contains("gamma"));
-    assert_eq!((t.config().horizon, t.config().partial), (48, 16));
+    assert_eq!((t.config().horizon, t.config().partial), (48, 16.into()));
     assert_eq!(t.config().gamma, 0.98, "a refused command changes nothing");
     let rollouts: Vec<_> = evs
         .iter()
@@ -229,11 +245,13 @@ fn commands_are_validated_acknowledged_and_applied_at_the_next_boundary() {
 fn partial_windows_carry_their_tail_into_the_next_rollout() {
     let mut cfg = PpoConfig::for_env("CartPole-v1");
     cfg.horizon = 40;
-    cfg.partial = 10;
+    cfg.partial = 10.into();
     cfg.num_envs = 3;
     cfg.total_steps = 3_000;
     let mut t = Trainer::new(RunConfig::new("CartPole-v1", cfg)).unwrap();
-    let rollouts: Vec<_> = run_to_end(&mut t)
+    let events = run_to_end(&mut t);
+    let history = metrics(&events);
+    let rollouts: Vec<_> = events
         .into_iter()
         .filter_map(|e| {
             if let Event::Rollout(r) = e {
@@ -265,8 +283,8 @@ fn partial_windows_carry_their_tail_into_the_next_rollout() {
         }
     }
     // Every collected step is trained on exactly once (the final window's carried tail aside).
-    let trained: usize = t.history().iter().map(|m| m.used_samples).sum();
-    let carried = t.history().last().unwrap().carried_samples;
+    let trained: usize = history.iter().map(|m| m.used_samples).sum();
+    let carried = history.last().unwrap().carried_samples;
     assert_eq!(trained + carried, t.global_step() as usize);
 }
 
@@ -360,7 +378,7 @@ fn nan_rewards_stop_training_with_a_clear_error() {
 #[test]
 fn bad_configuration_is_an_error() {
     let mut cfg = PpoConfig::for_env("CartPole-v1");
-    cfg.partial = 64;
+    cfg.partial = 64.into();
     let e = Trainer::new(RunConfig::new("CartPole-v1", cfg))
         .err()
         .unwrap();

@@ -1,8 +1,8 @@
 //! What the notebook shows, folded from the trainer's events: the latest rollout, bias
 //! statistics, learning curves (bounded, older points thinned), acknowledgements.
 
-use crate::telemetry::bias::{BiasSample, BiasSummary, BiasTracker, summarize};
-use crate::trainer::{Ack, Event, IterationMetrics, RolloutEvent};
+use crate::events::{Ack, BiasReport, Event, EventSink, IterationMetrics, RolloutEvent};
+use crate::gae::BiasSummary;
 use std::collections::{BTreeMap, VecDeque};
 
 /// A time series that keeps at most `cap` points: when full, every other point of the older
@@ -56,9 +56,10 @@ pub struct LiveState {
     pub latest: Option<Box<RolloutEvent>>,
     /// Full-episode GAE of env 0's steps (by global step index), filled in as episodes end.
     pub full_by_step: BTreeMap<u64, f32>,
-    tracker: BiasTracker,
-    recent_bias: VecDeque<Vec<BiasSample>>,
+    /// The run's bias over its recent windows (the trainer's tracker), once measured.
     pub bias: Option<BiasSummary>,
+    /// The whole last bias report (latest window, recent windows, the `auto` rule's choice).
+    pub bias_report: Option<BiasReport>,
     pub curves: BTreeMap<&'static str, Series>,
     pub last_metrics: Option<Box<IterationMetrics>>,
     pub acks: BTreeMap<u64, Ack>,
@@ -82,9 +83,8 @@ impl LiveState {
         Self {
             latest: None,
             full_by_step: BTreeMap::new(),
-            tracker: BiasTracker::new(20_000),
-            recent_bias: VecDeque::new(),
             bias: None,
+            bias_report: None,
             curves: CURVES.iter().map(|c| (*c, Series::new(2000))).collect(),
             last_metrics: None,
             acks: BTreeMap::new(),
@@ -113,8 +113,7 @@ impl LiveState {
     fn apply_one(&mut self, e: Event) {
         match e {
             Event::Rollout(r) => {
-                let samples = self.tracker.observe(&r);
-                for s in samples.iter().filter(|s| s.env == 0) {
+                for s in &r.env0_bias {
                     self.full_by_step.insert(s.step, s.full_advantage);
                 }
                 // Keep the full estimates of the last few windows only.
@@ -125,24 +124,6 @@ impl LiveState {
                     .unwrap_or(0)
                     .saturating_sub(4 * (r.horizon * r.num_envs) as u64);
                 self.full_by_step = self.full_by_step.split_off(&keep_from);
-                self.recent_bias.push_back(samples);
-                while self.recent_bias.len() > 10 {
-                    self.recent_bias.pop_front();
-                }
-                let all: Vec<BiasSample> = self
-                    .recent_bias
-                    .iter()
-                    .flatten()
-                    .filter(|s| s.horizon == r.horizon)
-                    .cloned()
-                    .collect();
-                if !all.is_empty() {
-                    self.bias = Some(summarize(
-                        &all,
-                        r.horizon,
-                        (r.gamma as f64) * (r.lambda as f64),
-                    ));
-                }
                 self.global_step = self.global_step.max(r.global_step);
                 self.latest = Some(r);
             }
@@ -161,6 +142,10 @@ impl LiveState {
                 put("clip fraction", m.clip_fraction as f64);
                 put("explained variance", m.explained_variance as f64);
                 put("steps/s", m.sps);
+                if m.bias.recent.count > 0 {
+                    self.bias = Some(m.bias.recent.clone());
+                }
+                self.bias_report = Some(m.bias.clone());
                 self.global_step = self.global_step.max(m.global_step);
                 self.last_metrics = Some(m);
             }
@@ -197,6 +182,12 @@ impl LiveState {
                 self.warnings.push_back(msg);
             }
         }
+    }
+}
+
+impl EventSink for LiveState {
+    fn log(&mut self, e: &Event) {
+        self.apply_one(e.clone());
     }
 }
 

@@ -132,7 +132,7 @@ impl PgaeApp {
     /// The app with its trainer paused before the first rollout (for pictures and tests).
     pub fn new_paused(settings: Settings) -> Self {
         let app = Self::new(settings);
-        app.runner.send(crate::trainer::Command::Pause);
+        app.runner.send(crate::events::Command::Pause);
         app
     }
 
@@ -293,7 +293,7 @@ impl PgaeApp {
         }
         #[cfg(target_arch = "wasm32")]
         for e in &events {
-            if let crate::trainer::Event::Checkpoint { bytes: Some(b), .. } = e {
+            if let crate::events::Event::Checkpoint { bytes: Some(b), .. } = e {
                 let name = format!("pgae-{}.pgae", self.settings.env_id);
                 if let Err(err) = web::download(b, &name, "application/octet-stream") {
                     self.notice = Some(format!("download failed: {err}"));

@@ -7,7 +7,8 @@
 
 #[cfg(not(target_arch = "wasm32"))]
 use crate::trainer::Status;
-use crate::trainer::{Command, CommandSender, Event, EventQueue, RunConfig, Trainer};
+use crate::events::{Command, CommandSender, Event, EventQueue};
+use crate::trainer::{RunConfig, Trainer};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 

@@ -2,6 +2,7 @@
 //! the web, so a link restores them.
 
 use crate::ppo::{PpoConfig, Preset};
+use crate::gae::PartialRule;
 use crate::trainer::RunConfig;
 use serde::{Deserialize, Serialize};
 
@@ -13,7 +14,12 @@ pub struct Settings {
     pub preset: Option<Preset>,
     pub seed: u64,
     pub horizon: usize,
+    /// The fixed ε (the slider; kept while `auto` is on).
     pub partial: usize,
+    /// ε chosen from the measured bias (`--partial auto`) instead of the slider.
+    pub auto: bool,
+    /// τ of the `auto` rule.
+    pub auto_tau: f32,
     pub gamma: f32,
     pub lambda: f32,
     pub learning_rate: f32,
@@ -40,12 +46,23 @@ impl Settings {
             preset,
             seed,
             horizon: c.horizon,
-            partial: c.partial,
+            partial: c.partial.initial(c.horizon),
+            auto: c.partial == PartialRule::Auto,
+            auto_tau: c.auto_tau,
             gamma: c.gamma,
             lambda: c.gae_lambda,
             learning_rate: c.learning_rate,
             ent_coef: c.ent_coef,
             log_scale: false,
+        }
+    }
+
+    /// The ε rule these settings choose (the slider's ε kept within T).
+    pub fn partial_rule(&self, horizon: usize) -> PartialRule {
+        if self.auto {
+            PartialRule::Auto
+        } else {
+            PartialRule::Fixed(self.partial.clamp(1, horizon.max(1)))
         }
     }
 
@@ -57,7 +74,8 @@ impl Settings {
         };
         c.seed = self.seed;
         c.horizon = self.horizon.max(1);
-        c.partial = self.partial.clamp(1, c.horizon);
+        c.partial = self.partial_rule(c.horizon);
+        c.auto_tau = self.auto_tau;
         c.gamma = self.gamma;
         c.gae_lambda = self.lambda;
         c.learning_rate = self.learning_rate;
@@ -68,11 +86,17 @@ impl Settings {
         RunConfig::new(&self.env_id, c)
     }
 
-    /// `#env=CartPole-v1&T=32&eps=16&gamma=0.98&lambda=0.8&seed=1&preset=paper`.
+    /// `#env=CartPole-v1&horizon=32&partial=16&gamma=0.98&lambda=0.8&seed=1&preset=paper`
+    /// (the names of the config fields and flags; `partial=auto&auto_tau=0.1` for `auto`).
     pub fn to_hash(&self) -> String {
+        let partial = if self.auto {
+            format!("auto&auto_tau={}", self.auto_tau)
+        } else {
+            self.partial.to_string()
+        };
         let mut s = format!(
-            "env={}&T={}&eps={}&gamma={}&lambda={}&seed={}",
-            self.env_id, self.horizon, self.partial, self.gamma, self.lambda, self.seed
+            "env={}&horizon={}&partial={partial}&gamma={}&lambda={}&seed={}",
+            self.env_id, self.horizon, self.gamma, self.lambda, self.seed
         );
         if let Some(p) = self.preset {
             s.push_str(&format!("&preset={p}"));
@@ -80,8 +104,9 @@ impl Settings {
         s
     }
 
-    /// Reads a hash written by [`Settings::to_hash`] (with or without the leading `#`).
-    /// Unknown keys and bad values are skipped, and the result is made consistent (ε ≤ T).
+    /// Reads a hash written by [`Settings::to_hash`] (with or without the leading `#`; the
+    /// older keys `T` and `eps` too). Unknown keys and bad values are skipped, and the result
+    /// is made consistent (ε ≤ T).
     pub fn from_hash(hash: &str) -> Option<Self> {
         let hash = hash.trim_start_matches('#');
         if hash.is_empty() {
@@ -104,11 +129,19 @@ impl Settings {
         let seed = kv.get("seed").and_then(|s| s.parse().ok()).unwrap_or(1);
         let mut s = Self::for_env(&env, preset, seed);
         let num = |k: &str| kv.get(k).and_then(|v| v.parse::<f64>().ok());
-        if let Some(t) = num("T").filter(|t| *t >= 1.0 && *t <= 65536.0) {
+        let either = |a: &str, b: &str| num(a).or_else(|| num(b));
+        if let Some(t) = either("horizon", "T").filter(|t| *t >= 1.0 && *t <= 65536.0) {
             s.horizon = t as usize;
         }
-        if let Some(e) = num("eps").filter(|e| *e >= 1.0) {
+        if let Some(e) = either("partial", "eps").filter(|e| *e >= 1.0) {
             s.partial = e as usize;
+            s.auto = false;
+        }
+        if kv.get("partial").is_some_and(|v| v == "auto") {
+            s.auto = true;
+        }
+        if let Some(t) = num("auto_tau").filter(|t| *t >= 0.0 && t.is_finite()) {
+            s.auto_tau = t as f32;
         }
         s.partial = s.partial.clamp(1, s.horizon);
         if let Some(g) = num("gamma").filter(|g| (0.0..=1.0).contains(g)) {
@@ -124,6 +157,7 @@ impl Settings {
 #[cfg(test)]
 mod tests {
     use super::Settings;
+    use crate::gae::PartialRule;
     use crate::ppo::Preset;
 
     #[test]
@@ -136,6 +170,14 @@ mod tests {
         assert_eq!(back, s);
         let clamped = Settings::from_hash("env=CartPole-v1&T=10&eps=50").unwrap();
         assert_eq!((clamped.horizon, clamped.partial), (10, 10));
+        let named = Settings::from_hash("env=CartPole-v1&horizon=20&partial=5").unwrap();
+        assert_eq!((named.horizon, named.partial, named.auto), (20, 5, false));
+        let mut a = Settings::for_env("CartPole-v1", None, 2);
+        a.auto = true;
+        a.auto_tau = 0.25;
+        assert!(a.to_hash().contains("partial=auto&auto_tau=0.25"));
+        assert_eq!(Settings::from_hash(&a.to_hash()).unwrap(), a);
+        assert_eq!(a.run_config().ppo.partial, PartialRule::Auto);
         assert!(Settings::from_hash("env=NoSuchEnv-v9").is_none());
         assert!(Settings::from_hash("").is_none());
         let bad = Settings::from_hash("env=CartPole-v1&gamma=7&T=abc").unwrap();

@@ -1,7 +1,13 @@
 //! Sub-commands of the `pgae` binary. Each doc comment below is the `--help` text.
 
+mod bench;
+mod eval;
 mod gae_cmd;
-mod train_cmd;
+#[cfg(feature = "report")]
+mod report;
+mod run_dir;
+mod sweep;
+mod train;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
@@ -23,11 +29,16 @@ pub enum Command {
     /// List the environments of this build with their spaces and time limits.
     Envs,
     /// Train PPO with partial GAE; writes metrics.csv, summary.json and checkpoints.
-    Train(Box<train_cmd::TrainArgs>),
+    Train(Box<train::TrainArgs>),
     /// Run a trained policy deterministically and report its returns.
-    Eval(train_cmd::EvalArgs),
+    Eval(eval::EvalArgs),
     /// Train briefly and report steps/s split into env, inference, GAE and update time.
-    Bench(Box<train_cmd::BenchArgs>),
+    Bench(Box<bench::BenchArgs>),
+    /// A grid of runs from a sweep file, on this machine or a Slurm cluster; resumable.
+    Sweep(Box<sweep::SweepArgs>),
+    /// Statistics and figures of a sweep folder: results.csv, report.md, plots/*.png|svg.
+    #[cfg(feature = "report")]
+    Report(report::ReportArgs),
     /// Open the notebook app: live T and ε, advantages vs full GAE, bias by position.
     App,
 }
@@ -41,7 +52,7 @@ pub fn main() -> ExitCode {
     tracing_subscriber::fmt()
         .with_env_filter(
             tracing_subscriber::EnvFilter::try_from_default_env()
-                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info")),
+                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info,mujoco=warn")),
         )
         .with_writer(std::io::stderr)
         .init();
@@ -49,9 +60,12 @@ pub fn main() -> ExitCode {
     let result = match cli.command {
         Some(Command::Gae(args)) => gae_cmd::run(args),
         Some(Command::Envs) => envs(),
-        Some(Command::Train(args)) => train_cmd::run(*args),
-        Some(Command::Eval(args)) => train_cmd::eval(args),
-        Some(Command::Bench(args)) => train_cmd::bench(*args),
+        Some(Command::Train(args)) => train::run(*args),
+        Some(Command::Eval(args)) => eval::eval(args),
+        Some(Command::Bench(args)) => bench::bench(*args),
+        Some(Command::Sweep(args)) => sweep::run(*args),
+        #[cfg(feature = "report")]
+        Some(Command::Report(args)) => report::report(args),
         Some(Command::App) | None => app(),
     };
     match result {

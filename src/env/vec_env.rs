@@ -72,6 +72,15 @@ impl VecEnv {
         })
     }
 
+    /// Changes how the copies are stepped (results do not depend on it).
+    pub fn set_parallelism(&mut self, p: Parallelism) {
+        self.parallelism = p;
+    }
+
+    pub fn parallelism(&self) -> Parallelism {
+        self.parallelism
+    }
+
     pub fn spec(&self) -> &EnvSpec {
         &self.spec
     }

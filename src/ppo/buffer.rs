@@ -5,7 +5,41 @@
 //! dropped by moving `head` forward: the carried samples stay where they are, and only
 //! `used` new steps are collected into the freed slots before the next update.
 
+use super::TrainBatch;
+use crate::gae::Steps;
 use serde::{Deserialize, Serialize};
+
+/// The scalars of the full windows in logical, time-major order: what GAE reads.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct RolloutWindow {
+    pub num_envs: usize,
+    pub horizon: usize,
+    pub reward: Vec<f32>,
+    pub raw_reward: Vec<f64>,
+    pub value: Vec<f32>,
+    pub next_value: Vec<f32>,
+    pub terminated: Vec<bool>,
+    pub truncated: Vec<bool>,
+    pub step_index: Vec<u64>,
+}
+
+impl RolloutWindow {
+    pub fn steps(&self) -> Steps<'_> {
+        Steps {
+            reward: &self.reward,
+            value: &self.value,
+            next_value: &self.next_value,
+            terminated: &self.terminated,
+            truncated: &self.truncated,
+        }
+    }
+
+    /// Episode-end flags of env `env`'s window, in order.
+    pub fn done(&self, env: usize) -> impl DoubleEndedIterator<Item = bool> + ExactSizeIterator + '_ {
+        let n = self.num_envs;
+        (0..self.horizon).map(move |t| self.terminated[t * n + env] || self.truncated[t * n + env])
+    }
+}
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct RolloutBuffer {
@@ -112,6 +146,88 @@ impl RolloutBuffer {
     /// Number of carried steps (over all envs).
     pub fn carried(&self) -> usize {
         self.len.iter().sum()
+    }
+
+    /// The final observations of every truncated sample (the states a time limit cut off,
+    /// whose value the truncation bootstraps from), with their cells.
+    pub fn final_observations(&self) -> (Vec<usize>, Vec<f32>) {
+        let d = self.obs_dim;
+        let cells: Vec<usize> = (0..self.truncated.len())
+            .filter(|&c| self.truncated[c])
+            .collect();
+        let mut obs = Vec::with_capacity(cells.len() * d);
+        for &c in &cells {
+            obs.extend_from_slice(&self.final_obs[c * d..(c + 1) * d]);
+        }
+        (cells, obs)
+    }
+
+    /// The full windows in logical, time-major order (`[t][env]`, t from each env's window
+    /// start), with V(s_{t+1}) chosen per step: the final observation's value at a truncation,
+    /// the next sample's value inside the window, the current observation's after its end.
+    /// `value` and `final_value` are per cell (as `obs` is stored), `bootstrap` per env.
+    pub fn window(&self, value: &[f32], final_value: &[f32], bootstrap: &[f32]) -> RolloutWindow {
+        let (n, horizon) = (self.num_envs, self.horizon);
+        let len = n * horizon;
+        let mut w = RolloutWindow {
+            num_envs: n,
+            horizon,
+            reward: vec![0.0; len],
+            raw_reward: vec![0.0; len],
+            value: vec![0.0; len],
+            next_value: vec![0.0; len],
+            terminated: vec![false; len],
+            truncated: vec![false; len],
+            step_index: vec![0; len],
+        };
+        for e in 0..n {
+            for t in 0..horizon {
+                let c = self.cell(e, t);
+                let k = t * n + e;
+                w.reward[k] = self.reward[c];
+                w.raw_reward[k] = self.raw_reward[c];
+                w.value[k] = value[c];
+                w.terminated[k] = self.terminated[c];
+                w.truncated[k] = self.truncated[c];
+                w.step_index[k] = self.step_index[c];
+                w.next_value[k] = if self.truncated[c] {
+                    final_value[c]
+                } else if t + 1 < horizon {
+                    value[self.cell(e, t + 1)]
+                } else {
+                    bootstrap[e]
+                };
+            }
+        }
+        w
+    }
+
+    /// The samples an update trains on: env by env, its first `used[env]` steps, with their
+    /// advantages `adv` and values `value` (both time-major, as [`RolloutBuffer::window`]).
+    pub fn train_batch(&self, used: &[usize], adv: &[f32], value: &[f32]) -> TrainBatch {
+        let (n, d, a) = (self.num_envs, self.obs_dim, self.act_dim);
+        let total: usize = used.iter().sum();
+        let mut b = TrainBatch {
+            obs: Vec::with_capacity(total * d),
+            actions: Vec::with_capacity(total * a),
+            old_logprob: Vec::with_capacity(total),
+            advantages: Vec::with_capacity(total),
+            returns: Vec::with_capacity(total),
+            old_values: Vec::with_capacity(total),
+        };
+        for (e, &u) in used.iter().enumerate() {
+            for t in 0..u {
+                let c = self.cell(e, t);
+                let k = t * n + e;
+                b.obs.extend_from_slice(&self.obs[c * d..(c + 1) * d]);
+                b.actions.extend_from_slice(&self.actions[c * a..(c + 1) * a]);
+                b.old_logprob.push(self.logprob[c]);
+                b.advantages.push(adv[k]);
+                b.returns.push(adv[k] + value[k]);
+                b.old_values.push(value[k]);
+            }
+        }
+        b
     }
 
     /// A buffer of another horizon holding the newest `min(len, new_horizon)` steps of each

@@ -2,7 +2,7 @@
 //! (`pgae train --help`), produces [`PpoConfig`] (TOML-loadable) and [`PpoOverrides`] (every
 //! field as an optional `--flag`), so the two can never drift apart.
 
-use crate::gae::{self, Bootstrap, GaeParams};
+use crate::gae::{self, Bootstrap, GaeParams, PartialRule};
 use serde::{Deserialize, Serialize};
 
 macro_rules! ppo_config {
@@ -47,8 +47,13 @@ ppo_config! {
     horizon: usize = 128,
     /// Partial parameter ε (1 ≤ ε ≤ T): train on the first ε advantages of a window, carry the
     /// other T−ε samples into the next window (all steps up to an episode end are used). ε = T is
-    /// plain PPO.
-    partial: usize = 128,
+    /// plain PPO. `auto`: chosen after every update from the measured bias (see --auto-tau).
+    partial: PartialRule = PartialRule::Fixed(128),
+    /// `--partial auto`: the next ε is the longest prefix of the window whose estimated |B_t|
+    /// stays ≤ τ · std of the used advantages.
+    auto_tau: f32 = 0.1,
+    /// `--partial auto`: the smallest ε it chooses (0: T/8).
+    auto_min_partial: usize = 0,
     /// Discount factor γ.
     gamma: f32 = 0.99,
     /// GAE λ.
@@ -128,131 +133,83 @@ impl std::str::FromStr for Preset {
     }
 }
 
+/// Tuned hyperparameters per environment, as RL Baselines3 Zoo keeps them: `configs/<id>.toml`
+/// (any subset of the fields, over [`PpoConfig::default`]), compiled in. Environments without
+/// a file use the `cleanrl` preset.
+pub const ENV_CONFIGS: &[(&str, &str)] = &[
+    ("CartPole-v1", include_str!("../../configs/CartPole-v1.toml")),
+    ("Pendulum-v1", include_str!("../../configs/Pendulum-v1.toml")),
+    (
+        "MountainCarContinuous-v0",
+        include_str!("../../configs/MountainCarContinuous-v0.toml"),
+    ),
+    ("SparseChain-v0", include_str!("../../configs/SparseChain-v0.toml")),
+];
+
 impl PpoConfig {
     pub fn preset(p: Preset) -> Self {
         match p {
             Preset::Paper => PpoConfig {
                 num_envs: 32,
                 horizon: 512,
-                partial: 256,
-                gamma: 0.99,
-                gae_lambda: 0.95,
+                partial: PartialRule::Fixed(256),
                 bootstrap: Bootstrap::Zero,
                 learning_rate: 2.5e-4,
                 anneal_lr: false,
                 update_epochs: 2,
-                num_minibatches: 32,
-                clip_coef: 0.2,
                 clip_vloss: false,
                 vf_coef: 1.0,
-                ent_coef: 0.0,
-                max_grad_norm: 0.5,
                 norm_adv: false,
-                hidden: 64,
-                layers: 2,
                 noisy: true,
-                norm_obs: false,
-                norm_reward: false,
-                recompute_logprob: false,
-                total_steps: 1_000_000,
-                seed: 1,
+                ..PpoConfig::default()
             },
             Preset::Cleanrl => PpoConfig {
                 num_envs: 1,
                 horizon: 2048,
-                partial: 2048,
-                gamma: 0.99,
-                gae_lambda: 0.95,
-                bootstrap: Bootstrap::Value,
-                learning_rate: 3e-4,
-                anneal_lr: true,
-                update_epochs: 10,
-                num_minibatches: 32,
-                clip_coef: 0.2,
-                clip_vloss: true,
-                vf_coef: 0.5,
-                ent_coef: 0.0,
-                max_grad_norm: 0.5,
-                norm_adv: true,
-                hidden: 64,
-                layers: 2,
-                noisy: false,
+                partial: PartialRule::Fixed(2048),
                 norm_obs: true,
                 norm_reward: true,
-                recompute_logprob: false,
-                total_steps: 1_000_000,
-                seed: 1,
+                ..PpoConfig::default()
             },
         }
     }
 
-    /// Hyperparameters tuned for one environment (as RL Zoo keeps per-env files), used when no
+    /// Hyperparameters tuned for one environment (its `configs/<id>.toml`), used when no
     /// preset is given.
     pub fn for_env(id: &str) -> Self {
-        match id {
-            // RL Zoo's CartPole-v1 PPO (8 envs × 32 steps, γ 0.98, λ 0.8, 20 epochs).
-            "CartPole-v1" => PpoConfig {
-                num_envs: 8,
-                horizon: 32,
-                partial: 32,
-                gamma: 0.98,
-                gae_lambda: 0.8,
-                learning_rate: 1e-3,
-                update_epochs: 20,
-                num_minibatches: 1,
-                ent_coef: 0.0,
-                clip_vloss: false,
-                total_steps: 100_000,
-                ..PpoConfig::default()
-            },
-            "Pendulum-v1" => PpoConfig {
-                num_envs: 4,
-                horizon: 512,
-                partial: 512,
-                gamma: 0.9,
-                gae_lambda: 0.95,
-                learning_rate: 1e-3,
-                update_epochs: 10,
-                num_minibatches: 8,
-                norm_obs: true,
-                norm_reward: true,
-                total_steps: 200_000,
-                ..PpoConfig::default()
-            },
-            "MountainCarContinuous-v0" => PpoConfig {
-                num_envs: 8,
-                horizon: 256,
-                partial: 256,
-                gamma: 0.999,
-                gae_lambda: 0.9,
-                learning_rate: 1e-3,
-                update_epochs: 10,
-                num_minibatches: 8,
-                ent_coef: 0.005,
-                norm_obs: true,
-                norm_reward: true,
-                total_steps: 200_000,
-                ..PpoConfig::default()
-            },
-            "SparseChain-v0" => PpoConfig {
-                num_envs: 8,
-                horizon: 256,
-                partial: 128,
-                gamma: 0.999,
-                gae_lambda: 0.95,
-                learning_rate: 1e-3,
-                update_epochs: 4,
-                num_minibatches: 4,
-                ent_coef: 0.01,
-                total_steps: 300_000,
-                ..PpoConfig::default()
-            },
-            _ => PpoConfig {
-                norm_obs: true,
-                norm_reward: true,
-                ..PpoConfig::preset(Preset::Cleanrl)
-            },
+        match ENV_CONFIGS.iter().find(|(e, _)| *e == id) {
+            Some((_, text)) => PpoConfig::default()
+                .merge_toml(text)
+                .unwrap_or_else(|e| panic!("configs/{id}.toml: {e}")),
+            None => PpoConfig::preset(Preset::Cleanrl),
         }
+    }
+
+    /// The configuration of a run, resolved in one place for `train`, `bench`, `sweep` and the
+    /// app: the environment's tuned defaults (or `preset`), then a TOML text (any subset of the
+    /// fields), then `overrides` (flags). Giving only a new T keeps plain PPO (ε follows T)
+    /// when the base had ε = T. The result is validated.
+    pub fn resolve(
+        env_id: &str,
+        preset: Option<Preset>,
+        toml: Option<&str>,
+        overrides: &PpoOverrides,
+    ) -> Result<Self, String> {
+        let mut cfg = match preset {
+            Some(p) => PpoConfig::preset(p),
+            None => PpoConfig::for_env(env_id),
+        };
+        if let Some(text) = toml {
+            cfg = cfg.merge_toml(text)?;
+        }
+        if let (Some(h), None) = (overrides.horizon, overrides.partial)
+            && cfg.partial == cfg.horizon
+        {
+            cfg.partial = PartialRule::Fixed(h);
+        }
+        overrides.apply(&mut cfg);
+        cfg.validate()?;
+        Ok(cfg)
     }
 
     pub fn gae_params(&self) -> GaeParams {
@@ -265,7 +222,17 @@ impl PpoConfig {
 
     /// Every bound a run relies on; the message names the field to change.
     pub fn validate(&self) -> Result<(), String> {
-        gae::validate_window(self.horizon, self.partial).map_err(|e| e.to_string())?;
+        gae::validate_window(self.horizon, self.partial.initial(self.horizon))
+            .map_err(|e| e.to_string())?;
+        if self.auto_min_partial > self.horizon {
+            return Err(format!(
+                "auto_min_partial = {} is larger than T = {}; lower --auto-min-partial",
+                self.auto_min_partial, self.horizon
+            ));
+        }
+        if !(self.auto_tau.is_finite() && self.auto_tau >= 0.0) {
+            return Err(format!("auto_tau must be a finite number ≥ 0, got {}", self.auto_tau));
+        }
         self.gae_params().validate().map_err(|e| e.to_string())?;
         let positive = [
             ("num_envs", self.num_envs),
@@ -279,11 +246,11 @@ impl PpoConfig {
                 return Err(format!("{name} must be at least 1"));
             }
         }
-        if self.num_minibatches > self.num_envs * self.partial {
+        let smallest = self.num_envs * self.smallest_partial();
+        if self.num_minibatches > smallest {
             return Err(format!(
-                "num_minibatches = {} is larger than the smallest batch (num_envs × ε = {}); lower --num-minibatches",
+                "num_minibatches = {} is larger than the smallest batch (num_envs × ε = {smallest}); lower --num-minibatches",
                 self.num_minibatches,
-                self.num_envs * self.partial
             ));
         }
         let finite_nonneg = [
@@ -299,6 +266,20 @@ impl PpoConfig {
             }
         }
         Ok(())
+    }
+
+    /// The smallest ε a window can train on: the fixed ε, or `auto`'s lower clamp.
+    pub fn smallest_partial(&self) -> usize {
+        match self.partial {
+            PartialRule::Fixed(e) => e,
+            PartialRule::Auto => gae::EpsilonRule::new(
+                PartialRule::Auto,
+                self.horizon,
+                self.auto_tau as f64,
+                self.auto_min_partial,
+            )
+            .epsilon_min(),
+        }
     }
 
     /// Reads a TOML file of fields (any subset; the rest keep `self`'s values).
@@ -323,7 +304,7 @@ mod tests {
         let p = PpoConfig::preset(Preset::Paper);
         assert_eq!(
             (p.horizon, p.partial, p.num_envs, p.update_epochs, p.hidden),
-            (512, 256, 32, 2, 64)
+            (512, PartialRule::Fixed(256), 32, 2, 64)
         );
         assert_eq!(
             (
@@ -346,7 +327,7 @@ mod tests {
     #[test]
     fn validation_names_the_field() {
         let c = PpoConfig {
-            partial: 200,
+            partial: 200.into(),
             horizon: 128,
             ..PpoConfig::default()
         };
@@ -369,16 +350,24 @@ mod tests {
             .unwrap();
         assert_eq!(
             (c.horizon, c.partial, c.bootstrap),
-            (64, 32, Bootstrap::Zero)
+            (64, PartialRule::Fixed(32), Bootstrap::Zero)
         );
         assert_eq!(c.num_envs, PpoConfig::default().num_envs);
         assert!(PpoConfig::default().merge_toml("horizn = 3").is_err());
         let o = PpoOverrides {
-            partial: Some(16),
+            partial: Some(16.into()),
             ..Default::default()
         };
         let mut c = PpoConfig::default();
         o.apply(&mut c);
-        assert_eq!(c.partial, 16);
+        assert_eq!(c.partial, PartialRule::Fixed(16));
+        assert_eq!(
+            PpoConfig::default()
+                .merge_toml("partial = \"auto\"\nauto_tau = 0.2")
+                .unwrap()
+                .partial,
+            PartialRule::Auto
+        );
+        assert!(PpoConfig::default().merge_toml("partial = \"half\"").is_err());
     }
 }

@@ -9,5 +9,5 @@ pub mod model;
 pub mod normalize;
 
 pub use agent::{Agent, DeviceKind, StepStats, TrainBatch};
-pub use buffer::RolloutBuffer;
+pub use buffer::{RolloutBuffer, RolloutWindow};
 pub use config::{PpoConfig, PpoOverrides, Preset};

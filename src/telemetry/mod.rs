@@ -1,8 +1,11 @@
-//! Telemetry: the bias of the advantages used for training, measured against the full-episode
-//! GAE ([`bias`]), and the stream of everything the trainer reports to Rerun ([`rerun_sink`],
-//! cargo feature `rerun`; without threads into memory, [`memory`], feature `rrd`).
+//! Telemetry: event sinks ([`crate::events::EventSink`]) that write a run down: the stream
+//! to Rerun ([`rerun_sink`], cargo feature `rerun`; without threads into memory, [`memory`],
+//! feature `rrd`) and the appending `metrics.csv` writer ([`csv_sink`], native).
+//! The bias itself is measured by the run's tracker (`trainer::BiasTracker`) and arrives in
+//! the events.
 
-pub mod bias;
+#[cfg(not(target_arch = "wasm32"))]
+pub mod csv_sink;
 #[cfg(feature = "rrd")]
 pub mod memory;
 #[cfg(feature = "rrd")]
@@ -10,4 +13,5 @@ pub mod recorder;
 #[cfg(feature = "rrd")]
 pub mod rerun_sink;
 
-pub use bias::{BiasSample, BiasSummary, BiasTracker, summarize};
+#[cfg(not(target_arch = "wasm32"))]
+pub use csv_sink::MetricsCsv;

@@ -13,14 +13,13 @@
 //! | `/samples/{reward,value,next_value,terminated,truncated}` | env 0's used steps as trained | env_step |
 //! | `/train/{policy_loss,value_loss,entropy,approx_kl,clip_fraction,explained_variance,sps}` | per update | iteration, env_step |
 //! | `/episode/{return,length}` | finished episodes | env_step |
-//! | `/params/{T,epsilon,gamma,lambda}` | the settings in effect | iteration, env_step |
+//! | `/params/{horizon,partial,gamma,lambda}` | the settings in effect (T, ε, γ, λ) | iteration, env_step |
 //! | `/rollout/...` | env 0 drawn every k-th step (2D) | env_step |
 
-use super::bias::{BiasTracker, summarize};
 use super::memory::MemoryRecording;
 use super::recorder::Recorder;
 use crate::env::RenderState;
-use crate::trainer::{Event, IterationMetrics, RolloutEvent};
+use crate::events::{Event, EventSink, IterationMetrics, RolloutEvent};
 use re_sdk_types::archetypes as ar;
 use re_sdk_types::components::{FillMode, TextLogLevel};
 use re_sdk_types::datatypes::Quaternion;
@@ -83,18 +82,13 @@ pub const INSTALL_HINT: &str = "install the Rerun viewer 0.36.3: `pip install re
 /// What to log and how often.
 #[derive(Debug, Clone)]
 pub struct LogOptions {
-    /// Longest episode (steps) whose bias is computed.
-    pub episode_cap: usize,
     /// Log per-step samples (advantages, B_t, rewards) of env 0 only for every k-th iteration.
     pub samples_every: u64,
 }
 
 impl Default for LogOptions {
     fn default() -> Self {
-        Self {
-            episode_cap: 100_000,
-            samples_every: 1,
-        }
+        Self { samples_every: 1 }
     }
 }
 
@@ -121,8 +115,8 @@ impl Sink {
 /// viewer only loses data.
 pub struct RerunLogger {
     sink: Sink,
-    tracker: BiasTracker,
     opts: LogOptions,
+    dropped_episodes: u64,
     last_iteration: u64,
     /// Whether the (static) shapes of the MuJoCo geoms were logged already.
     shapes_logged: bool,
@@ -187,8 +181,8 @@ impl RerunLogger {
     fn with_sink(sink: Sink, opts: LogOptions) -> Self {
         let mut l = Self {
             sink,
-            tracker: BiasTracker::new(opts.episode_cap),
             opts,
+            dropped_episodes: 0,
             last_iteration: 0,
             shapes_logged: false,
         };
@@ -233,7 +227,7 @@ impl RerunLogger {
 
     /// Episodes left out of the bias statistics so far.
     pub fn dropped_episodes(&self) -> u64 {
-        self.tracker.dropped_episodes
+        self.dropped_episodes
     }
 
     #[cfg(feature = "rerun")]
@@ -364,31 +358,12 @@ impl RerunLogger {
         ] {
             self.scalar(&format!("/train/{name}"), v);
         }
-    }
-
-    fn log_rollout(&mut self, r: &RolloutEvent) {
-        let samples = self.tracker.observe(r);
-        self.last_iteration = r.iteration;
-        self.rec().reset_time();
-        self.rec()
-            .set_time_sequence("iteration", r.iteration as i64);
-        self.rec()
-            .set_time_sequence("env_step", r.global_step as i64);
-        self.scalar("/params/T", r.horizon as f64);
-        self.scalar("/params/epsilon", r.partial as f64);
-        self.scalar("/params/gamma", r.gamma as f64);
-        self.scalar("/params/lambda", r.lambda as f64);
-        let gl = (r.gamma * r.lambda) as f64;
-        let summary = summarize(&samples, r.horizon, gl);
-        let used: usize = r.used.iter().sum();
-        self.scalar(
-            "/bias/used_share",
-            used as f64 / (r.num_envs * r.horizon) as f64,
-        );
-        self.scalar("/bias/gamma_lambda", gl);
+        let b = &m.bias;
+        self.dropped_episodes = b.dropped_episodes;
+        let summary = &b.latest;
         if summary.count > 0 {
             self.scalar("/bias/mean_abs", summary.mean_abs_bias);
-            if let Some(d) = summary.fitted_decay {
+            if let Some(d) = b.recent.fitted_decay {
                 self.scalar("/bias/fitted_decay", d);
             }
             let bars = |v: &[Option<f64>]| v.iter().map(|x| x.unwrap_or(0.0)).collect::<Vec<f64>>();
@@ -401,6 +376,26 @@ impl RerunLogger {
                 &ar::BarChart::new(bars(&summary.theory_by_position)),
             );
         }
+    }
+
+    fn log_rollout(&mut self, r: &RolloutEvent) {
+        self.last_iteration = r.iteration;
+        self.rec().reset_time();
+        self.rec()
+            .set_time_sequence("iteration", r.iteration as i64);
+        self.rec()
+            .set_time_sequence("env_step", r.global_step as i64);
+        self.scalar("/params/horizon", r.horizon as f64);
+        self.scalar("/params/partial", r.partial as f64);
+        self.scalar("/params/gamma", r.gamma as f64);
+        self.scalar("/params/lambda", r.lambda as f64);
+        let gl = (r.gamma * r.lambda) as f64;
+        let used: usize = r.used.iter().sum();
+        self.scalar(
+            "/bias/used_share",
+            used as f64 / (r.num_envs * r.horizon) as f64,
+        );
+        self.scalar("/bias/gamma_lambda", gl);
         if !r.iteration.is_multiple_of(self.opts.samples_every.max(1)) {
             return;
         }
@@ -418,7 +413,7 @@ impl RerunLogger {
             self.scalar("/samples/truncated", r.truncated[k] as u8 as f64);
             self.scalar("/advantage/truncated", r.advantage[k] as f64);
         }
-        for s in samples.iter().filter(|s| s.env == 0) {
+        for s in &r.env0_bias {
             self.rec().set_time_sequence("env_step", s.step as i64);
             self.rec().set_time_sequence("window_t", s.position as i64);
             self.scalar("/advantage/full", s.full_advantage as f64);
@@ -592,6 +587,19 @@ impl RerunLogger {
                 m.flush();
                 true
             }
+        }
+    }
+}
+
+impl EventSink for RerunLogger {
+    fn log(&mut self, e: &Event) {
+        RerunLogger::log(self, e)
+    }
+    fn flush(&mut self) -> Result<(), String> {
+        if RerunLogger::flush(self) {
+            Ok(())
+        } else {
+            Err("Rerun: the viewer did not take everything (training results are unaffected)".into())
         }
     }
 }

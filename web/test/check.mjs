@@ -70,7 +70,7 @@ try {
 
   const hash = await page.evaluate(() => location.hash);
   console.log(`URL hash: ${hash}`);
-  if (!hash.includes("env=CartPole-v1") || !hash.includes("T=")) fail("settings are not in the URL hash");
+  if (!hash.includes("env=CartPole-v1") || !hash.includes("horizon=")) fail("settings are not in the URL hash");
 
   // "Download .rrd": the recording of this run so far, saved where the caller asked (the
   // caller decodes it with Rerun's decoder: examples/rrd_summary.rs).
@@ -98,7 +98,7 @@ try {
   await page2.waitForTimeout(1500);
   const hash2 = await page2.evaluate(() => location.hash);
   console.log(`restored from link: ${hash2}`);
-  for (const kv of ["env=Pendulum-v1", "T=64", "eps=16", "gamma=0.95", "lambda=0.9", "seed=3"]) {
+  for (const kv of ["env=Pendulum-v1", "horizon=64", "partial=16", "gamma=0.95", "lambda=0.9", "seed=3"]) {
     if (!hash2.includes(kv)) fail(`the link's ${kv} was not restored (${hash2})`);
   }
   if (errors.length) console.log("console errors (not fatal): " + errors.slice(0, 3).join(" | "));

@@ -5,7 +5,7 @@ use egui_plot::{Legend, Line, Plot, PlotPoints, Points};
 
 pub struct BiasCell;
 
-const TEXT: &str = "For every step whose episode has ended, B_t = Â^D_t − Â^T_t, averaged by its position t in the window over the last 10 rollouts. Eq. 19 of the paper says B_t = (γλ)^{T−t} B_T: the bias decays geometrically away from the window's end. The theory curve scales that decay to the measured bias at the last position; the fitted decay rate is compared with γλ. With ε < T only the early, nearly unbiased positions are trained on.";
+const TEXT: &str = "For every step whose episode has ended, B_t = Â^D_t − Â^T_t, averaged by its position t in the window over the last 10 rollouts. Eq. 19 of the paper says B_t = (γλ)^{T−t} B_T: the bias decays geometrically away from the window's end. The theory curve scales that decay to the measured bias at the last position; the fitted decay rate is compared with γλ. With ε < T only the early, nearly unbiased positions are trained on (positions ≥ ε are measured only when an episode ends there).\n\nWith ε = auto the trainer chooses the next ε after every update: with ê_t the estimated |B_t| (measured where a position has ≥ 16 samples, else (ρ)^{q−t}·|B_q| from the nearest measured position q, ρ the fitted decay or γλ) and h = τ·std(Â) the threshold, ε = the number of leading positions whose running maximum of ê stays ≤ h, clamped to [T/8, T] and to [ε/2, 2ε] of the current one; ε = T until enough episodes have ended.";
 
 impl Cell for BiasCell {
     fn id(&self) -> &'static str {
@@ -40,6 +40,19 @@ impl Cell for BiasCell {
             series(&b.mean_by_position, false)
         };
         let theory = series(&b.theory_by_position, log);
+        let auto = cx
+            .live
+            .bias_report
+            .as_ref()
+            .and_then(|r| r.auto.clone());
+        if let Some(a) = &auto {
+            ui.label(format!(
+                "auto: ε = {} for the next window · threshold τ·std(Â) = {:.4}{}",
+                a.epsilon,
+                a.threshold,
+                if a.ready { "" } else { " (waiting for episodes: ε = T)" }
+            ));
+        }
         ui.label(format!(
             "{} samples · mean |B_t| = {:.4} · mean B_t = {:.4} · fitted decay {} vs γλ = {:.4}",
             b.count,
@@ -74,6 +87,17 @@ impl Cell for BiasCell {
                     .radius(2.0),
                 );
                 p.line(Line::new("theory (γλ)^{T−t}·B_T", PlotPoints::from(theory)));
+                if let Some(a) = auto.as_ref().filter(|a| a.ready) {
+                    let est: Vec<[f64; 2]> = a
+                        .estimate
+                        .iter()
+                        .enumerate()
+                        .map(|(t, v)| [t as f64, if log { tf(*v) } else { *v }])
+                        .collect();
+                    p.line(Line::new("auto: estimated |B_t|", PlotPoints::from(est)));
+                    p.hline(egui_plot::HLine::new("auto: threshold τ·std(Â)", tf(a.threshold)));
+                    p.vline(egui_plot::VLine::new("auto: chosen ε", a.epsilon as f64));
+                }
             });
     }
 }

@@ -6,7 +6,7 @@ use super::{Cell, CellCtx};
 use crate::app::Request;
 use crate::app::settings::Settings;
 use crate::ppo::Preset;
-use crate::trainer::Command;
+use crate::events::Command;
 
 /// Slider labels (also their accessibility names, which the UI tests use).
 pub const T_LABEL: &str = "T (rollout length)";
@@ -125,17 +125,38 @@ impl Cell for ControlsCell {
                 ));
             }
             window_changed |= released(&r);
-            let r = ui
-                .add(
-                    egui::Slider::new(&mut s.partial, 1..=s.horizon)
-                        .logarithmic(true)
-                        .text(EPS_LABEL),
-                )
-                .on_hover_text("1 ≤ ε ≤ T: the slider cannot go beyond T");
-            if r.changed() {
-                self.eps_note = None;
+            ui.horizontal(|ui| {
+                let r = ui
+                    .add_enabled(
+                        !s.auto,
+                        egui::Slider::new(&mut s.partial, 1..=s.horizon)
+                            .logarithmic(true)
+                            .text(EPS_LABEL),
+                    )
+                    .on_hover_text("1 ≤ ε ≤ T: the slider cannot go beyond T");
+                if r.changed() {
+                    self.eps_note = None;
+                }
+                window_changed |= released(&r);
+                if ui
+                    .checkbox(&mut s.auto, "auto")
+                    .on_hover_text(
+                        "choose ε after every update from the measured bias: the longest prefix \
+                         of the window whose estimated |B_t| stays ≤ τ · std(Â)",
+                    )
+                    .changed()
+                {
+                    window_changed = true;
+                }
+            });
+            if s.auto {
+                let r = ui.add(
+                    egui::Slider::new(&mut s.auto_tau, 0.0..=1.0).text("τ (auto: accepted |B_t| / std Â)"),
+                );
+                if released(&r) {
+                    sends.push((Command::SetAutoTau(s.auto_tau as f64), format!("τ = {}", s.auto_tau)));
+                }
             }
-            window_changed |= released(&r);
             if released(&ui.add(egui::Slider::new(&mut s.gamma, 0.8..=1.0).text("γ (discount)"))) {
                 sends.push((Command::SetGamma(s.gamma), format!("γ = {}", s.gamma)));
             }
@@ -166,9 +187,9 @@ impl Cell for ControlsCell {
             sends.push((
                 Command::SetWindow {
                     horizon: s.horizon,
-                    partial: s.partial,
+                    partial: s.partial_rule(s.horizon),
                 },
-                format!("T = {}, ε = {}", s.horizon, s.partial),
+                format!("T = {}, ε = {}", s.horizon, s.partial_rule(s.horizon)),
             ));
         }
         if let Some(n) = &self.eps_note {

@@ -147,9 +147,21 @@ fn backend(task: Task, reason: impl std::fmt::Display) -> EnvError {
     }
 }
 
+/// Sends MuJoCo's messages (the XML compiler's warnings, e.g. Walker2d's deprecated
+/// `settotalmass`) to the `log` crate, which `tracing` picks up (the CLI writes it to stderr),
+/// instead of MuJoCo printing them on stdout and into `MUJOCO_LOG.TXT`. Done once, before the
+/// first model loads.
+fn route_mujoco_messages() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    // SAFETY: every use of MuJoCo in pgae goes through a model loaded after this Once has
+    // completed, so no other thread uses MuJoCo while the hook is installed.
+    ONCE.call_once(|| unsafe { mujoco_rs::logging::install_logging_hook() });
+}
+
 impl MujocoEnv {
     /// The task on Gymnasium's model (embedded in the binary).
     pub fn new(task: Task) -> Result<Self, EnvError> {
+        route_mujoco_messages();
         let model = MjModel::from_xml_string(task.xml())
             .map_err(|e| backend(task, format!("the built-in model does not load: {e}")))?;
         Self::with_model(task, model)
@@ -164,6 +176,7 @@ impl MujocoEnv {
                 format!("model file {} does not exist", path.display()),
             ));
         }
+        route_mujoco_messages();
         let model = MjModel::from_xml(path)
             .map_err(|e| backend(task, format!("model {} does not load: {e}", path.display())))?;
         Self::with_model(task, model)

@@ -20,6 +20,15 @@
 
 use serde::{Deserialize, Serialize};
 
+mod bias;
+mod partial;
+
+pub use bias::{BiasSample, BiasSummary, PositionStats, summarize};
+pub use partial::{
+    AUTO_MIN_SAMPLES, AutoChoice, EpsilonRule, PartialRule, StepReport, Window, analyze,
+    auto_choice, partial_windows, partial_windows_with, used_len,
+};
+
 /// What the last step of a rollout window bootstraps from when the episode goes on.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -372,132 +381,6 @@ fn trailing_unfinished(steps: &Steps) -> usize {
         .count()
 }
 
-/// Number of steps of a window that are trained on: max(ε, j + 1), j the relative index of the
-/// last episode end in the window (no end: ε). `done[k]` is the episode-end flag of the
-/// window's k-th step. ε = T (= `done.len()`) is plain PPO.
-pub fn used_len(
-    done: impl DoubleEndedIterator<Item = bool> + ExactSizeIterator,
-    epsilon: usize,
-) -> usize {
-    let n = done.len();
-    let last_end = done.rev().position(|d| d).map(|back| n - back);
-    epsilon.max(last_end.unwrap_or(0))
-}
-
-/// One rollout window of a single environment: the steps `[start, start + horizon)` are in it,
-/// `[start, start + used)` are trained on, the rest are carried into the next window, which
-/// starts at `start + used`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-pub struct Window {
-    pub start: usize,
-    pub horizon: usize,
-    pub used: usize,
-}
-
-impl Window {
-    pub fn end(&self) -> usize {
-        self.start + self.horizon
-    }
-    pub fn carried(&self) -> usize {
-        self.horizon - self.used
-    }
-}
-
-/// Algorithm 1, generalized per environment: windows of length T start at 0; each trains on
-/// its first [`used_len`] steps and the next starts right after them. Steps after the last
-/// complete window are in no window.
-pub fn partial_windows(
-    terminated: &[bool],
-    truncated: &[bool],
-    horizon: usize,
-    epsilon: usize,
-) -> Result<Vec<Window>, GaeError> {
-    validate_window(horizon, epsilon)?;
-    if terminated.len() != truncated.len() {
-        return Err(GaeError::Length {
-            name: "truncated",
-            got: truncated.len(),
-            expected: terminated.len(),
-        });
-    }
-    let mut windows = Vec::new();
-    let mut start = 0;
-    while start + horizon <= terminated.len() {
-        let done = (start..start + horizon).map(|i| terminated[i] || truncated[i]);
-        let used = used_len(done, epsilon);
-        windows.push(Window {
-            start,
-            horizon,
-            used,
-        });
-        start += used;
-    }
-    Ok(windows)
-}
-
-/// Everything known about one step after running partial GAE over a sequence.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
-pub struct StepReport {
-    pub t: usize,
-    /// Start of the window whose advantage was used for this step (`None`: never used).
-    pub window_start: Option<usize>,
-    pub used: bool,
-    /// Â^T_t from the window it was used in.
-    pub truncated_advantage: Option<f32>,
-    /// Â^D_t; `None` if the episode of t does not end inside the data.
-    pub full_advantage: Option<f32>,
-    /// B_t = Â^D_t − Â^T_t, where both are defined.
-    pub bias: Option<f32>,
-    /// The return target Â^T_t + V(s_t).
-    pub ret: Option<f32>,
-}
-
-/// Partial GAE over one environment's sequence, with the full-episode GAE and the bias of
-/// every used step: the `pgae gae` table.
-pub fn analyze(
-    params: &GaeParams,
-    steps: &Steps,
-    horizon: usize,
-    epsilon: usize,
-) -> Result<Vec<StepReport>, GaeError> {
-    params.validate()?;
-    steps.validate()?;
-    let windows = partial_windows(steps.terminated, steps.truncated, horizon, epsilon)?;
-    let full = full_gae(params, steps)?;
-    let mut reports: Vec<StepReport> = (0..steps.len())
-        .map(|t| StepReport {
-            t,
-            window_start: None,
-            used: false,
-            truncated_advantage: None,
-            full_advantage: full[t],
-            bias: None,
-            ret: None,
-        })
-        .collect();
-    let mut adv = vec![0.0; horizon];
-    for w in &windows {
-        let win = steps.slice(w.start, w.end());
-        gae_block(
-            params.gamma,
-            params.lambda,
-            params.bootstrap,
-            1,
-            &win,
-            &mut adv,
-        );
-        for k in 0..w.used {
-            let rep = &mut reports[w.start + k];
-            rep.window_start = Some(w.start);
-            rep.used = true;
-            rep.truncated_advantage = Some(adv[k]);
-            rep.ret = Some(adv[k] + win.value[k]);
-            rep.bias = rep.full_advantage.map(|d| d - adv[k]);
-        }
-    }
-    Ok(reports)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -599,15 +482,5 @@ mod tests {
                 );
             }
         }
-    }
-
-    #[test]
-    fn used_len_follows_last_episode_end() {
-        let d = |v: &[u8]| v.iter().map(|&x| x == 1).collect::<Vec<_>>();
-        assert_eq!(used_len(d(&[0, 0, 0, 0]).into_iter(), 2), 2);
-        assert_eq!(used_len(d(&[0, 1, 0, 0]).into_iter(), 2), 2);
-        assert_eq!(used_len(d(&[0, 0, 1, 0]).into_iter(), 2), 3);
-        assert_eq!(used_len(d(&[1, 0, 0, 1]).into_iter(), 1), 4);
-        assert_eq!(used_len(d(&[0, 0, 0, 0]).into_iter(), 4), 4);
     }
 }

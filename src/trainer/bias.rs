@@ -1,4 +1,4 @@
-//! Measuring B_t while training.
+//! The run's bias tracker (one per run, owned by the trainer).
 //!
 //! The trainer reports, per rollout, the truncated advantage of every step at the moment it
 //! is used. [`BiasTracker`] keeps, per env, the used steps of every unfinished episode (reward,
@@ -7,32 +7,14 @@
 //! B_t = Â^D_t − Â^T_t for each of its steps, with the step's position in its window.
 //!
 //! Memory is bounded: an episode longer than `cap` steps is dropped from the statistics (and
-//! counted). A gap in the rollouts (a dropped event) drops the episodes in flight (counted
-//! when they end).
+//! counted). A gap in the rollouts drops the episodes in flight (counted when they end).
 
-use crate::gae::{self, Bootstrap, GaeParams, Steps};
-use crate::trainer::RolloutEvent;
+use crate::events::RolloutEvent;
+use crate::gae::{self, BiasSample, BiasSummary, Bootstrap, GaeParams, PositionStats, Steps, summarize};
 use serde::{Deserialize, Serialize};
+use std::collections::VecDeque;
 
-/// One used step whose episode has ended: its bias is known.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct BiasSample {
-    pub env: usize,
-    /// Global step index at which the sample was collected.
-    pub step: u64,
-    /// Position in its window (t − window start), 0-based.
-    pub position: usize,
-    /// T of the window it was used in; T − 1 − position steps lay ahead of it in the window.
-    pub horizon: usize,
-    /// Whether its episode ended inside its window (then Â^T saw the whole rest of the
-    /// episode and B_t = 0 up to rounding).
-    pub ended_in_window: bool,
-    pub truncated_advantage: f32,
-    pub full_advantage: f32,
-    pub bias: f32,
-}
-
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 struct EpisodeRecord {
     reward: Vec<f32>,
     value: Vec<f32>,
@@ -50,15 +32,20 @@ impl EpisodeRecord {
     }
 }
 
-/// Follows the rollouts of a run and yields bias samples as episodes end.
-#[derive(Debug, Clone)]
+/// Follows the rollouts of a run and yields bias samples as episodes end; keeps the
+/// per-position sums of the last [`RECENT_ROLLOUTS`] rollouts of the current T.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct BiasTracker {
     cap: usize,
     envs: Vec<EpisodeRecord>,
     last_iteration: Option<u64>,
     /// Episodes dropped from the statistics (too long, or cut by a gap in the events).
     pub dropped_episodes: u64,
+    recent: VecDeque<Vec<PositionStats>>,
 }
+
+/// Rollouts the recent bias estimate spans.
+pub const RECENT_ROLLOUTS: usize = 10;
 
 impl BiasTracker {
     /// `cap`: the longest episode (in steps) whose bias is computed.
@@ -68,7 +55,54 @@ impl BiasTracker {
             envs: vec![],
             last_iteration: None,
             dropped_episodes: 0,
+            recent: VecDeque::new(),
         }
+    }
+
+    /// Adds the samples of one rollout of windows of length `horizon` to the recent sums
+    /// (a new T starts them afresh) and returns the summary of this rollout and of the
+    /// recent ones.
+    pub fn record(
+        &mut self,
+        samples: &[BiasSample],
+        horizon: usize,
+        gamma_lambda: f64,
+    ) -> (BiasSummary, BiasSummary) {
+        if self.recent.front().is_some_and(|r| r.len() != horizon) {
+            self.recent.clear();
+        }
+        let mut stats = vec![PositionStats::default(); horizon];
+        for s in samples.iter().filter(|s| s.horizon == horizon) {
+            stats[s.position].add(s);
+        }
+        let latest = summarize(samples, horizon, gamma_lambda);
+        self.recent.push_back(stats);
+        while self.recent.len() > RECENT_ROLLOUTS {
+            self.recent.pop_front();
+        }
+        let mut sum = vec![PositionStats::default(); horizon];
+        for r in &self.recent {
+            for (a, b) in sum.iter_mut().zip(r) {
+                a.merge(b);
+            }
+        }
+        (latest, BiasSummary::from_stats(&sum, gamma_lambda))
+    }
+
+    /// The summary of the recent rollouts of windows of length `horizon` (empty if none).
+    pub fn recent_summary(&self, horizon: usize, gamma_lambda: f64) -> BiasSummary {
+        let mut sum = vec![PositionStats::default(); horizon];
+        for r in self.recent.iter().filter(|r| r.len() == horizon) {
+            for (a, b) in sum.iter_mut().zip(r) {
+                a.merge(b);
+            }
+        }
+        BiasSummary::from_stats(&sum, gamma_lambda)
+    }
+
+    /// Rollouts in the recent estimate.
+    pub fn recent_rollouts(&self) -> usize {
+        self.recent.len()
     }
 
     /// Consumes one rollout; returns the samples of every episode it completed.
@@ -165,76 +199,3 @@ impl BiasTracker {
     }
 }
 
-/// Per-iteration aggregate of the bias samples.
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
-pub struct BiasSummary {
-    pub count: usize,
-    pub mean_abs_bias: f64,
-    pub mean_bias: f64,
-    /// Mean B_t by position in the window (0..T); `None` where no sample fell.
-    pub mean_by_position: Vec<Option<f64>>,
-    /// Mean |B_t| by position, over samples whose episode went on past their window.
-    pub mean_abs_by_position: Vec<Option<f64>>,
-    /// (γλ)^{T−1−p} · mean B at the last position: Eq. 19's curve.
-    pub theory_by_position: Vec<Option<f64>>,
-    /// The per-step decay of |B_t| towards the window's start fitted by least squares on
-    /// log mean |B_t| (Eq. 19 predicts γλ).
-    pub fitted_decay: Option<f64>,
-    pub gamma_lambda: f64,
-}
-
-/// Aggregates samples of windows of length `horizon`.
-pub fn summarize(samples: &[BiasSample], horizon: usize, gamma_lambda: f64) -> BiasSummary {
-    let mut s = BiasSummary {
-        gamma_lambda,
-        ..Default::default()
-    };
-    let same: Vec<&BiasSample> = samples.iter().filter(|x| x.horizon == horizon).collect();
-    s.count = samples.len();
-    if samples.is_empty() {
-        s.mean_by_position = vec![None; horizon];
-        s.mean_abs_by_position = vec![None; horizon];
-        s.theory_by_position = vec![None; horizon];
-        return s;
-    }
-    s.mean_abs_bias =
-        samples.iter().map(|x| x.bias.abs() as f64).sum::<f64>() / samples.len() as f64;
-    s.mean_bias = samples.iter().map(|x| x.bias as f64).sum::<f64>() / samples.len() as f64;
-    let mut sum = vec![0.0; horizon];
-    let mut cnt = vec![0usize; horizon];
-    let mut abs_sum = vec![0.0; horizon];
-    let mut abs_cnt = vec![0usize; horizon];
-    for x in &same {
-        sum[x.position] += x.bias as f64;
-        cnt[x.position] += 1;
-        if !x.ended_in_window {
-            abs_sum[x.position] += x.bias.abs() as f64;
-            abs_cnt[x.position] += 1;
-        }
-    }
-    let mean = |s: f64, c: usize| (c > 0).then(|| s / c as f64);
-    s.mean_by_position = (0..horizon).map(|p| mean(sum[p], cnt[p])).collect();
-    s.mean_abs_by_position = (0..horizon).map(|p| mean(abs_sum[p], abs_cnt[p])).collect();
-    let last = s.mean_by_position.last().copied().flatten();
-    s.theory_by_position = (0..horizon)
-        .map(|p| last.map(|b| gamma_lambda.powi((horizon - 1 - p) as i32) * b))
-        .collect();
-    // log |B_p| = (T−1−p)·log ρ + c  ⇒  slope in p is −log ρ.
-    let pts: Vec<(f64, f64)> = s
-        .mean_abs_by_position
-        .iter()
-        .enumerate()
-        .filter_map(|(p, m)| m.filter(|v| *v > 1e-12).map(|v| (p as f64, v.ln())))
-        .collect();
-    if pts.len() >= 2 {
-        let n = pts.len() as f64;
-        let mx = pts.iter().map(|p| p.0).sum::<f64>() / n;
-        let my = pts.iter().map(|p| p.1).sum::<f64>() / n;
-        let sxx = pts.iter().map(|p| (p.0 - mx).powi(2)).sum::<f64>();
-        let sxy = pts.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum::<f64>();
-        if sxx > 0.0 {
-            s.fitted_decay = Some((-(sxy / sxx)).exp());
-        }
-    }
-    s
-}

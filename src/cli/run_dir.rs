@@ -1,0 +1,164 @@
+//! A run folder, the layout the README documents:
+//!
+//! | file | what |
+//! |---|---|
+//! | `config.toml` | the hyperparameters the run started with (a valid `--config` file) |
+//! | `metrics.csv` | one row per iteration, appended as the run goes |
+//! | `summary.json` | the run's outcome so far (`complete` once its step budget is reached) |
+//! | `checkpoint.pgae` | the whole training state (written atomically) |
+//! | `bias.json` | mean B_t by position over the recent windows (`gae::BiasSummary`) |
+//! | `error.txt` | why the run stopped, if it failed |
+
+use anyhow::{Context, Result};
+use pgae::events::{CommandSender, EventQueue};
+use pgae::telemetry::MetricsCsv;
+use pgae::trainer::{Trainer, write_atomic};
+use serde::{Deserialize, Serialize};
+use std::path::PathBuf;
+
+/// What `summary.json` holds.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Summary {
+    pub env: String,
+    /// Steps trained so far.
+    pub total_steps: u64,
+    /// The run's step budget (`total_steps` of its configuration).
+    #[serde(default)]
+    pub target_steps: u64,
+    /// The budget was reached (a finished run; an interrupted one is `false`).
+    #[serde(default)]
+    pub complete: bool,
+    pub episodes: u64,
+    pub iterations: u64,
+    pub mean_return_last20: Option<f64>,
+    pub best_mean_return_last20: Option<f64>,
+    pub wall_s: f64,
+    pub sps: f64,
+    pub horizon: usize,
+    /// ε of the last window.
+    pub partial: usize,
+    /// The ε rule (`256` or `auto`).
+    #[serde(default)]
+    pub partial_rule: String,
+    pub seed: u64,
+    pub skipped_minibatches: u64,
+    pub dropped_events: u64,
+}
+
+pub struct RunDir {
+    pub path: PathBuf,
+}
+
+impl RunDir {
+    pub fn new(path: impl Into<PathBuf>) -> Self {
+        Self { path: path.into() }
+    }
+    pub fn config(&self) -> PathBuf {
+        self.path.join("config.toml")
+    }
+    pub fn metrics(&self) -> PathBuf {
+        self.path.join("metrics.csv")
+    }
+    pub fn summary(&self) -> PathBuf {
+        self.path.join("summary.json")
+    }
+    pub fn checkpoint(&self) -> PathBuf {
+        self.path.join("checkpoint.pgae")
+    }
+    pub fn error(&self) -> PathBuf {
+        self.path.join("error.txt")
+    }
+
+    pub fn has_checkpoint(&self) -> bool {
+        self.checkpoint().exists()
+    }
+
+    /// Creates the folder for a new run and writes its `config.toml`.
+    pub fn create(&self, config_toml: &str) -> Result<()> {
+        std::fs::create_dir_all(&self.path)
+            .with_context(|| format!("creating {}", self.path.display()))?;
+        write_atomic(&self.config(), config_toml.as_bytes()).context("writing config.toml")?;
+        let _ = std::fs::remove_file(self.metrics());
+        let _ = std::fs::remove_file(self.error());
+        Ok(())
+    }
+
+    /// The run's trainer from its checkpoint.
+    pub fn load(&self) -> Result<Trainer> {
+        let path = self.checkpoint();
+        let bytes = std::fs::read(&path).with_context(|| {
+            format!("cannot read {}: is this a pgae run folder?", path.display())
+        })?;
+        Trainer::from_checkpoint(&bytes, CommandSender::default(), EventQueue::new(4096))
+            .with_context(|| format!("loading {}", path.display()))
+    }
+
+    /// The metrics writer; on resume the rows after the checkpoint's iteration are dropped
+    /// first (they belong to steps the resumed run will take again).
+    pub fn metrics_sink(&self, resume_from: Option<u64>) -> Result<MetricsCsv> {
+        if let Some(it) = resume_from {
+            MetricsCsv::truncate_after(&self.metrics(), it).map_err(anyhow::Error::msg)?;
+        }
+        MetricsCsv::append(&self.metrics()).map_err(anyhow::Error::msg)
+    }
+
+    pub fn read_summary(&self) -> Result<Summary> {
+        let p = self.summary();
+        let text =
+            std::fs::read_to_string(&p).with_context(|| format!("reading {}", p.display()))?;
+        serde_json::from_str(&text).with_context(|| format!("parsing {}", p.display()))
+    }
+
+    /// Writes the checkpoint, then `summary.json` (both atomically).
+    pub fn save(&self, t: &Trainer, dropped_events: u64) -> Result<()> {
+        let bytes = t.checkpoint_bytes()?;
+        write_atomic(&self.checkpoint(), &bytes).context("writing the checkpoint")?;
+        write_atomic(
+            &self.path.join("bias.json"),
+            serde_json::to_string(&t.bias_recent())?.as_bytes(),
+        )
+        .context("writing bias.json")?;
+        self.write_summary(t, dropped_events)
+    }
+
+    pub fn write_summary(&self, t: &Trainer, dropped_events: u64) -> Result<()> {
+        let wall = t.wall_s();
+        let cfg = t.config();
+        let s = Summary {
+            env: t.run_config().env_id.clone(),
+            total_steps: t.global_step(),
+            target_steps: cfg.total_steps as u64,
+            complete: t.global_step() >= cfg.total_steps as u64,
+            episodes: t.episodes(),
+            iterations: t.iteration(),
+            mean_return_last20: t.mean_return_last(20),
+            best_mean_return_last20: t.best_mean_return_last20(),
+            wall_s: wall,
+            sps: t.global_step() as f64 / wall.max(1e-9),
+            horizon: cfg.horizon,
+            partial: t.epsilon(),
+            partial_rule: cfg.partial.to_string(),
+            seed: cfg.seed,
+            skipped_minibatches: t.state().skipped,
+            dropped_events,
+        };
+        write_atomic(
+            &self.summary(),
+            serde_json::to_string_pretty(&s)?.as_bytes(),
+        )
+        .context("writing summary.json")
+    }
+
+    pub fn write_error(&self, msg: &str) {
+        let _ = write_atomic(&self.error(), msg.as_bytes());
+    }
+}
+
+/// `runs/<env>-<seed>-<unix time>`.
+pub fn default_path(env: &str, seed: u64) -> PathBuf {
+    let now = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_secs())
+        .unwrap_or(0);
+    PathBuf::from(format!("runs/{env}-{seed}-{now}"))
+}

@@ -1,0 +1,582 @@
+//! `pgae sweep`: a grid of runs (see `pgae::sweep`) in one folder, run on this machine as
+//! child processes (`--jobs N` at a time) or on a Slurm cluster as one job array. Both
+//! backends run each cell with `pgae sweep run-one DIR --index i`, and one rule, read from
+//! the run folders alone, says where each run stands (`pgae sweep status DIR`):
+//!
+//! * done: `summary.json` says `complete`;
+//! * failed: `error.txt` exists;
+//! * running: `.running` exists and was touched in the last 10 minutes;
+//! * interrupted: a checkpoint but none of the above (the next start resumes it);
+//! * pending: nothing yet.
+
+use super::run_dir::RunDir;
+use super::train::{Outcome, drive};
+use anyhow::{Context, Result, bail};
+use clap::{Args, Subcommand, ValueEnum};
+use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
+use pgae::events::{Event, EventSink, FanOut};
+use pgae::sweep::{Cell, Grid};
+use pgae::trainer::{RunConfig, Trainer, write_atomic};
+use std::io::BufRead;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, SystemTime};
+
+#[derive(Debug, Args)]
+#[command(args_conflicts_with_subcommands = true)]
+pub struct SweepArgs {
+    #[command(subcommand)]
+    pub command: Option<SweepCommand>,
+    /// The sweep file (TOML: lists of env, horizon, partial, seed, preset, any PpoConfig field).
+    pub file: Option<PathBuf>,
+    /// The sweep folder: one run folder per cell, named like `Hopper-v5/T512-e256/seed3`.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Runs at a time on this machine (default: the number of cores).
+    #[arg(long)]
+    pub jobs: Option<usize>,
+    /// Where the runs go.
+    #[arg(long, value_enum, default_value_t = Backend::Local)]
+    pub backend: Backend,
+    /// Slurm: the partition (default: the cluster's default).
+    #[arg(long)]
+    pub partition: Option<String>,
+    /// Slurm: the time limit of each run, HH:MM:SS.
+    #[arg(long)]
+    pub time: Option<String>,
+    /// Slurm: CPUs per run.
+    #[arg(long, default_value_t = 1)]
+    pub cpus_per_task: usize,
+    /// Slurm: runs at a time (the array's `%K`).
+    #[arg(long)]
+    pub max_parallel: Option<usize>,
+    /// Slurm: write the batch script and print the sbatch command without submitting.
+    #[arg(long)]
+    pub dry_run: bool,
+    /// Slurm: submit and return without waiting for the array to finish.
+    #[arg(long)]
+    pub no_wait: bool,
+    /// Use a sweep folder that holds another sweep file (its finished runs are kept).
+    #[arg(long)]
+    pub force: bool,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum SweepCommand {
+    /// Run one cell of a sweep folder (what each local job and each Slurm array task runs).
+    RunOne {
+        dir: PathBuf,
+        #[arg(long)]
+        index: usize,
+    },
+    /// Where each run of a sweep folder stands, from its run folders alone.
+    Status { dir: PathBuf },
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum Backend {
+    Local,
+    Slurm,
+}
+
+const GRID_FILE: &str = "grid.json";
+const SWEEP_FILE: &str = "sweep.toml";
+
+/// Where a run stands.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+pub enum RunState {
+    Done,
+    Failed,
+    Running,
+    Interrupted,
+    Pending,
+}
+
+impl RunState {
+    fn label(self) -> &'static str {
+        match self {
+            RunState::Done => "done",
+            RunState::Failed => "failed",
+            RunState::Running => "running",
+            RunState::Interrupted => "interrupted",
+            RunState::Pending => "pending",
+        }
+    }
+}
+
+/// The completion rule shared by both backends (see the module's documentation).
+pub fn run_state(dir: &RunDir) -> RunState {
+    if dir.read_summary().is_ok_and(|s| s.complete) {
+        return RunState::Done;
+    }
+    if dir.error().exists() {
+        return RunState::Failed;
+    }
+    let marker = dir.path.join(".running");
+    if let Ok(m) = std::fs::metadata(&marker).and_then(|m| m.modified())
+        && SystemTime::now()
+            .duration_since(m)
+            .is_ok_and(|d| d < Duration::from_secs(600))
+    {
+        return RunState::Running;
+    }
+    if dir.has_checkpoint() {
+        RunState::Interrupted
+    } else {
+        RunState::Pending
+    }
+}
+
+pub fn load_grid(dir: &Path) -> Result<Grid> {
+    let p = dir.join(GRID_FILE);
+    let text = std::fs::read_to_string(&p).with_context(|| {
+        format!(
+            "cannot read {}: is {} a sweep folder (made by `pgae sweep FILE --out DIR`)?",
+            p.display(),
+            dir.display()
+        )
+    })?;
+    serde_json::from_str(&text).with_context(|| format!("parsing {}", p.display()))
+}
+
+/// Expands the sweep file into `dir` (grid.json and a copy of the file), refusing a folder
+/// that holds another sweep unless `force`.
+fn prepare(file: &Path, dir: &Path, force: bool) -> Result<Grid> {
+    let text =
+        std::fs::read_to_string(file).with_context(|| format!("reading {}", file.display()))?;
+    let grid =
+        pgae::sweep::expand(&text).map_err(|e| anyhow::anyhow!("{}: {e}", file.display()))?;
+    let old = dir.join(SWEEP_FILE);
+    if let Ok(prev) = std::fs::read_to_string(&old)
+        && prev != text
+        && !force
+    {
+        bail!(
+            "{} holds another sweep (its {SWEEP_FILE} differs from {}): choose another --out, or pass --force to reuse it",
+            dir.display(),
+            file.display()
+        );
+    }
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    write_atomic(&old, text.as_bytes())?;
+    write_atomic(
+        &dir.join(GRID_FILE),
+        serde_json::to_string_pretty(&grid)?.as_bytes(),
+    )?;
+    Ok(grid)
+}
+
+pub fn run(args: SweepArgs) -> Result<()> {
+    match args.command {
+        Some(SweepCommand::RunOne { dir, index }) => return run_one(&dir, index),
+        Some(SweepCommand::Status { dir }) => return status(&dir).map(|_| ()),
+        None => {}
+    }
+    let file = args
+        .file
+        .clone()
+        .context("give a sweep file: `pgae sweep FILE --out DIR` (or `pgae sweep status DIR`)")?;
+    let out = args
+        .out
+        .clone()
+        .context("give the sweep folder with --out DIR")?;
+    let grid = prepare(&file, &out, args.force)?;
+    if !grid.skipped.is_empty() {
+        println!(
+            "skipped {} cells with ε > T: {}",
+            grid.skipped.len(),
+            grid.skipped.join(", ")
+        );
+    }
+    match args.backend {
+        Backend::Local => local(&args, &out, &grid),
+        Backend::Slurm => slurm(&args, &out, &grid),
+    }
+}
+
+/// `pgae sweep run-one DIR --index i`: trains cell i to its budget (resuming its checkpoint,
+/// skipping it when done). A failure writes `error.txt` and exits non-zero.
+fn run_one(dir: &Path, index: usize) -> Result<()> {
+    let grid = load_grid(dir)?;
+    let cell = grid.cells.get(index).with_context(|| {
+        format!(
+            "index {index} is outside the grid ({} cells)",
+            grid.cells.len()
+        )
+    })?;
+    let rd = RunDir::new(dir.join(&cell.name));
+    if run_state(&rd) == RunState::Done {
+        println!("{}: done already", cell.name);
+        return Ok(());
+    }
+    let marker = rd.path.join(".running");
+    let result = train_cell(cell, &rd, &marker);
+    let _ = std::fs::remove_file(&marker);
+    if let Err(e) = &result {
+        rd.write_error(&format!("{e:#}"));
+    }
+    result
+}
+
+/// Touches `.running` every iteration (the heartbeat the status rule reads), and prints one
+/// `progress STEP TOTAL RETURN` line per iteration for a local parent's progress bars.
+struct Heartbeat {
+    marker: PathBuf,
+    total: u64,
+    last: std::time::Instant,
+}
+
+impl EventSink for Heartbeat {
+    fn log(&mut self, e: &Event) {
+        if let Event::Iteration(m) = e {
+            if self.last.elapsed() > Duration::from_secs(5) {
+                let _ = std::fs::write(&self.marker, std::process::id().to_string());
+                self.last = std::time::Instant::now();
+            }
+            println!(
+                "progress {} {} {}",
+                m.global_step,
+                self.total,
+                m.mean_return_last20
+                    .map(|r| format!("{r:.1}"))
+                    .unwrap_or_else(|| "-".into())
+            );
+        }
+    }
+}
+
+fn train_cell(cell: &Cell, rd: &RunDir, marker: &Path) -> Result<()> {
+    let resumed = rd.has_checkpoint();
+    let mut t = if resumed {
+        let _ = std::fs::remove_file(rd.error());
+        rd.load()?
+    } else {
+        rd.create(&toml::to_string(&cell.config)?)?;
+        // One core per run: the sweep runs several at a time.
+        Trainer::new(RunConfig::new(&cell.env, cell.config.clone()))?
+    };
+    std::fs::write(marker, std::process::id().to_string())?;
+    t.checkpoint_path = Some(rd.checkpoint());
+    let mut sinks = FanOut::new()
+        .with(rd.metrics_sink(resumed.then(|| t.iteration()))?)
+        .with(Heartbeat {
+            marker: marker.to_path_buf(),
+            total: t.config().total_steps as u64,
+            last: std::time::Instant::now(),
+        });
+    let stop = Arc::new(AtomicBool::new(false));
+    {
+        let flag = stop.clone();
+        let _ = ctrlc::set_handler(move || flag.store(true, Ordering::SeqCst));
+    }
+    match drive(&mut t, rd, &mut sinks, 20, &stop)? {
+        Outcome::Finished => {
+            println!("{}: finished", cell.name);
+            Ok(())
+        }
+        Outcome::Interrupted => bail!("{}: interrupted (checkpoint saved)", cell.name),
+    }
+}
+
+/// Prints the state of every run; returns (done, failed, other).
+fn status(dir: &Path) -> Result<(usize, usize, usize)> {
+    let grid = load_grid(dir)?;
+    let (mut done, mut failed, mut other) = (0, 0, 0);
+    println!("{:<12} {:>10}  run", "state", "steps");
+    for c in &grid.cells {
+        let rd = RunDir::new(dir.join(&c.name));
+        let st = run_state(&rd);
+        match st {
+            RunState::Done => done += 1,
+            RunState::Failed => failed += 1,
+            _ => other += 1,
+        }
+        let steps = rd
+            .read_summary()
+            .map(|s| s.total_steps.to_string())
+            .unwrap_or_else(|_| "-".into());
+        let why = if st == RunState::Failed {
+            std::fs::read_to_string(rd.error())
+                .map(|e| format!("  ({})", e.lines().next().unwrap_or("").trim()))
+                .unwrap_or_default()
+        } else {
+            String::new()
+        };
+        println!("{:<12} {:>10}  {}{why}", st.label(), steps, c.name);
+    }
+    println!(
+        "{} runs: {done} done, {failed} failed, {other} pending, running or interrupted",
+        grid.cells.len()
+    );
+    Ok((done, failed, other))
+}
+
+fn cores() -> usize {
+    std::thread::available_parallelism()
+        .map(|n| n.get())
+        .unwrap_or(1)
+}
+
+/// Child processes, `--jobs` at a time, each `pgae sweep run-one`.
+fn local(args: &SweepArgs, out: &Path, grid: &Grid) -> Result<()> {
+    let jobs = args.jobs.unwrap_or_else(cores).max(1);
+    let todo: Vec<&Cell> = grid
+        .cells
+        .iter()
+        .filter(|c| run_state(&RunDir::new(out.join(&c.name))) != RunState::Done)
+        .collect();
+    println!(
+        "{} runs, {} done already, {} to run, {jobs} at a time",
+        grid.cells.len(),
+        grid.cells.len() - todo.len(),
+        todo.len()
+    );
+    let exe = std::env::current_exe().context("locating the pgae binary")?;
+    let stop = Arc::new(AtomicBool::new(false));
+    {
+        let flag = stop.clone();
+        ctrlc::set_handler(move || flag.store(true, Ordering::SeqCst))
+            .context("installing the Ctrl-C handler")?;
+    }
+    let multi = MultiProgress::new();
+    let total_steps: u64 = todo.iter().map(|c| c.config.total_steps as u64).sum();
+    let overall = multi.add(ProgressBar::new(total_steps.max(1)));
+    overall.set_style(
+        ProgressStyle::with_template(
+            "sweep {elapsed_precise} [{bar:30}] {percent:>3}%  ETA {eta_precise}  {msg}",
+        )
+        .unwrap()
+        .progress_chars("=> "),
+    );
+    struct Job {
+        child: Child,
+        bar: ProgressBar,
+        name: String,
+        reader: std::thread::JoinHandle<()>,
+        progress: Arc<std::sync::Mutex<u64>>,
+    }
+    let mut queue = todo.into_iter();
+    let mut running: Vec<Job> = vec![];
+    let (mut ok, mut failed) = (0usize, Vec::new());
+    let mut finished_steps = 0u64;
+    loop {
+        while running.len() < jobs && !stop.load(Ordering::SeqCst) {
+            let Some(cell) = queue.next() else { break };
+            let mut child = Command::new(&exe)
+                .args(["sweep", "run-one"])
+                .arg(out)
+                .args(["--index", &cell.index.to_string()])
+                .env("RUST_LOG", "warn")
+                .stdout(Stdio::piped())
+                .stderr(Stdio::null())
+                .spawn()
+                .with_context(|| format!("starting {}", exe.display()))?;
+            let bar = multi.add(ProgressBar::new(cell.config.total_steps as u64));
+            bar.set_style(
+                ProgressStyle::with_template("  {prefix:<40} [{bar:20}] {pos}/{len}  {msg}")
+                    .unwrap()
+                    .progress_chars("=> "),
+            );
+            bar.set_prefix(cell.name.clone());
+            let progress = Arc::new(std::sync::Mutex::new(0u64));
+            let stdout = child.stdout.take().expect("piped");
+            let (b, p) = (bar.clone(), progress.clone());
+            let reader = std::thread::spawn(move || {
+                for line in std::io::BufReader::new(stdout).lines().map_while(Result::ok) {
+                    let parts: Vec<&str> = line.split_whitespace().collect();
+                    if parts.len() == 4 && parts[0] == "progress" {
+                        if let Ok(s) = parts[1].parse::<u64>() {
+                            b.set_position(s);
+                            *p.lock().unwrap() = s;
+                        }
+                        b.set_message(format!("return {}", parts[3]));
+                    }
+                }
+            });
+            running.push(Job {
+                child,
+                bar,
+                name: cell.name.clone(),
+                reader,
+                progress,
+            });
+        }
+        if running.is_empty() {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(200));
+        let mut i = 0;
+        while i < running.len() {
+            if let Some(status) = running[i].child.try_wait()? {
+                let job = running.swap_remove(i);
+                let _ = job.reader.join();
+                finished_steps += *job.progress.lock().unwrap();
+                job.bar.finish_and_clear();
+                if status.success() {
+                    ok += 1;
+                } else {
+                    let why = std::fs::read_to_string(out.join(&job.name).join("error.txt"))
+                        .unwrap_or_else(|_| format!("exit status {status}"));
+                    multi.println(format!("failed: {} ({})", job.name, why.trim()))?;
+                    failed.push(job.name);
+                }
+            } else {
+                i += 1;
+            }
+        }
+        let live: u64 = running.iter().map(|j| *j.progress.lock().unwrap()).sum();
+        overall.set_position(finished_steps + live);
+        overall.set_message(format!("{ok} done, {} failed, {} running", failed.len(), running.len()));
+    }
+    overall.finish();
+    if stop.load(Ordering::SeqCst) {
+        eprintln!(
+            "interrupted: the running jobs checkpointed; run the same command again to continue"
+        );
+    }
+    let (done, nfailed, other) = status(out)?;
+    if nfailed > 0 || other > 0 {
+        bail!(
+            "{nfailed} runs failed and {other} did not finish (see `pgae sweep status {}`)",
+            out.display()
+        );
+    }
+    println!("all {done} runs done");
+    Ok(())
+}
+
+/// One Slurm job array over the runs that are not done.
+fn slurm(args: &SweepArgs, out: &Path, grid: &Grid) -> Result<()> {
+    let out = std::fs::canonicalize(out)?;
+    let todo: Vec<usize> = grid
+        .cells
+        .iter()
+        .filter(|c| run_state(&RunDir::new(out.join(&c.name))) != RunState::Done)
+        .map(|c| c.index)
+        .collect();
+    if todo.is_empty() {
+        println!("all {} runs are done", grid.cells.len());
+        return Ok(());
+    }
+    let exe = std::fs::canonicalize(std::env::current_exe()?)?;
+    let logs = out.join("slurm");
+    std::fs::create_dir_all(&logs)?;
+    let mut array = compress_ranges(&todo);
+    if let Some(k) = args.max_parallel {
+        array.push_str(&format!("%{k}"));
+    }
+    let mut script = String::from("#!/bin/bash\n");
+    script.push_str("#SBATCH --job-name=pgae-sweep\n");
+    script.push_str(&format!("#SBATCH --array={array}\n"));
+    script.push_str(&format!("#SBATCH --output={}/%A_%a.out\n", logs.display()));
+    script.push_str(&format!("#SBATCH --cpus-per-task={}\n", args.cpus_per_task));
+    if let Some(p) = &args.partition {
+        script.push_str(&format!("#SBATCH --partition={p}\n"));
+    }
+    if let Some(t) = &args.time {
+        script.push_str(&format!("#SBATCH --time={t}\n"));
+    }
+    script.push_str(&format!(
+        "# The sweep folder must be on a filesystem every node sees.\nexec {} sweep run-one {} --index \"$SLURM_ARRAY_TASK_ID\"\n",
+        shell_quote(&exe.display().to_string()),
+        shell_quote(&out.display().to_string())
+    ));
+    let path = logs.join("sweep.sbatch");
+    write_atomic(&path, script.as_bytes())?;
+    let cmd = format!("sbatch --parsable {}", path.display());
+    if args.dry_run {
+        println!("{script}");
+        println!("dry run: would submit {} runs with `{cmd}`", todo.len());
+        return Ok(());
+    }
+    let sub = Command::new("sbatch")
+        .arg("--parsable")
+        .arg(&path)
+        .output()
+        .map_err(|e| {
+            anyhow::anyhow!(
+                "cannot run sbatch ({e}): install Slurm's client tools (Debian: slurm-client) and \
+                 point SLURM_CONF at the cluster, or use --backend local"
+            )
+        })?;
+    if !sub.status.success() {
+        bail!(
+            "sbatch refused the array: {}",
+            String::from_utf8_lossy(&sub.stderr).trim()
+        );
+    }
+    let job = String::from_utf8_lossy(&sub.stdout)
+        .trim()
+        .split(';')
+        .next()
+        .unwrap_or("")
+        .to_string();
+    println!("submitted job array {job} ({} runs; logs in {})", todo.len(), logs.display());
+    if args.no_wait {
+        println!("not waiting: `pgae sweep status {}` tells where the runs stand", out.display());
+        return Ok(());
+    }
+    let bar = ProgressBar::new(todo.len() as u64);
+    bar.set_style(
+        ProgressStyle::with_template("slurm {elapsed_precise} [{bar:30}] {pos}/{len} runs ended")
+            .unwrap()
+            .progress_chars("=> "),
+    );
+    loop {
+        let q = Command::new("squeue")
+            .args(["-h", "-j", &job, "-o", "%i"])
+            .output();
+        let queued = match q {
+            Ok(o) if o.status.success() => String::from_utf8_lossy(&o.stdout).lines().count(),
+            // The job left squeue's memory: nothing of it is queued.
+            Ok(_) => 0,
+            Err(e) => bail!("cannot run squeue ({e}): is Slurm's client installed?"),
+        };
+        bar.set_position(todo.len().saturating_sub(queued) as u64);
+        if queued == 0 {
+            break;
+        }
+        std::thread::sleep(Duration::from_secs(1));
+    }
+    bar.finish();
+    let (done, failed, other) = status(&out)?;
+    if failed > 0 || other > 0 {
+        bail!("{failed} runs failed and {other} did not finish");
+    }
+    println!("all {done} runs done");
+    Ok(())
+}
+
+/// `[0,1,2,5,7,8]` → `0-2,5,7-8`.
+fn compress_ranges(v: &[usize]) -> String {
+    let mut parts = vec![];
+    let mut i = 0;
+    while i < v.len() {
+        let mut j = i;
+        while j + 1 < v.len() && v[j + 1] == v[j] + 1 {
+            j += 1;
+        }
+        parts.push(if i == j {
+            v[i].to_string()
+        } else {
+            format!("{}-{}", v[i], v[j])
+        });
+        i = j + 1;
+    }
+    parts.join(",")
+}
+
+fn shell_quote(s: &str) -> String {
+    format!("'{}'", s.replace('\'', "'\\''"))
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn ranges_compress() {
+        assert_eq!(super::compress_ranges(&[0, 1, 2, 5, 7, 8]), "0-2,5,7-8");
+        assert_eq!(super::compress_ranges(&[3]), "3");
+    }
+}

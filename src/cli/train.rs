@@ -1,0 +1,326 @@
+//! `pgae train`: a run folder, the sinks its events go to, and the loop that drives the
+//! trainer (checkpoints every k iterations, at the end and on Ctrl-C).
+
+use super::run_dir::{self, RunDir};
+use anyhow::{Context, Result, bail};
+use clap::Args;
+use indicatif::{ProgressBar, ProgressStyle};
+use pgae::events::{Event, EventSink, FanOut};
+use pgae::ppo::{DeviceKind, PpoConfig, PpoOverrides, Preset};
+use pgae::trainer::{RunConfig, Status, Trainer};
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
+
+#[derive(Debug, Args)]
+pub struct TrainArgs {
+    /// Environment id (`pgae envs` lists them).
+    #[arg(long, default_value = "CartPole-v1")]
+    pub env: String,
+    /// Start from a named hyperparameter set instead of the environment's tuned defaults
+    /// (configs/<env>.toml).
+    #[arg(long)]
+    pub preset: Option<Preset>,
+    /// A TOML file of hyperparameters, applied over the preset or the env defaults.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Output folder: config.toml, metrics.csv, summary.json, checkpoint.pgae
+    /// (default: runs/<env>-<seed>-<unix time>).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Continue the run in this folder from its last checkpoint. With --total-steps N the
+    /// run's budget becomes N steps in all (not N more); other hyperparameter flags are
+    /// refused (the run keeps its own).
+    #[arg(long, conflicts_with_all = ["preset", "config", "out"])]
+    pub resume: Option<PathBuf>,
+    /// Write a checkpoint every this many iterations (0: only at the end and on Ctrl-C).
+    #[arg(long, default_value_t = 20)]
+    pub checkpoint_every: u64,
+    /// burn device for the networks.
+    #[arg(long, value_enum, default_value_t = DeviceKind::Flex)]
+    pub device: DeviceKind,
+    /// Step the environments on a thread pool (pays off for MuJoCo, not for the classics;
+    /// results are identical). Also applies to --resume.
+    #[arg(long)]
+    pub threads: bool,
+    /// No progress bar (log lines instead).
+    #[arg(long)]
+    pub quiet: bool,
+    /// Where events go, by name (comma-separated): `csv` (metrics.csv in the run folder),
+    /// `progress` (the progress bar), `rerun=TARGET` (TARGET as for --rerun).
+    #[arg(long, value_delimiter = ',', default_value = "csv,progress")]
+    pub sink: Vec<SinkSpec>,
+    /// Stream to Rerun: `spawn` (start the viewer), `connect[=HOST:PORT]`, `save=FILE.rrd`
+    /// (headless) or `tee=FILE.rrd` (viewer and file). Same as adding `--sink rerun=TARGET`.
+    #[cfg(feature = "rerun")]
+    #[arg(long)]
+    pub rerun: Option<pgae::telemetry::rerun_sink::RerunTarget>,
+    /// Draw env 0 in Rerun every this many of its steps (0: never).
+    #[arg(long, default_value_t = 5)]
+    pub render_every: u64,
+    #[command(flatten)]
+    pub hp: PpoOverrides,
+}
+
+/// One output of a run, named as on the command line (SB3's output formats by name).
+#[derive(Debug, Clone, PartialEq)]
+pub enum SinkSpec {
+    Csv,
+    Progress,
+    #[cfg(feature = "rerun")]
+    Rerun(pgae::telemetry::rerun_sink::RerunTarget),
+}
+
+impl std::str::FromStr for SinkSpec {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s.split_once('=') {
+            None if s == "csv" => Ok(SinkSpec::Csv),
+            None if s == "progress" => Ok(SinkSpec::Progress),
+            #[cfg(feature = "rerun")]
+            Some(("rerun", target)) => target.parse().map(SinkSpec::Rerun),
+            _ => Err(format!(
+                "`{s}` is not a sink: use csv, progress or rerun=TARGET (e.g. rerun=save=run.rrd)"
+            )),
+        }
+    }
+}
+
+/// The CLI's progress bar (or, with --quiet, a log line every 10 iterations).
+pub struct ProgressSink {
+    pub bar: ProgressBar,
+    quiet: bool,
+}
+
+impl ProgressSink {
+    pub fn new(total: u64, start: u64, quiet: bool) -> Self {
+        let bar = if quiet {
+            ProgressBar::hidden()
+        } else {
+            let b = ProgressBar::new(total);
+            b.set_style(
+                ProgressStyle::with_template(
+                    "{elapsed_precise} [{bar:30}] {pos}/{len} steps  {msg}",
+                )
+                .unwrap()
+                .progress_chars("=> "),
+            );
+            b
+        };
+        bar.set_position(start);
+        Self { bar, quiet }
+    }
+}
+
+impl EventSink for ProgressSink {
+    fn log(&mut self, e: &Event) {
+        match e {
+            Event::Iteration(m) => {
+                self.bar.set_position(m.global_step);
+                self.bar.set_message(format!(
+                    "{:.0} sps  ε {}  return(last 20) {}",
+                    m.sps,
+                    m.next_partial,
+                    m.mean_return_last20
+                        .map(|r| format!("{r:.1}"))
+                        .unwrap_or_else(|| "-".into())
+                ));
+                if self.quiet && m.iteration.is_multiple_of(10) {
+                    tracing::info!(iteration = m.iteration, step = m.global_step, sps = m.sps as u64, ret = ?m.mean_return_last20, partial = m.next_partial, "progress");
+                }
+            }
+            Event::Warning(w) => self.bar.println(format!("warning: {w}")),
+            _ => {}
+        }
+    }
+}
+
+/// How [`drive`] ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Outcome {
+    Finished,
+    Interrupted,
+}
+
+/// Trains until the budget is reached or `stop` is set, logging every event into `sinks`,
+/// checkpointing into `dir` every `checkpoint_every` iterations, at the end and when
+/// stopped. A failure keeps the last good checkpoint, writes `error.txt` and returns the error.
+pub fn drive(
+    t: &mut Trainer,
+    dir: &RunDir,
+    sinks: &mut FanOut,
+    checkpoint_every: u64,
+    stop: &AtomicBool,
+) -> Result<Outcome> {
+    let events = t.events();
+    let mut last_ckpt = t.iteration();
+    let save = |t: &Trainer, sinks: &mut FanOut| -> Result<()> {
+        let flushed = sinks.flush();
+        dir.save(t, events.dropped())?;
+        if let Err(e) = flushed {
+            tracing::warn!("{e}");
+        }
+        Ok(())
+    };
+    loop {
+        let status = t.step_for(Duration::from_millis(100));
+        sinks.drain(&events);
+        if let Err(e) = status {
+            // Keep the last good checkpoint: do not overwrite it with a diverged model.
+            let _ = sinks.flush();
+            let msg = format!("{e}; the last good checkpoint is in {}", dir.path.display());
+            dir.write_error(&msg);
+            bail!(msg);
+        }
+        if stop.load(Ordering::SeqCst) {
+            t.finish_pending_update()?;
+            sinks.drain(&events);
+            save(t, sinks)?;
+            return Ok(Outcome::Interrupted);
+        }
+        if status? == Status::Finished {
+            save(t, sinks)?;
+            return Ok(Outcome::Finished);
+        }
+        if checkpoint_every > 0
+            && t.iteration() >= last_ckpt + checkpoint_every
+            && t.can_checkpoint()
+        {
+            save(t, sinks)?;
+            last_ckpt = t.iteration();
+        }
+    }
+}
+
+/// A new trainer for `args` in a fresh run folder, or the resumed one.
+fn open_run(args: &TrainArgs) -> Result<(Trainer, RunDir, bool)> {
+    if let Some(path) = &args.resume {
+        let dir = RunDir::new(path);
+        let mut t = dir.load()?;
+        let hp = PpoOverrides {
+            total_steps: None,
+            ..args.hp.clone()
+        };
+        if hp != PpoOverrides::default() {
+            bail!(
+                "--resume keeps the run's own hyperparameters; only --total-steps (the new total) can be given"
+            );
+        }
+        if let Some(total) = args.hp.total_steps {
+            t.set_total_steps(total);
+        }
+        if args.threads {
+            t.set_threads(true);
+        }
+        return Ok((t, dir, true));
+    }
+    pgae::env::make(&args.env)?;
+    let toml = match &args.config {
+        Some(p) => Some(
+            std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?,
+        ),
+        None => None,
+    };
+    let cfg = PpoConfig::resolve(&args.env, args.preset, toml.as_deref(), &args.hp).map_err(
+        |e| match &args.config {
+            Some(p) => anyhow::anyhow!("{}: {e}", p.display()),
+            None => anyhow::anyhow!("{e}"),
+        },
+    )?;
+    let dir = RunDir::new(
+        args.out
+            .clone()
+            .unwrap_or_else(|| run_dir::default_path(&args.env, cfg.seed)),
+    );
+    if dir.has_checkpoint() {
+        bail!(
+            "{} already holds a run; continue it with `--resume {}` or choose another --out",
+            dir.path.display(),
+            dir.path.display()
+        );
+    }
+    dir.create(&toml::to_string(&cfg)?)?;
+    let mut run = RunConfig::new(&args.env, cfg);
+    run.device = args.device;
+    run.threads = args.threads;
+    Ok((Trainer::new(run)?, dir, false))
+}
+
+pub fn run(args: TrainArgs) -> Result<()> {
+    let (mut trainer, dir, resumed) = open_run(&args)?;
+    trainer.checkpoint_path = Some(dir.checkpoint());
+    #[allow(unused_mut)]
+    let mut specs = args.sink.clone();
+    #[cfg(feature = "rerun")]
+    if let Some(t) = &args.rerun {
+        specs.push(SinkSpec::Rerun(t.clone()));
+    }
+    let mut sinks = FanOut::new();
+    let mut progress_bar = None;
+    for spec in &specs {
+        match spec {
+            SinkSpec::Csv => sinks.push(Box::new(
+                dir.metrics_sink(resumed.then(|| trainer.iteration()))?,
+            )),
+            SinkSpec::Progress => {
+                let p = ProgressSink::new(
+                    trainer.config().total_steps as u64,
+                    trainer.global_step(),
+                    args.quiet,
+                );
+                progress_bar = Some(p.bar.clone());
+                sinks.push(Box::new(p));
+            }
+            #[cfg(feature = "rerun")]
+            SinkSpec::Rerun(target) => {
+                trainer.render_every = args.render_every;
+                sinks.push(Box::new(
+                    pgae::telemetry::rerun_sink::RerunLogger::new(
+                        target,
+                        &trainer.run_config().env_id,
+                        Default::default(),
+                    )
+                    .map_err(|e| anyhow::anyhow!(e))?,
+                ));
+            }
+        }
+    }
+    let interrupted = Arc::new(AtomicBool::new(false));
+    {
+        let flag = interrupted.clone();
+        ctrlc::set_handler(move || flag.store(true, Ordering::SeqCst))
+            .context("installing the Ctrl-C handler")?;
+    }
+    tracing::info!(env = %trainer.run_config().env_id, out = %dir.path.display(), "training");
+    let outcome = drive(&mut trainer, &dir, &mut sinks, args.checkpoint_every, &interrupted);
+    if let Some(b) = &progress_bar {
+        b.abandon();
+    }
+    if outcome? == Outcome::Interrupted {
+        eprintln!(
+            "interrupted: checkpoint saved; continue with `pgae train --resume {}`",
+            dir.path.display()
+        );
+        return Ok(());
+    }
+    let wall = trainer.wall_s();
+    println!(
+        "{}: {} steps, {} episodes, {} iterations in {:.1} s ({:.0} steps/s); mean return of the last 20 episodes: {}",
+        trainer.run_config().env_id,
+        trainer.global_step(),
+        trainer.episodes(),
+        trainer.iteration(),
+        wall,
+        trainer.global_step() as f64 / wall.max(1e-9),
+        trainer
+            .mean_return_last(20)
+            .map(|r| format!("{r:.2}"))
+            .unwrap_or_else(|| "n/a".into())
+    );
+    println!(
+        "wrote {}/{{metrics.csv,summary.json,checkpoint.pgae,config.toml}}",
+        dir.path.display()
+    );
+    Ok(())
+}

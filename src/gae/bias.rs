@@ -1,0 +1,167 @@
+//! The measured bias B_t by position in the window, as numbers (no episodes, no events):
+//! per-position sums ([`PositionStats`]) that add up over rollouts, and the summary a plot
+//! or the ε rule reads ([`BiasSummary`]).
+
+use serde::{Deserialize, Serialize};
+
+/// One used step whose episode has ended: its bias is known.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct BiasSample {
+    pub env: usize,
+    /// Global step index at which the sample was collected.
+    pub step: u64,
+    /// Position in its window (t − window start), 0-based.
+    pub position: usize,
+    /// T of the window it was used in; T − 1 − position steps lay ahead of it in the window.
+    pub horizon: usize,
+    /// Whether its episode ended inside its window (then Â^T saw the whole rest of the
+    /// episode and B_t = 0 up to rounding).
+    pub ended_in_window: bool,
+    pub truncated_advantage: f32,
+    pub full_advantage: f32,
+    pub bias: f32,
+}
+
+/// Sums of B_t at one position of the window. They add up, so the statistics of several
+/// rollouts are the sum of theirs.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct PositionStats {
+    /// Samples at this position, and the sum of their B_t.
+    pub n: u64,
+    pub sum: f64,
+    /// Samples whose episode went on past their window (the ones Eq. 19 speaks of), with the
+    /// sums of |B_t| and B_t².
+    pub open_n: u64,
+    pub open_abs_sum: f64,
+    pub open_sq_sum: f64,
+}
+
+impl PositionStats {
+    pub fn add(&mut self, s: &BiasSample) {
+        let b = s.bias as f64;
+        self.n += 1;
+        self.sum += b;
+        if !s.ended_in_window {
+            self.open_n += 1;
+            self.open_abs_sum += b.abs();
+            self.open_sq_sum += b * b;
+        }
+    }
+
+    pub fn merge(&mut self, o: &PositionStats) {
+        self.n += o.n;
+        self.sum += o.sum;
+        self.open_n += o.open_n;
+        self.open_abs_sum += o.open_abs_sum;
+        self.open_sq_sum += o.open_sq_sum;
+    }
+}
+
+/// Aggregate of the bias samples of windows of one length T.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct BiasSummary {
+    pub count: usize,
+    pub mean_abs_bias: f64,
+    pub mean_bias: f64,
+    /// Mean B_t by position in the window (0..T); `None` where no sample fell.
+    pub mean_by_position: Vec<Option<f64>>,
+    /// Mean |B_t| by position, over samples whose episode went on past their window.
+    pub mean_abs_by_position: Vec<Option<f64>>,
+    /// Samples behind each entry of `mean_abs_by_position`.
+    pub count_by_position: Vec<u64>,
+    /// Standard error of `mean_abs_by_position` (s/√n, from the same samples; `None` below 2).
+    pub sem_abs_by_position: Vec<Option<f64>>,
+    /// (γλ)^{T−1−p} · mean B at the last position: Eq. 19's curve.
+    pub theory_by_position: Vec<Option<f64>>,
+    /// The per-step decay of |B_t| towards the window's start fitted by least squares on
+    /// log mean |B_t| (Eq. 19 predicts γλ).
+    pub fitted_decay: Option<f64>,
+    pub gamma_lambda: f64,
+}
+
+impl BiasSummary {
+    pub fn horizon(&self) -> usize {
+        self.mean_abs_by_position.len()
+    }
+
+    /// The summary of per-position sums of windows of length `stats.len()`.
+    pub fn from_stats(stats: &[PositionStats], gamma_lambda: f64) -> Self {
+        let horizon = stats.len();
+        let total: u64 = stats.iter().map(|p| p.n).sum();
+        let open: u64 = stats.iter().map(|p| p.open_n).sum();
+        let mut s = BiasSummary {
+            gamma_lambda,
+            count: total as usize,
+            ..Default::default()
+        };
+        if total > 0 {
+            s.mean_bias = stats.iter().map(|p| p.sum).sum::<f64>() / total as f64;
+        }
+        if open > 0 {
+            // |B| of samples that ended in their window is 0 up to rounding.
+            s.mean_abs_bias = stats.iter().map(|p| p.open_abs_sum).sum::<f64>() / total as f64;
+        }
+        let mean = |x: f64, c: u64| (c > 0).then(|| x / c as f64);
+        s.mean_by_position = stats.iter().map(|p| mean(p.sum, p.n)).collect();
+        s.mean_abs_by_position = stats
+            .iter()
+            .map(|p| mean(p.open_abs_sum, p.open_n))
+            .collect();
+        s.count_by_position = stats.iter().map(|p| p.open_n).collect();
+        s.sem_abs_by_position = stats
+            .iter()
+            .map(|p| {
+                (p.open_n >= 2).then(|| {
+                    let n = p.open_n as f64;
+                    let m = p.open_abs_sum / n;
+                    let var = ((p.open_sq_sum - n * m * m) / (n - 1.0)).max(0.0);
+                    (var / n).sqrt()
+                })
+            })
+            .collect();
+        let last = s.mean_by_position.last().copied().flatten();
+        s.theory_by_position = (0..horizon)
+            .map(|p| last.map(|b| gamma_lambda.powi((horizon - 1 - p) as i32) * b))
+            .collect();
+        s.fitted_decay = fit_decay(&s.mean_abs_by_position);
+        s
+    }
+}
+
+/// log |B_p| = (T−1−p)·log ρ + c  ⇒  the least-squares slope in p is −log ρ.
+fn fit_decay(mean_abs: &[Option<f64>]) -> Option<f64> {
+    let pts: Vec<(f64, f64)> = mean_abs
+        .iter()
+        .enumerate()
+        .filter_map(|(p, m)| m.filter(|v| *v > 1e-12).map(|v| (p as f64, v.ln())))
+        .collect();
+    if pts.len() < 2 {
+        return None;
+    }
+    let n = pts.len() as f64;
+    let mx = pts.iter().map(|p| p.0).sum::<f64>() / n;
+    let my = pts.iter().map(|p| p.1).sum::<f64>() / n;
+    let sxx = pts.iter().map(|p| (p.0 - mx).powi(2)).sum::<f64>();
+    let sxy = pts.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum::<f64>();
+    (sxx > 0.0).then(|| (-(sxy / sxx)).exp())
+}
+
+/// Aggregates samples of windows of length `horizon` (samples of other lengths count in
+/// `count`, `mean_bias` and `mean_abs_bias` only).
+pub fn summarize(samples: &[BiasSample], horizon: usize, gamma_lambda: f64) -> BiasSummary {
+    let mut stats = vec![PositionStats::default(); horizon];
+    for x in samples.iter().filter(|x| x.horizon == horizon) {
+        stats[x.position].add(x);
+    }
+    let mut s = BiasSummary::from_stats(&stats, gamma_lambda);
+    s.count = samples.len();
+    if !samples.is_empty() {
+        let n = samples.len() as f64;
+        s.mean_abs_bias = samples.iter().map(|x| x.bias.abs() as f64).sum::<f64>() / n;
+        s.mean_bias = samples.iter().map(|x| x.bias as f64).sum::<f64>() / n;
+    } else {
+        s.mean_abs_bias = 0.0;
+        s.mean_bias = 0.0;
+    }
+    s
+}

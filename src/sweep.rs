@@ -1,0 +1,288 @@
+//! Sweep files: lists of values whose product is a grid of runs (`pgae sweep`).
+//!
+//! ```toml
+//! env = ["Hopper-v5", "Walker2d-v5"]
+//! preset = "cleanrl"            # one value, or a list
+//! horizon = [256, 512]
+//! partial = [128, 256, "T", "auto"]   # "T": ε = T (plain PPO); pairs with ε > T are skipped
+//! seed = [1, 2, 3]
+//! total_steps = 200_000
+//! learning_rate = [3e-4, 1e-4]  # any PpoConfig field, as a scalar or a list
+//! ```
+//!
+//! Each cell of the grid gets a stable, readable name, e.g. `Hopper-v5/T512-e256/seed3`
+//! (fields given as lists of more than one value add `-field<value>`), and a fully resolved
+//! [`PpoConfig`] (env defaults or preset, then the cell's fields, validated).
+
+use crate::gae::PartialRule;
+use crate::ppo::{PpoConfig, Preset};
+use serde::{Deserialize, Serialize};
+
+/// One run of a sweep.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Cell {
+    pub index: usize,
+    /// Relative folder of the run in the sweep folder.
+    pub name: String,
+    pub env: String,
+    pub preset: Option<Preset>,
+    /// The values of this cell's grid keys, by key (`horizon`, `partial`, `seed`, …), as text.
+    pub values: Vec<(String, String)>,
+    pub config: PpoConfig,
+}
+
+/// A grid: its cells and the combinations left out (ε > T).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Grid {
+    pub cells: Vec<Cell>,
+    pub skipped: Vec<String>,
+}
+
+/// The keys a sweep file may hold besides the PpoConfig fields.
+const OWN_KEYS: [&str; 2] = ["env", "preset"];
+
+fn as_list(key: &str, v: &toml::Value) -> Result<Vec<toml::Value>, String> {
+    match v {
+        toml::Value::Array(a) if a.is_empty() => Err(format!(
+            "`{key}` is an empty list: give at least one value (or remove the key)"
+        )),
+        toml::Value::Array(a) => Ok(a.clone()),
+        other => Ok(vec![other.clone()]),
+    }
+}
+
+fn text(v: &toml::Value) -> String {
+    match v {
+        toml::Value::String(s) => s.clone(),
+        other => other.to_string(),
+    }
+}
+
+/// Parses a sweep file and expands its grid. Every error names the key and the fix.
+pub fn expand(text_in: &str) -> Result<Grid, String> {
+    let table: toml::Table = toml::from_str(text_in).map_err(|e| e.to_string())?;
+    let known: Vec<String> = toml::Table::try_from(PpoConfig::default())
+        .map_err(|e| e.to_string())?
+        .keys()
+        .cloned()
+        .collect();
+    for k in table.keys() {
+        if !OWN_KEYS.contains(&k.as_str()) && !known.contains(k) {
+            return Err(format!(
+                "unknown key `{k}` in the sweep file: use env, preset, or a field of `pgae train --help` ({})",
+                known.join(", ")
+            ));
+        }
+    }
+    let envs = as_list(
+        "env",
+        table
+            .get("env")
+            .ok_or("the sweep file needs `env` (an environment id or a list of them)")?,
+    )?;
+    let registry: Vec<&str> = crate::env::registry().iter().map(|e| e.id).collect();
+    let mut env_ids = vec![];
+    for e in &envs {
+        let id = e
+            .as_str()
+            .ok_or_else(|| format!("`env` values are strings, got {e}"))?;
+        if !registry.contains(&id) {
+            return Err(format!(
+                "unknown environment `{id}` in the sweep file; `pgae envs` lists this build's"
+            ));
+        }
+        env_ids.push(id.to_string());
+    }
+    let presets: Vec<Option<Preset>> = match table.get("preset") {
+        None => vec![None],
+        Some(v) => as_list("preset", v)?
+            .iter()
+            .map(|p| {
+                let s = p
+                    .as_str()
+                    .ok_or_else(|| format!("`preset` values are strings, got {p}"))?;
+                if s == "default" || s == "env" {
+                    Ok(None)
+                } else {
+                    s.parse().map(Some)
+                }
+            })
+            .collect::<Result<_, String>>()?,
+    };
+    // The other keys in a fixed order: horizon, partial, then the rest as in PpoConfig, seed last.
+    let mut keys: Vec<String> = known
+        .iter()
+        .filter(|k| table.contains_key(*k) && !["horizon", "partial", "seed"].contains(&k.as_str()))
+        .cloned()
+        .collect();
+    for (pos, k) in [(0, "horizon"), (1, "partial")] {
+        if table.contains_key(k) {
+            keys.insert(pos.min(keys.len()), k.to_string());
+        }
+    }
+    if table.contains_key("seed") {
+        keys.push("seed".into());
+    }
+    let lists: Vec<(String, Vec<toml::Value>)> = keys
+        .iter()
+        .map(|k| Ok((k.clone(), as_list(k, &table[k])?)))
+        .collect::<Result<_, String>>()?;
+    let multi = |k: &str| lists.iter().any(|(key, l)| key == k && l.len() > 1);
+    let mut grid = Grid {
+        cells: vec![],
+        skipped: vec![],
+    };
+    for env in &env_ids {
+        for preset in &presets {
+            let mut combos: Vec<Vec<(String, toml::Value)>> = vec![vec![]];
+            for (k, list) in &lists {
+                combos = combos
+                    .into_iter()
+                    .flat_map(|c| {
+                        list.iter().map(move |v| {
+                            let mut c = c.clone();
+                            c.push((k.clone(), v.clone()));
+                            c
+                        })
+                    })
+                    .collect();
+            }
+            for combo in combos {
+                let base = match preset {
+                    Some(p) => PpoConfig::preset(*p),
+                    None => PpoConfig::for_env(env),
+                };
+                let horizon = combo
+                    .iter()
+                    .find(|(k, _)| k == "horizon")
+                    .and_then(|(_, v)| v.as_integer())
+                    .map(|h| h as usize)
+                    .unwrap_or(base.horizon);
+                let mut fields = toml::Table::new();
+                let mut values = vec![];
+                for (k, v) in &combo {
+                    let v = if k == "partial" && v.as_str() == Some("T") {
+                        toml::Value::Integer(horizon as i64)
+                    } else {
+                        v.clone()
+                    };
+                    values.push((k.clone(), text(&v)));
+                    fields.insert(k.clone(), v);
+                }
+                // A cell without `partial` keeps plain PPO at its T.
+                if !fields.contains_key("partial") && base.partial == base.horizon {
+                    fields.insert("partial".into(), toml::Value::Integer(horizon as i64));
+                }
+                let partial_text = fields.get("partial").map(text).unwrap_or_else(|| {
+                    base.partial.to_string()
+                });
+                let mut name = format!("T{horizon}-e{partial_text}");
+                if let Some(p) = preset.filter(|_| presets.len() > 1) {
+                    name = format!("{p}-{name}");
+                }
+                if presets.len() > 1 && preset.is_none() {
+                    name = format!("default-{name}");
+                }
+                for (k, v) in &values {
+                    if !["horizon", "partial", "seed"].contains(&k.as_str()) && multi(k) {
+                        name.push_str(&format!("-{k}{v}"));
+                    }
+                }
+                let seed = values
+                    .iter()
+                    .find(|(k, _)| k == "seed")
+                    .map(|(_, v)| v.clone())
+                    .unwrap_or_else(|| base.seed.to_string());
+                let name = format!("{env}/{name}/seed{seed}");
+                let fields_text = toml::to_string(&fields).map_err(|e| e.to_string())?;
+                let cfg = match base.merge_toml(&fields_text) {
+                    Ok(c) => c,
+                    Err(e) => return Err(format!("{name}: {e}")),
+                };
+                if let PartialRule::Fixed(e) = cfg.partial
+                    && e > cfg.horizon
+                {
+                    grid.skipped.push(format!("{name} (ε = {e} > T = {})", cfg.horizon));
+                    continue;
+                }
+                cfg.validate().map_err(|e| format!("{name}: {e}"))?;
+                grid.cells.push(Cell {
+                    index: grid.cells.len(),
+                    name,
+                    env: env.clone(),
+                    preset: *preset,
+                    values,
+                    config: cfg,
+                });
+            }
+        }
+    }
+    if grid.cells.is_empty() {
+        return Err(format!(
+            "every cell of the grid was skipped ({}): give a partial ≤ some horizon, or \"T\"",
+            grid.skipped.join(", ")
+        ));
+    }
+    let mut names: Vec<&str> = grid.cells.iter().map(|c| c.name.as_str()).collect();
+    names.sort();
+    if let Some(w) = names.windows(2).find(|w| w[0] == w[1]) {
+        return Err(format!(
+            "two cells share the name {}: a key repeats a value",
+            w[0]
+        ));
+    }
+    Ok(grid)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn grid_is_the_product_with_stable_names_and_skips() {
+        let g = expand(
+            r#"
+env = "CartPole-v1"
+horizon = [16, 32]
+partial = [8, 24, "T"]
+seed = [1, 2]
+total_steps = 1000
+"#,
+        )
+        .unwrap();
+        // 2 T × 3 ε × 2 seeds = 12, minus (T=16, ε=24) × 2 seeds.
+        assert_eq!(g.cells.len(), 10);
+        assert_eq!(g.skipped.len(), 2);
+        assert_eq!(g.cells[0].name, "CartPole-v1/T16-e8/seed1");
+        assert!(g.cells.iter().any(|c| c.name == "CartPole-v1/T32-e32/seed2"));
+        assert!(g.cells.iter().all(|c| c.config.total_steps == 1000));
+        let c = g.cells.iter().find(|c| c.name == "CartPole-v1/T16-e16/seed1").unwrap();
+        assert_eq!((c.config.horizon, c.config.partial), (16, PartialRule::Fixed(16)));
+        assert_eq!(c.config.gamma, 0.98, "the env's tuned defaults underneath");
+    }
+
+    #[test]
+    fn bad_sweep_files_are_refused_with_the_fix() {
+        let e = expand("env = \"CartPole-v1\"\nhorizn = [3]").unwrap_err();
+        assert!(e.contains("unknown key `horizn`"), "{e}");
+        let e = expand("env = \"NoSuch-v0\"").unwrap_err();
+        assert!(e.contains("pgae envs"), "{e}");
+        let e = expand("env = \"CartPole-v1\"\nseed = []").unwrap_err();
+        assert!(e.contains("empty list"), "{e}");
+        let e = expand("env = \"CartPole-v1\"\nhorizon = 8\npartial = [16]").unwrap_err();
+        assert!(e.contains("every cell of the grid was skipped"), "{e}");
+        let e = expand("horizon = 8").unwrap_err();
+        assert!(e.contains("needs `env`"), "{e}");
+    }
+
+    #[test]
+    fn lists_of_other_fields_and_auto_name_their_cells() {
+        let g = expand(
+            "env = \"CartPole-v1\"\npartial = [\"auto\", 16]\nlearning_rate = [0.001, 0.0003]",
+        )
+        .unwrap();
+        assert_eq!(g.cells.len(), 4);
+        assert!(g.cells.iter().any(|c| c.name == "CartPole-v1/T32-eauto-learning_rate0.001/seed1"));
+        assert!(g.cells.iter().any(|c| c.config.partial == PartialRule::Auto));
+    }
+}

@@ -1,0 +1,223 @@
+//! Checkpoints: what is saved, in which format, and how it is written.
+//!
+//! Like Stable-Baselines3's `save()`, the decision is what is *excluded*: everything in
+//! [`TrainState`] is saved, by one serialization, and restored by one assignment. Beside it
+//! the trainer holds, deliberately unsaved: the command and event queues (they belong to
+//! whoever drives the trainer now), the phase (checkpoints are only taken between updates),
+//! the pause flags (a UI session's), the failure (a failed run is never checkpointed), the
+//! session's clock, the checkpoint path and `render_every` (the caller's choices). The
+//! environments and the networks are saved next to the state in their own formats (each
+//! env's snapshot; burnpack for the model and Adam, with the NoisyLinear noise).
+//!
+//! Format (version 2): `PGAECKPT`, u32 version, u64 FNV-1a of the body, then three
+//! length-prefixed parts: JSON `{state, envs, noise}`, model, optimizer. Version 1 (pgae
+//! before the `TrainState` layout) is refused with a message that says so.
+
+use super::{BiasTracker, Phase, Timings, TrainError, Trainer};
+use crate::env::EnvSnapshot;
+use crate::events::{CommandSender, EventQueue};
+use crate::gae::EpsilonRule;
+use crate::ppo::RolloutBuffer;
+use crate::ppo::model::LayerNoise;
+use crate::ppo::normalize::{ObsNormalizer, RewardNormalizer};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+use std::collections::VecDeque;
+
+/// Everything a checkpoint saves besides the environments and the networks.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TrainState {
+    /// The environment and the hyperparameters in effect (live changes included).
+    pub run: super::RunConfig,
+    pub iteration: u64,
+    pub global_step: u64,
+    pub episodes: u64,
+    /// Returns of the last 100 episodes.
+    pub returns: VecDeque<f64>,
+    /// Return and length of each env's episode so far.
+    pub ep_return: Vec<f64>,
+    pub ep_len: Vec<usize>,
+    pub best_mean_return_last20: Option<f64>,
+    /// Action sampling, minibatch shuffling and NoisyLinear noise.
+    pub rng: ChaCha8Rng,
+    /// The current (normalized) observation of every env.
+    pub obs: Vec<f32>,
+    pub obs_norm: ObsNormalizer,
+    pub rew_norm: RewardNormalizer,
+    /// The windows with their carried samples.
+    pub buffer: RolloutBuffer,
+    /// The ε rule with its state (`auto`'s current ε).
+    pub epsilon: EpsilonRule,
+    /// Episodes in flight and recent per-position sums of B_t.
+    pub bias: BiasTracker,
+    /// Wall time of earlier sessions of this run.
+    pub wall_s: f64,
+    pub skipped: u64,
+    /// Non-finite updates in a row (three stop the run).
+    pub nan_streak: u32,
+    /// Steps of env 0 (for `render_every`).
+    pub env0_steps: u64,
+    pub timings: Timings,
+}
+
+pub const CHECKPOINT_MAGIC: &[u8; 8] = b"PGAECKPT";
+pub const CHECKPOINT_VERSION: u32 = 2;
+
+#[derive(Serialize)]
+struct SavedRef<'a> {
+    state: &'a TrainState,
+    envs: Vec<EnvSnapshot>,
+    noise: &'a [LayerNoise],
+}
+
+#[derive(Deserialize)]
+struct Saved {
+    state: TrainState,
+    envs: Vec<EnvSnapshot>,
+    noise: Vec<LayerNoise>,
+}
+
+impl Trainer {
+    /// Whether a checkpoint can be taken now (not in the middle of an update).
+    pub fn can_checkpoint(&self) -> bool {
+        !matches!(self.phase, Phase::Update(_))
+    }
+
+    /// Finishes a running update so that a checkpoint can be taken (used before Ctrl-C exits).
+    pub fn finish_pending_update(&mut self) -> Result<(), TrainError> {
+        while matches!(self.phase, Phase::Update(_)) {
+            if self.update_step()? {
+                self.finish_update();
+            }
+        }
+        Ok(())
+    }
+
+    /// The whole training state as bytes (see the module's documentation for the format).
+    pub fn checkpoint_bytes(&self) -> Result<Vec<u8>, TrainError> {
+        if !self.can_checkpoint() {
+            return Err(TrainError::Checkpoint(
+                "cannot checkpoint in the middle of an update".into(),
+            ));
+        }
+        let mut state = self.state.clone();
+        state.wall_s = self.wall_s();
+        let saved = SavedRef {
+            state: &state,
+            envs: self.envs.envs().iter().map(|e| e.snapshot()).collect(),
+            noise: &self.agent.noise,
+        };
+        let json = serde_json::to_vec(&saved).map_err(|e| TrainError::Checkpoint(e.to_string()))?;
+        let (model, optim) = self.agent.to_bytes().map_err(TrainError::Checkpoint)?;
+        let mut body = Vec::with_capacity(json.len() + model.len() + optim.len() + 24);
+        for part in [&json, &model, &optim] {
+            body.extend_from_slice(&(part.len() as u64).to_le_bytes());
+            body.extend_from_slice(part);
+        }
+        let mut out = Vec::with_capacity(body.len() + 20);
+        out.extend_from_slice(CHECKPOINT_MAGIC);
+        out.extend_from_slice(&CHECKPOINT_VERSION.to_le_bytes());
+        out.extend_from_slice(&fnv1a(&body).to_le_bytes());
+        out.extend_from_slice(&body);
+        Ok(out)
+    }
+
+    /// Rebuilds a trainer from [`Trainer::checkpoint_bytes`]. A truncated, corrupted, foreign
+    /// or older file is an error that says so.
+    pub fn from_checkpoint(
+        bytes: &[u8],
+        commands: CommandSender,
+        events: EventQueue,
+    ) -> Result<Self, TrainError> {
+        let bad = |m: &str| TrainError::Checkpoint(m.to_string());
+        if bytes.len() < 20 || &bytes[..8] != CHECKPOINT_MAGIC {
+            return Err(bad("not a pgae checkpoint (wrong magic bytes)"));
+        }
+        let version = u32::from_le_bytes(bytes[8..12].try_into().unwrap());
+        if version == 1 {
+            return Err(bad(
+                "format version 1 was written by an earlier pgae (before one saved TrainState); \
+                 this pgae reads version 2: finish that run with the pgae that started it, or start a new run",
+            ));
+        }
+        if version != CHECKPOINT_VERSION {
+            return Err(TrainError::Checkpoint(format!(
+                "checkpoint format version {version}, this pgae reads version {CHECKPOINT_VERSION}"
+            )));
+        }
+        let sum = u64::from_le_bytes(bytes[12..20].try_into().unwrap());
+        let body = &bytes[20..];
+        if fnv1a(body) != sum {
+            return Err(bad(
+                "checksum mismatch: the file is truncated or corrupted; use an earlier checkpoint or start a new run",
+            ));
+        }
+        let mut parts = Vec::new();
+        let mut at = 0usize;
+        for _ in 0..3 {
+            let len = body.get(at..at + 8).ok_or_else(|| bad("truncated"))?;
+            let len = u64::from_le_bytes(len.try_into().unwrap()) as usize;
+            at += 8;
+            parts.push(body.get(at..at + len).ok_or_else(|| bad("truncated"))?);
+            at += len;
+        }
+        let saved: Saved = serde_json::from_slice(parts[0])
+            .map_err(|e| TrainError::Checkpoint(format!("state: {e}")))?;
+        let mut t = Trainer::with_queues(saved.state.run.clone(), commands, events)?;
+        let b = &saved.state.buffer;
+        if b.obs_dim != t.state.buffer.obs_dim
+            || b.num_envs != t.state.buffer.num_envs
+            || saved.envs.len() != t.config().num_envs
+        {
+            return Err(bad("the saved buffer does not fit the environment"));
+        }
+        t.agent
+            .load_bytes(parts[1], parts[2])
+            .map_err(TrainError::Checkpoint)?;
+        for (env, snap) in t.envs.envs_mut().iter_mut().zip(&saved.envs) {
+            env.restore(snap)?;
+        }
+        t.agent.noise = saved.noise;
+        t.state = saved.state;
+        t.started = web_time::Instant::now();
+        let buf = &t.state.buffer;
+        t.boundary = buf.len.iter().all(|&l| l < buf.horizon);
+        Ok(t)
+    }
+}
+
+fn fnv1a(data: &[u8]) -> u64 {
+    let mut h = 0xcbf2_9ce4_8422_2325u64;
+    for b in data {
+        h ^= *b as u64;
+        h = h.wrapping_mul(0x0000_0100_0000_01b3);
+    }
+    h
+}
+
+/// Writes `bytes` to `path` through a temporary file in the same folder and a rename, so a
+/// crash never leaves a half-written file under `path`. If writing fails (a full disk, say)
+/// the temporary file is removed and the previous file at `path` stays as it was.
+#[cfg(not(target_arch = "wasm32"))]
+pub fn write_atomic(path: &std::path::Path, bytes: &[u8]) -> std::io::Result<()> {
+    use std::io::Write;
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir)?;
+    }
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "file".into());
+    let tmp = path.with_file_name(format!(".{name}.{}.tmp", std::process::id()));
+    let write = || -> std::io::Result<()> {
+        let mut f = std::fs::File::create(&tmp)?;
+        f.write_all(bytes)?;
+        f.sync_all()?;
+        std::fs::rename(&tmp, path)
+    };
+    let r = write();
+    if r.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    r
+}

@@ -1,0 +1,120 @@
+//! Commands from a UI or a signal handler, validated and applied at a rollout boundary and
+//! acknowledged with the iteration they apply from.
+
+use super::{Phase, Trainer, epsilon_rule};
+use crate::events::{Ack, Command, Event};
+
+impl Trainer {
+    /// Validates and applies the queued commands, acknowledging each.
+    pub(super) fn apply_commands(&mut self) -> Result<(), super::TrainError> {
+        for (id, c) in self.commands.take() {
+            let result = self.apply(&c);
+            self.emit(Event::Ack(Ack {
+                id,
+                command: c,
+                result,
+                iteration: self.state.iteration,
+            }));
+        }
+        Ok(())
+    }
+
+    fn apply(&mut self, c: &Command) -> Result<(), String> {
+        let mut next = self.config().clone();
+        match c {
+            Command::SetWindow { horizon, partial } => {
+                next.horizon = *horizon;
+                next.partial = *partial;
+            }
+            Command::SetHorizon(h) => next.horizon = *h,
+            Command::SetPartial(p) => next.partial = *p,
+            Command::SetAutoTau(t) => next.auto_tau = *t as f32,
+            Command::SetGamma(g) => next.gamma = *g,
+            Command::SetLambda(l) => next.gae_lambda = *l,
+            Command::SetLearningRate(lr) => next.learning_rate = *lr,
+            Command::SetClipCoef(x) => next.clip_coef = *x,
+            Command::SetEntCoef(x) => next.ent_coef = *x,
+            Command::Pause => {
+                self.paused = true;
+                return Ok(());
+            }
+            Command::Resume => {
+                self.paused = false;
+                self.pause_after_iteration = false;
+                return Ok(());
+            }
+            Command::SingleStep => {
+                self.paused = false;
+                self.pause_after_iteration = true;
+                return Ok(());
+            }
+            Command::Reset => return self.reset().map_err(|e| e.to_string()),
+            Command::Save => return self.save_command(),
+        }
+        next.validate()?;
+        let cur = self.config().clone();
+        if next.horizon != cur.horizon {
+            let (b, dropped) = self.state.buffer.resized(next.horizon);
+            self.state.buffer = b;
+            if dropped > 0 {
+                self.emit(Event::Warning(format!(
+                    "T changed to {}: {dropped} carried samples did not fit and were dropped",
+                    next.horizon
+                )));
+            }
+        }
+        if next.gamma != cur.gamma {
+            self.state.rew_norm.gamma = next.gamma as f64;
+        }
+        let rule_changed = (next.horizon, next.partial, next.auto_tau, next.auto_min_partial)
+            != (cur.horizon, cur.partial, cur.auto_tau, cur.auto_min_partial);
+        if rule_changed {
+            // A new T or rule starts the rule afresh; an `auto` rule whose τ changed keeps
+            // its current ε as the starting point.
+            let mut rule = epsilon_rule(&next);
+            let old = &self.state.epsilon;
+            if old.rule == next.partial && next.horizon == cur.horizon {
+                rule.epsilon = old.epsilon;
+                rule.last = old.last.clone();
+            }
+            self.state.epsilon = rule;
+        }
+        self.state.run.ppo = next;
+        if matches!(self.phase, Phase::Finished)
+            && self.state.global_step < self.config().total_steps as u64
+        {
+            self.phase = Phase::Collect;
+        }
+        Ok(())
+    }
+
+    fn reset(&mut self) -> Result<(), super::TrainError> {
+        let run = self.state.run.clone();
+        let fresh = Trainer::with_queues(run, self.commands.clone(), self.events.clone())?;
+        let path = self.checkpoint_path.take();
+        let render_every = self.render_every;
+        *self = fresh;
+        self.checkpoint_path = path;
+        self.render_every = render_every;
+        Ok(())
+    }
+
+    fn save_command(&mut self) -> Result<(), String> {
+        let bytes = self.checkpoint_bytes().map_err(|e| e.to_string())?;
+        #[cfg(not(target_arch = "wasm32"))]
+        if let Some(p) = self.checkpoint_path.clone() {
+            super::write_atomic(&p, &bytes)
+                .map_err(|e| format!("cannot write {}: {e}", p.display()))?;
+            self.emit(Event::Checkpoint {
+                path: Some(p.display().to_string()),
+                bytes: None,
+            });
+            return Ok(());
+        }
+        self.emit(Event::Checkpoint {
+            path: None,
+            bytes: Some(bytes),
+        });
+        Ok(())
+    }
+}

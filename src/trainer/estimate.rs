@@ -1,0 +1,112 @@
+//! Step 2 of Algorithm 1: estimate. With every env's window full (T steps, carried ones
+//! first), as in CleanRL's GAE block but over windows that carry their tail:
+//!
+//! 1. V(s_t) of every sample under the current critic (carried samples too: their values
+//!    are recomputed, not reused), V of the final observation of every time-limit
+//!    truncation, and V(s_T) of each env's current observation for the window's last step;
+//! 2. Â^T, the truncated GAE of each window (Eq. 13, `gae::truncated_gae_batch_into`);
+//! 3. the split: env e trains on its first max(ε, last episode end + 1) steps (the ε rule),
+//!    the rest stay in the ring as the start of the next window;
+//! 4. the rollout is reported (and the run's bias tracker measures B_t of the episodes it
+//!    completed), and the update starts over the used samples.
+
+use super::update::{UpdateState, explained_variance, shuffle};
+use super::{Phase, TrainError, Trainer};
+use crate::events::{Event, RolloutEvent};
+use crate::gae;
+use crate::ppo::StepStats;
+use web_time::Instant;
+
+impl Trainer {
+    pub(super) fn begin_update(&mut self) -> Result<(), TrainError> {
+        let t0 = Instant::now();
+        let cfg = &self.state.run.ppo;
+        let n = cfg.num_envs;
+        let b = &self.state.buffer;
+
+        // 1. Values.
+        let value = self.agent.values(&b.obs);
+        let (cells, final_obs) = b.final_observations();
+        let mut final_value = vec![0.0f32; value.len()];
+        for (&c, v) in cells.iter().zip(self.agent.values(&final_obs)) {
+            final_value[c] = v;
+        }
+        let bootstrap = self.agent.values(&self.state.obs);
+        let w = b.window(&value, &final_value, &bootstrap);
+
+        // 2. Truncated GAE of every window.
+        let mut adv = vec![0.0; n * cfg.horizon];
+        gae::truncated_gae_batch_into(&cfg.gae_params(), n, &w.steps(), &mut adv)
+            .map_err(TrainError::NonFinite)?;
+
+        // 3. Used and carried.
+        let rule = &self.state.epsilon;
+        let used: Vec<usize> = (0..n).map(|e| rule.used_len(w.done(e))).collect();
+        let mut batch = b.train_batch(&used, &adv, &w.value);
+        if cfg.recompute_logprob {
+            batch.old_logprob = self.agent.log_probs(&batch.obs, &batch.actions);
+        }
+        let explained_variance = explained_variance(&batch.old_values, &batch.returns);
+
+        // 4. Report, measure, start the update.
+        let mut rollout = RolloutEvent {
+            iteration: self.state.iteration,
+            global_step: self.state.global_step,
+            num_envs: n,
+            horizon: cfg.horizon,
+            partial: rule.epsilon(),
+            gamma: cfg.gamma,
+            lambda: cfg.gae_lambda,
+            bootstrap: cfg.bootstrap,
+            raw_reward: w.raw_reward,
+            reward: w.reward,
+            value: w.value,
+            next_value: w.next_value,
+            terminated: w.terminated,
+            truncated: w.truncated,
+            advantage: adv,
+            used: used.clone(),
+            step_index: w.step_index,
+            env0_bias: vec![],
+        };
+        let gamma_lambda = cfg.gamma as f64 * cfg.gae_lambda as f64;
+        let samples = self.state.bias.observe(&rollout);
+        let (latest, recent) = self.state.bias.record(&samples, cfg.horizon, gamma_lambda);
+        rollout.env0_bias = samples.into_iter().filter(|s| s.env == 0).collect();
+        let frac = if cfg.anneal_lr {
+            (1.0 - self.state.global_step as f64 / cfg.total_steps as f64).max(0.0) as f32
+        } else {
+            1.0
+        };
+        let lr = cfg.learning_rate * frac;
+        self.state.timings.gae_s += t0.elapsed().as_secs_f64();
+        self.emit(Event::Rollout(Box::new(rollout)));
+        let mut perm: Vec<usize> = (0..batch.len()).collect();
+        shuffle(&mut perm, &mut self.state.rng);
+        self.phase = Phase::Update(Box::new(UpdateState {
+            adv_std: std_dev(&batch.advantages),
+            batch,
+            used,
+            epoch: 0,
+            next: 0,
+            perm,
+            sums: StepStats::default(),
+            steps: 0,
+            explained_variance,
+            lr,
+            latest,
+            recent,
+        }));
+        Ok(())
+    }
+}
+
+/// Population standard deviation.
+fn std_dev(x: &[f32]) -> f64 {
+    if x.is_empty() {
+        return 0.0;
+    }
+    let n = x.len() as f64;
+    let m = x.iter().map(|v| *v as f64).sum::<f64>() / n;
+    (x.iter().map(|v| (*v as f64 - m).powi(2)).sum::<f64>() / n).sqrt()
+}

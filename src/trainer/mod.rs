@@ -1,0 +1,406 @@
+//! The training loop as a state machine that its caller steps: natively a background thread
+//! calls [`Trainer::step_for`] in a loop, in the browser the frame loop calls it with a few
+//! milliseconds per frame. Commands go in through a [`CommandSender`] and take effect at the
+//! next rollout boundary; events come out through a bounded [`EventQueue`] that drops the
+//! oldest event (and counts it) rather than ever blocking training.
+//!
+//! One iteration of Algorithm 1, one file each:
+//! 1. [`collect`]: step the envs whose window is not full until every env has T steps;
+//! 2. [`estimate`]: recompute V for every sample with the current critic, truncated GAE per
+//!    window (`gae`), and the number of used steps per env: max(ε, last episode end + 1);
+//! 3. [`update`]: K epochs of shuffled minibatches over the used samples;
+//! 4. carry: drop each env's used steps from its window; the rest start the next window.
+//!
+//! Everything a checkpoint holds is one [`TrainState`]; see [`checkpoint`] for what is not.
+
+mod bias;
+mod checkpoint;
+mod collect;
+mod commands;
+mod estimate;
+mod evaluate;
+mod update;
+
+pub use crate::events::{
+    Ack, BoundedQueue, Command, CommandSender, EpisodeEvent, Event, EventQueue, IterationMetrics,
+    RolloutEvent,
+};
+pub use bias::{BiasTracker, RECENT_ROLLOUTS};
+#[cfg(not(target_arch = "wasm32"))]
+pub use checkpoint::write_atomic;
+pub use checkpoint::{CHECKPOINT_VERSION, TrainState};
+
+use crate::env::{EnvError, Parallelism, Space, VecEnv};
+use crate::gae::{EpsilonRule, GaeError};
+use crate::ppo::model::ActionKind;
+use crate::ppo::normalize::{ObsNormalizer, RewardNormalizer};
+use crate::ppo::{Agent, DeviceKind, PpoConfig, RolloutBuffer};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+use std::collections::VecDeque;
+use std::time::Duration;
+use update::UpdateState;
+use web_time::Instant;
+
+/// What a run trains: the environment and the hyperparameters.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RunConfig {
+    pub env_id: String,
+    pub ppo: PpoConfig,
+    pub device: DeviceKind,
+    /// Step the environments on a thread pool (results are the same either way).
+    #[serde(default)]
+    pub threads: bool,
+    /// The longest episode (in steps) whose bias is measured.
+    #[serde(default = "default_bias_cap")]
+    pub bias_episode_cap: usize,
+}
+
+fn default_bias_cap() -> usize {
+    100_000
+}
+
+impl RunConfig {
+    pub fn new(env_id: &str, ppo: PpoConfig) -> Self {
+        Self {
+            env_id: env_id.to_string(),
+            ppo,
+            device: DeviceKind::Flex,
+            threads: false,
+            bias_episode_cap: default_bias_cap(),
+        }
+    }
+}
+
+/// Why training stopped.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum TrainError {
+    #[error("invalid configuration: {0}")]
+    Config(String),
+    #[error(transparent)]
+    Env(#[from] EnvError),
+    #[error("{0} (the environment returned a non-finite number)")]
+    NonFinite(GaeError),
+    #[error(
+        "{0} updates in a row had a non-finite loss or gradient; stopped (lower the learning rate, or enable --norm-reward / --norm-obs)"
+    )]
+    Diverged(u32),
+    #[error("checkpoint: {0}")]
+    Checkpoint(String),
+}
+
+/// Progress of [`Trainer::step_for`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Status {
+    Running,
+    Paused,
+    Finished,
+}
+
+/// Seconds spent in each part of training.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct Timings {
+    pub env_s: f64,
+    pub inference_s: f64,
+    pub gae_s: f64,
+    pub update_s: f64,
+}
+
+enum Phase {
+    Collect,
+    Update(Box<UpdateState>),
+    Finished,
+}
+
+pub struct Trainer {
+    /// Everything a checkpoint saves (see [`TrainState`]).
+    state: TrainState,
+    // Beside it, never in the checkpoint's state, by decision:
+    /// Saved separately: each env's own snapshot.
+    envs: VecEnv,
+    /// Saved separately: model and Adam as burnpack, the NoisyLinear noise.
+    agent: Agent,
+    /// Checkpoints are only taken between updates, so a restored trainer starts collecting.
+    phase: Phase,
+    /// A UI's pause is the session's, not the run's.
+    paused: bool,
+    pause_after_iteration: bool,
+    /// Queues belong to whoever drives this trainer now.
+    commands: CommandSender,
+    events: EventQueue,
+    /// Where `Save` and Ctrl-C write (native CLI); the caller's choice.
+    pub checkpoint_path: Option<std::path::PathBuf>,
+    /// A failed run is not checkpointed (the last good checkpoint stays).
+    failure: Option<TrainError>,
+    /// True at a rollout boundary: after an update (or at the start), before new steps.
+    /// Derived from the buffer when restoring.
+    boundary: bool,
+    /// Wall time of this session (the state holds the time of earlier ones).
+    started: Instant,
+    /// Emit an [`Event::Frame`] of env 0 every this many of its steps (0: never).
+    pub render_every: u64,
+}
+
+fn action_kind(space: &Space) -> ActionKind {
+    match space {
+        Space::Discrete(n) => ActionKind::Discrete(*n),
+        Space::Box { low, .. } => ActionKind::Continuous(low.len()),
+    }
+}
+
+impl Trainer {
+    pub fn new(run: RunConfig) -> Result<Self, TrainError> {
+        Self::with_queues(run, CommandSender::default(), EventQueue::new(4096))
+    }
+
+    /// A trainer that reads commands from `commands` and writes events into `events`.
+    pub fn with_queues(
+        run: RunConfig,
+        commands: CommandSender,
+        events: EventQueue,
+    ) -> Result<Self, TrainError> {
+        run.ppo.validate().map_err(TrainError::Config)?;
+        let par = if run.threads {
+            Parallelism::Threads
+        } else {
+            Parallelism::Sequential
+        };
+        let envs = VecEnv::make(&run.env_id, run.ppo.num_envs, par)?;
+        Self::with_vec_env(run, envs, commands, events)
+    }
+
+    /// A trainer over environments built by the caller (any [`crate::env::Env`]); `run.env_id`
+    /// is then only a label, and `Reset`/checkpoint loading rebuild from the registry.
+    pub fn with_vec_env(
+        run: RunConfig,
+        mut envs: VecEnv,
+        commands: CommandSender,
+        events: EventQueue,
+    ) -> Result<Self, TrainError> {
+        let cfg = run.ppo.clone();
+        cfg.validate().map_err(TrainError::Config)?;
+        if envs.num_envs() != cfg.num_envs {
+            return Err(TrainError::Config(format!(
+                "num_envs = {} but {} environments were given",
+                cfg.num_envs,
+                envs.num_envs()
+            )));
+        }
+        let kind = action_kind(&envs.spec().action_space);
+        let obs_dim = envs.obs_dim();
+        let agent = Agent::new(
+            obs_dim, kind, cfg.hidden, cfg.layers, cfg.noisy, cfg.seed, run.device,
+        )
+        .map_err(TrainError::Config)?;
+        let act_dim = agent.act_dim();
+        let mut obs_norm = ObsNormalizer::new(obs_dim, cfg.norm_obs);
+        let raw = envs.reset(Some(cfg.seed))?.to_vec();
+        obs_norm.update(&raw);
+        let mut obs = raw;
+        obs_norm.apply(&mut obs);
+        let state = TrainState {
+            iteration: 0,
+            global_step: 0,
+            episodes: 0,
+            returns: VecDeque::new(),
+            ep_return: vec![0.0; cfg.num_envs],
+            ep_len: vec![0; cfg.num_envs],
+            best_mean_return_last20: None,
+            rng: ChaCha8Rng::seed_from_u64(cfg.seed),
+            obs,
+            obs_norm,
+            rew_norm: RewardNormalizer::new(cfg.num_envs, cfg.gamma as f64, cfg.norm_reward),
+            buffer: RolloutBuffer::new(cfg.horizon, cfg.num_envs, obs_dim, act_dim),
+            epsilon: epsilon_rule(&cfg),
+            bias: BiasTracker::new(run.bias_episode_cap),
+            wall_s: 0.0,
+            skipped: 0,
+            nan_streak: 0,
+            env0_steps: 0,
+            timings: Timings::default(),
+            run,
+        };
+        let mut t = Self {
+            state,
+            envs,
+            agent,
+            phase: Phase::Collect,
+            paused: false,
+            pause_after_iteration: false,
+            commands,
+            events,
+            checkpoint_path: None,
+            failure: None,
+            boundary: true,
+            started: Instant::now(),
+            render_every: 0,
+        };
+        t.agent.resample_noise(&mut t.state.rng);
+        Ok(t)
+    }
+
+    pub fn commands(&self) -> CommandSender {
+        self.commands.clone()
+    }
+    pub fn events(&self) -> EventQueue {
+        self.events.clone()
+    }
+    /// The hyperparameters in effect (live changes included).
+    pub fn config(&self) -> &PpoConfig {
+        &self.state.run.ppo
+    }
+    pub fn run_config(&self) -> &RunConfig {
+        &self.state.run
+    }
+    /// Everything a checkpoint saves besides the networks and the environments.
+    pub fn state(&self) -> &TrainState {
+        &self.state
+    }
+    /// ε of the next window (the fixed one, or the `auto` rule's current choice).
+    pub fn epsilon(&self) -> usize {
+        self.state.epsilon.epsilon()
+    }
+    pub fn global_step(&self) -> u64 {
+        self.state.global_step
+    }
+    pub fn iteration(&self) -> u64 {
+        self.state.iteration
+    }
+    pub fn episodes(&self) -> u64 {
+        self.state.episodes
+    }
+    pub fn timings(&self) -> Timings {
+        self.state.timings
+    }
+    pub fn is_paused(&self) -> bool {
+        self.paused
+    }
+    pub fn failure(&self) -> Option<&TrainError> {
+        self.failure.as_ref()
+    }
+    pub fn vec_env(&self) -> &VecEnv {
+        &self.envs
+    }
+    pub fn agent(&self) -> &Agent {
+        &self.agent
+    }
+    pub fn wall_s(&self) -> f64 {
+        self.state.wall_s + self.started.elapsed().as_secs_f64()
+    }
+    /// The best mean return of 20 episodes seen at any iteration of the run.
+    pub fn best_mean_return_last20(&self) -> Option<f64> {
+        self.state.best_mean_return_last20
+    }
+
+    /// The bias measured over the recent windows of the current T.
+    pub fn bias_recent(&self) -> crate::gae::BiasSummary {
+        let c = self.config();
+        self.state
+            .bias
+            .recent_summary(c.horizon, c.gamma as f64 * c.gae_lambda as f64)
+    }
+
+    /// Mean return of the last `n` finished episodes.
+    pub fn mean_return_last(&self, n: usize) -> Option<f64> {
+        let r = &self.state.returns;
+        let k = r.len().min(n);
+        (k > 0).then(|| r.iter().rev().take(k).sum::<f64>() / k as f64)
+    }
+
+    fn emit(&self, e: Event) {
+        self.events.push(e);
+    }
+
+    /// Runs for about `budget` of wall time (at least one env step or minibatch) and returns
+    /// where training stands. Errors stop training for good.
+    pub fn step_for(&mut self, budget: Duration) -> Result<Status, TrainError> {
+        if let Some(e) = &self.failure {
+            return Err(e.clone());
+        }
+        let r = self.step_inner(budget);
+        if let Err(e) = &r {
+            self.failure = Some(e.clone());
+            self.emit(Event::Failed(e.to_string()));
+            self.phase = Phase::Finished;
+        }
+        r
+    }
+
+    fn step_inner(&mut self, budget: Duration) -> Result<Status, TrainError> {
+        let start = Instant::now();
+        loop {
+            match &mut self.phase {
+                Phase::Finished => {
+                    // Commands still work after the end (Save, Reset, a new window...).
+                    self.apply_commands()?;
+                    return Ok(if matches!(self.phase, Phase::Finished) {
+                        Status::Finished
+                    } else {
+                        Status::Running
+                    });
+                }
+                Phase::Collect => {
+                    if self.boundary {
+                        self.apply_commands()?;
+                        if matches!(self.phase, Phase::Finished) {
+                            continue;
+                        }
+                        if self.paused {
+                            return Ok(Status::Paused);
+                        }
+                        if self.state.global_step >= self.config().total_steps as u64 {
+                            self.phase = Phase::Finished;
+                            self.emit(Event::Finished);
+                            return Ok(Status::Finished);
+                        }
+                    }
+                    if self.state.buffer.all_full() {
+                        self.begin_update()?;
+                    } else {
+                        self.collect_step()?;
+                    }
+                }
+                Phase::Update(_) => {
+                    if self.update_step()? {
+                        self.finish_update();
+                    }
+                }
+            }
+            if start.elapsed() >= budget {
+                return Ok(Status::Running);
+            }
+        }
+    }
+
+    /// Sets the total step budget (e.g. to continue a finished run for longer).
+    pub fn set_total_steps(&mut self, total: usize) {
+        self.state.run.ppo.total_steps = total;
+        if matches!(self.phase, Phase::Finished)
+            && self.state.global_step < total as u64
+            && self.failure.is_none()
+        {
+            self.phase = Phase::Collect;
+        }
+    }
+
+    /// Steps the environments on the thread pool (or not) from now on; results are the same.
+    pub fn set_threads(&mut self, threads: bool) {
+        self.state.run.threads = threads;
+        self.envs.set_parallelism(if threads {
+            Parallelism::Threads
+        } else {
+            Parallelism::Sequential
+        });
+    }
+}
+
+/// The ε rule a configuration starts with.
+fn epsilon_rule(cfg: &PpoConfig) -> EpsilonRule {
+    EpsilonRule::new(
+        cfg.partial,
+        cfg.horizon,
+        cfg.auto_tau as f64,
+        cfg.auto_min_partial,
+    )
+}
