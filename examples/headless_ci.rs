@@ -5,9 +5,9 @@
 //!
 //! Open the file later with `rerun OUT.rrd` (pip install rerun-sdk==0.36.3).
 
-use pgae::ppo::PpoConfig;
 use pgae::events::Event;
 use pgae::gae::{BiasSample, summarize};
+use pgae::ppo::PpoConfig;
 use pgae::trainer::{RunConfig, Status, Trainer};
 use std::time::Duration;
 

@@ -12,7 +12,7 @@ BASE=${BASE:-/tmp/pgae-slurm}
 ETC=$BASE/etc RUN=$BASE/run LOG=$BASE/log MUNGE=$BASE/munge
 export SLURM_CONF=$ETC/slurm.conf
 
-install() {
+do_install() {
   if command -v slurmctld >/dev/null && command -v slurmd >/dev/null \
      && command -v sbatch >/dev/null && command -v munged >/dev/null; then return; fi
   local sudo=""; [ "$(id -u)" -eq 0 ] || sudo="sudo"
@@ -21,7 +21,7 @@ install() {
     slurmctld slurmd slurm-client munge >/dev/null
 }
 
-start() {
+do_start() {
   mkdir -p "$ETC" "$RUN" "$LOG" "$BASE/state" "$BASE/spool"
   chmod 755 "$BASE"
   local node
@@ -95,11 +95,16 @@ stop_pid() {
   rm -f "$f"
 }
 
-stop() {
+do_stop() {
   if [ -s "$RUN/slurmctld.bgpid" ]; then scancel --quiet --user="$(id -un)" 2>/dev/null || true; fi
   stop_pid "$RUN/slurmd.bgpid"
   stop_pid "$RUN/slurmctld.bgpid"
   stop_pid "$MUNGE/munged.pid"
 }
 
-"${1:?usage: slurm-cluster.sh install|start|stop}"
+case "${1:-}" in
+  install) do_install ;;
+  start) do_start ;;
+  stop) do_stop ;;
+  *) echo "usage: slurm-cluster.sh install|start|stop" >&2; exit 2 ;;
+esac

@@ -2,7 +2,8 @@
 # The test command of the README: sets up what the tests need on a fresh machine (Debian's
 # Mesa, Xvfb and chromium; MuJoCo 3.17.0 into vendor/mujoco), then runs every test target
 # with every feature (unit, integration, UI, doc, and each bench once as a smoke test), the
-# headless CI example end to end, and the browser build in headless chromium, and closes with
+# headless CI example end to end, `pgae sweep --backend slurm` on a one-node Slurm cluster
+# (scripts/test-slurm.sh), and the browser build in headless chromium, and closes with
 # one line: "summary: N passed, M failed".
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -16,6 +17,9 @@ trap 'rm -f "$log"' EXIT
 cargo test --release --features "$features" --all-targets "$@" 2>&1 | tee -a "$log"
 cargo test --release --features "$features" --doc 2>&1 | tee -a "$log"
 cargo run --release --features "$features" --example headless_ci -- "${TMPDIR:-/tmp}/pgae_headless_ci.rrd"
+slurm=0
+if bash scripts/test-slurm.sh 2>&1 | tee -a "$log" | tail -3; then slurm=1; fi
+grep -q "test result: slurm" "$log" || echo "test result: slurm. $slurm passed; $((1 - slurm)) failed" >>"$log"
 web=0
 if bash scripts/test-web.sh 2>&1 | tee -a "$log"; then web=1; fi
 echo "test result: web. $web passed; $((1 - web)) failed" >>"$log"

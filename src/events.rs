@@ -233,7 +233,6 @@ impl CommandSender {
     }
 }
 
-
 /// The bias measured by the run's tracker, published with every iteration.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct BiasReport {
@@ -308,7 +307,11 @@ impl EventSink for FanOut {
     }
     /// Flushes every sink (all of them, even after a failure) and joins their errors.
     fn flush(&mut self) -> Result<(), String> {
-        let errs: Vec<String> = self.sinks.iter_mut().filter_map(|s| s.flush().err()).collect();
+        let errs: Vec<String> = self
+            .sinks
+            .iter_mut()
+            .filter_map(|s| s.flush().err())
+            .collect();
         if errs.is_empty() {
             Ok(())
         } else {

@@ -173,9 +173,10 @@ pub fn expand(text_in: &str) -> Result<Grid, String> {
                 if !fields.contains_key("partial") && base.partial == base.horizon {
                     fields.insert("partial".into(), toml::Value::Integer(horizon as i64));
                 }
-                let partial_text = fields.get("partial").map(text).unwrap_or_else(|| {
-                    base.partial.to_string()
-                });
+                let partial_text = fields
+                    .get("partial")
+                    .map(text)
+                    .unwrap_or_else(|| base.partial.to_string());
                 let mut name = format!("T{horizon}-e{partial_text}");
                 if let Some(p) = preset.filter(|_| presets.len() > 1) {
                     name = format!("{p}-{name}");
@@ -202,7 +203,8 @@ pub fn expand(text_in: &str) -> Result<Grid, String> {
                 if let PartialRule::Fixed(e) = cfg.partial
                     && e > cfg.horizon
                 {
-                    grid.skipped.push(format!("{name} (ε = {e} > T = {})", cfg.horizon));
+                    grid.skipped
+                        .push(format!("{name} (ε = {e} > T = {})", cfg.horizon));
                     continue;
                 }
                 cfg.validate().map_err(|e| format!("{name}: {e}"))?;
@@ -254,10 +256,21 @@ total_steps = 1000
         assert_eq!(g.cells.len(), 10);
         assert_eq!(g.skipped.len(), 2);
         assert_eq!(g.cells[0].name, "CartPole-v1/T16-e8/seed1");
-        assert!(g.cells.iter().any(|c| c.name == "CartPole-v1/T32-e32/seed2"));
+        assert!(
+            g.cells
+                .iter()
+                .any(|c| c.name == "CartPole-v1/T32-e32/seed2")
+        );
         assert!(g.cells.iter().all(|c| c.config.total_steps == 1000));
-        let c = g.cells.iter().find(|c| c.name == "CartPole-v1/T16-e16/seed1").unwrap();
-        assert_eq!((c.config.horizon, c.config.partial), (16, PartialRule::Fixed(16)));
+        let c = g
+            .cells
+            .iter()
+            .find(|c| c.name == "CartPole-v1/T16-e16/seed1")
+            .unwrap();
+        assert_eq!(
+            (c.config.horizon, c.config.partial),
+            (16, PartialRule::Fixed(16))
+        );
         assert_eq!(c.config.gamma, 0.98, "the env's tuned defaults underneath");
     }
 
@@ -282,7 +295,15 @@ total_steps = 1000
         )
         .unwrap();
         assert_eq!(g.cells.len(), 4);
-        assert!(g.cells.iter().any(|c| c.name == "CartPole-v1/T32-eauto-learning_rate0.001/seed1"));
-        assert!(g.cells.iter().any(|c| c.config.partial == PartialRule::Auto));
+        assert!(
+            g.cells
+                .iter()
+                .any(|c| c.name == "CartPole-v1/T32-eauto-learning_rate0.001/seed1")
+        );
+        assert!(
+            g.cells
+                .iter()
+                .any(|c| c.config.partial == PartialRule::Auto)
+        );
     }
 }

@@ -4,9 +4,9 @@
 mod common;
 
 use common::{Seq, close, naive_gae};
-use pgae::gae::{Bootstrap, GaeParams};
 use pgae::events::RolloutEvent;
 use pgae::gae::summarize;
+use pgae::gae::{Bootstrap, GaeParams};
 use pgae::trainer::BiasTracker;
 use rand::{Rng, SeedableRng};
 

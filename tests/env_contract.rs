@@ -51,7 +51,11 @@ fn every_registered_environment_keeps_the_contract() {
         assert!(d > 0, "{id}: empty observation");
         if let Space::Box { low, high } = &spec.action_space {
             assert_eq!(low.len(), high.len());
-            assert!(low.iter().zip(high).all(|(l, h)| l < h && l.is_finite() && h.is_finite()));
+            assert!(
+                low.iter()
+                    .zip(high)
+                    .all(|(l, h)| l < h && l.is_finite() && h.is_finite())
+            );
         }
         PpoConfig::for_env(id)
             .validate()
@@ -83,7 +87,10 @@ fn every_registered_environment_keeps_the_contract() {
             let a = random_action(&spec.action_space, &mut rng, &mut buf);
             let tr = step(e.as_mut(), &spec.action_space, a, &buf, &mut obs);
             assert!(tr.reward.is_finite(), "{id}: reward {}", tr.reward);
-            assert!(obs.iter().all(|x| x.is_finite()), "{id}: observation {obs:?}");
+            assert!(
+                obs.iter().all(|x| x.is_finite()),
+                "{id}: observation {obs:?}"
+            );
             if let Space::Box { low, high } = &spec.observation_space {
                 for (k, x) in obs.iter().enumerate() {
                     assert!(
@@ -116,13 +123,19 @@ fn every_registered_environment_keeps_the_contract() {
         } else {
             "CartPole-v1"
         };
-        let foreign = env::make(other).unwrap().snapshot();
+        let mut foreign_env = env::make(other).unwrap();
+        let mut fobs = vec![0.0f32; foreign_env.spec().observation_space.flat_dim()];
+        foreign_env.reset(Some(0), &mut fobs).unwrap();
+        let foreign = foreign_env.snapshot();
         let mut fresh = env::make(id).unwrap();
         fresh.reset(Some(0), &mut obs).unwrap();
         if foreign.state.len() != e.snapshot().state.len()
             || foreign.extra.len() != e.snapshot().extra.len()
         {
-            assert!(fresh.restore(&foreign).is_err(), "{id}: took {other}'s snapshot");
+            assert!(
+                fresh.restore(&foreign).is_err(),
+                "{id}: took {other}'s snapshot"
+            );
         }
     }
 }

@@ -125,15 +125,13 @@ fn in_memory_recording_encodes_a_valid_rrd() {
     assert!(paths.iter().any(|p| p == "/__properties"), "{paths:?}");
 
     // Logging goes on after a download; the next download holds both parts.
-    log.log(&pgae::events::Event::Episode(
-        pgae::events::EpisodeEvent {
-            env: 0,
-            episode_return: 12.5,
-            length: 7,
-            global_step: 999_999,
-            truncated: false,
-        },
-    ));
+    log.log(&pgae::events::Event::Episode(pgae::events::EpisodeEvent {
+        env: 0,
+        episode_return: 12.5,
+        length: 7,
+        global_step: 999_999,
+        truncated: false,
+    }));
     let again = log.to_rrd_bytes().unwrap();
     assert!(again.len() > bytes.len());
     let (series2, _, _) = read_rrd(&again[..]);

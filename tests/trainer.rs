@@ -120,7 +120,10 @@ fn resume_matches(run: RunConfig, stop_after: u64) {
             .unwrap();
     got.extend(run_to_end(&mut resumed));
     // Every iteration, its bias report (the tracker is restored) and ε included.
-    assert_eq!(deterministic_part(&want), deterministic_part(&metrics(&got)));
+    assert_eq!(
+        deterministic_part(&want),
+        deterministic_part(&metrics(&got))
+    );
     assert_eq!(full.global_step(), resumed.global_step());
     let timeless = |t: &Trainer| {
         let mut s = t.state().clone();
@@ -128,7 +131,10 @@ fn resume_matches(run: RunConfig, stop_after: u64) {
         s.timings = Default::default();
         s
     };
-    assert!(timeless(&full) == timeless(&resumed), "the whole saved state");
+    assert!(
+        timeless(&full) == timeless(&resumed),
+        "the whole saved state"
+    );
 }
 
 #[test]
@@ -144,6 +150,40 @@ fn resume_reproduces_an_uninterrupted_run() {
     cfg.total_steps = 1_500;
     cfg.num_minibatches = 4;
     resume_matches(RunConfig::new("Pendulum-v1", cfg), 5);
+}
+
+#[test]
+fn auto_epsilon_moves_and_a_resumed_auto_run_equals_an_uninterrupted_one() {
+    let mut cfg = PpoConfig::for_env("CartPole-v1");
+    cfg.horizon = 64;
+    cfg.partial = pgae::gae::PartialRule::Auto;
+    cfg.total_steps = 8_000;
+    let run = RunConfig::new("CartPole-v1", cfg);
+    let mut t = Trainer::new(run.clone()).unwrap();
+    let m = metrics(&run_to_end(&mut t));
+    // Plain PPO until the bias is measured, then ε follows the rule (and is reported).
+    assert_eq!(m[0].partial, 64);
+    assert!(
+        m.iter().any(|x| x.next_partial < 64),
+        "auto never lowered ε: {:?}",
+        m.iter().map(|x| x.next_partial).collect::<Vec<_>>()
+    );
+    assert!(
+        m.iter()
+            .all(|x| x.bias.auto.is_some() && x.auto_threshold.is_some())
+    );
+    for w in m.windows(2) {
+        assert_eq!(
+            w[1].partial, w[0].next_partial,
+            "the chosen ε is the next window's"
+        );
+        let (a, b) = (w[0].next_partial, w[1].next_partial);
+        assert!(
+            b * 2 >= a && b <= a * 2,
+            "ε moved by more than a factor 2: {a} → {b}"
+        );
+    }
+    resume_matches(run, 9);
 }
 
 #[test]

@@ -5,9 +5,9 @@
 //! budget per frame. A panic in the trainer thread is caught and kept as an error message
 //! (the notebook shows it with a restart button).
 
+use crate::events::{Command, CommandSender, Event, EventQueue};
 #[cfg(not(target_arch = "wasm32"))]
 use crate::trainer::Status;
-use crate::events::{Command, CommandSender, Event, EventQueue};
 use crate::trainer::{RunConfig, Trainer};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;

@@ -1,8 +1,8 @@
 //! The notebook's settings: persisted with eframe's storage natively and in the URL hash on
 //! the web, so a link restores them.
 
-use crate::ppo::{PpoConfig, Preset};
 use crate::gae::PartialRule;
+use crate::ppo::{PpoConfig, Preset};
 use crate::trainer::RunConfig;
 use serde::{Deserialize, Serialize};
 

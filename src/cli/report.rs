@@ -45,9 +45,9 @@ struct RunRow {
 /// 97.5 % quantile of Student's t with `df` degrees of freedom.
 fn t975(df: usize) -> f64 {
     const T: [f64; 30] = [
-        12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179,
-        2.160, 2.145, 2.131, 2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064,
-        2.060, 2.056, 2.052, 2.048, 2.045, 2.042,
+        12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179, 2.160,
+        2.145, 2.131, 2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064, 2.060, 2.056,
+        2.052, 2.048, 2.045, 2.042,
     ];
     if df == 0 {
         f64::NAN
@@ -230,7 +230,7 @@ pub fn report(args: ReportArgs) -> Result<()> {
             let (lo, hi) = if finals.is_empty() {
                 (f64::NAN, f64::NAN)
             } else {
-                iqm_bootstrap(&[finals.clone()], 2000, k as u64 + 1)
+                iqm_bootstrap(std::slice::from_ref(&finals), 2000, k as u64 + 1)
             };
             let bias: Vec<f64> = rs
                 .iter()
@@ -357,11 +357,14 @@ fn curves(
     by_cfg: &BTreeMap<&str, Vec<&RunRow>>,
     points: usize,
 ) -> Result<()> {
-    let series: Vec<(String, Vec<(f64, f64, f64)>)> = by_cfg
+    type Band = Vec<(f64, f64, f64)>;
+    let series: Vec<(String, Band)> = by_cfg
         .iter()
         .map(|(cfg, rs)| {
             (
-                cfg.strip_prefix(&format!("{env}/")).unwrap_or(cfg).to_string(),
+                cfg.strip_prefix(&format!("{env}/"))
+                    .unwrap_or(cfg)
+                    .to_string(),
                 mean_curve(rs, points),
             )
         })
@@ -374,7 +377,9 @@ fn curves(
         .collect();
     let (lo, hi) = ys
         .iter()
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), y| (a.min(*y), b.max(*y)));
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), y| {
+            (a.min(*y), b.max(*y))
+        });
     let (lo, hi) = if lo.is_finite() && hi > lo {
         (lo - 0.05 * (hi - lo), hi + 0.05 * (hi - lo))
     } else {
@@ -408,10 +413,15 @@ fn curves(
                 .draw_series(std::iter::once(Polygon::new(band, c.mix(0.15).filled())))
                 .map_err(err)?;
             chart
-                .draw_series(LineSeries::new(pts.iter().map(|p| (p.0, p.1)), c.stroke_width(2)))
+                .draw_series(LineSeries::new(
+                    pts.iter().map(|p| (p.0, p.1)),
+                    c.stroke_width(2),
+                ))
                 .map_err(err)?
                 .label(label.clone())
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2))
+                });
         }
         chart
             .configure_series_labels()
@@ -437,7 +447,13 @@ fn heatmap(plots: &Path, stem: &str, env: &str, runs: &[&RunRow]) -> Result<bool
         }
     };
     let mut es: Vec<String> = runs.iter().map(|r| eps_of(r)).collect();
-    es.sort_by_key(|e| (e == "T", e == "auto", e.parse::<usize>().unwrap_or(usize::MAX)));
+    es.sort_by_key(|e| {
+        (
+            e == "T",
+            e == "auto",
+            e.parse::<usize>().unwrap_or(usize::MAX),
+        )
+    });
     es.dedup();
     if ts.len() < 2 && es.len() < 2 {
         return Ok(false);
@@ -456,72 +472,87 @@ fn heatmap(plots: &Path, stem: &str, env: &str, runs: &[&RunRow]) -> Result<bool
         cell.iter().map(|(k, v)| (*k, mean_ci(v).0)).collect();
     let (lo, hi) = means
         .values()
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(*v), b.max(*v)));
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+            (a.min(*v), b.max(*v))
+        });
     let norm = |v: f64| if hi > lo { (v - lo) / (hi - lo) } else { 0.5 };
     let (nx, ny) = (es.len(), ts.len());
-    figure!(plots, format!("heatmap_{stem}"), (760, 120 + 90 * ny as u32), |root| {
-        let mut chart = ChartBuilder::on(&root)
-            .caption(
-                format!("{env}: final return by T and ε (mean over seeds; ε = T is plain PPO)"),
-                ("sans-serif", 18),
-            )
-            .margin(12)
-            .x_label_area_size(40)
-            .y_label_area_size(60)
-            .build_cartesian_2d(0..nx, 0..ny)
-            .map_err(err)?;
-        let es2 = es.clone();
-        let ts2 = ts.clone();
-        chart
-            .configure_mesh()
-            .disable_mesh()
-            .x_labels(nx + 1)
-            .y_labels(ny + 1)
-            .x_label_formatter(&|x| es2.get(*x).map(|e| format!("ε = {e}")).unwrap_or_default())
-            .y_label_formatter(&|y| ts2.get(*y).map(|t| format!("T = {t}")).unwrap_or_default())
-            .x_label_offset(30)
-            .y_label_offset(-30)
-            .draw()
-            .map_err(err)?;
-        for j in 0..nx {
-            for i in 0..ny {
-                let (fill, text) = match means.get(&(i, j)) {
-                    Some(v) => {
-                        let c = ViridisRGB::get_color(norm(*v));
-                        (c.filled(), format!("{v:.0}"))
-                    }
-                    None => (RGBColor(240, 240, 240).filled(), "–".to_string()),
-                };
-                chart
-                    .draw_series(std::iter::once(Rectangle::new([(j, i), (j + 1, i + 1)], fill)))
-                    .map_err(err)?;
-                let baseline = es[j] == "T";
-                let label = if baseline { format!("{text} (PPO)") } else { text };
-                chart
-                    .draw_series(std::iter::once(Text::new(
-                        label,
-                        (j, i + 1),
-                        ("sans-serif", 16).into_font().color(&if means
-                            .get(&(i, j))
-                            .is_some_and(|v| norm(*v) > 0.6)
-                        {
-                            BLACK
-                        } else {
-                            WHITE
-                        }),
-                    )))
-                    .map_err(err)?;
-                if baseline {
+    figure!(
+        plots,
+        format!("heatmap_{stem}"),
+        (760, 120 + 90 * ny as u32),
+        |root| {
+            let mut chart = ChartBuilder::on(&root)
+                .caption(
+                    format!("{env}: final return by T and ε (mean over seeds; ε = T is plain PPO)"),
+                    ("sans-serif", 18),
+                )
+                .margin(12)
+                .x_label_area_size(40)
+                .y_label_area_size(60)
+                .build_cartesian_2d(0..nx, 0..ny)
+                .map_err(err)?;
+            let es2 = es.clone();
+            let ts2 = ts.clone();
+            chart
+                .configure_mesh()
+                .disable_mesh()
+                .x_labels(nx + 1)
+                .y_labels(ny + 1)
+                .x_label_formatter(&|x| es2.get(*x).map(|e| format!("ε = {e}")).unwrap_or_default())
+                .y_label_formatter(&|y| ts2.get(*y).map(|t| format!("T = {t}")).unwrap_or_default())
+                .x_label_offset(30)
+                .y_label_offset(-30)
+                .draw()
+                .map_err(err)?;
+            #[allow(clippy::needless_range_loop)]
+            for j in 0..nx {
+                for i in 0..ny {
+                    let (fill, text) = match means.get(&(i, j)) {
+                        Some(v) => {
+                            let c = ViridisRGB::get_color(norm(*v));
+                            (c.filled(), format!("{v:.0}"))
+                        }
+                        None => (RGBColor(240, 240, 240).filled(), "–".to_string()),
+                    };
                     chart
                         .draw_series(std::iter::once(Rectangle::new(
                             [(j, i), (j + 1, i + 1)],
-                            RED.stroke_width(3),
+                            fill,
                         )))
                         .map_err(err)?;
+                    let baseline = es[j] == "T";
+                    let label = if baseline {
+                        format!("{text} (PPO)")
+                    } else {
+                        text
+                    };
+                    chart
+                        .draw_series(std::iter::once(Text::new(
+                            label,
+                            (j, i + 1),
+                            ("sans-serif", 16).into_font().color(&if means
+                                .get(&(i, j))
+                                .is_some_and(|v| norm(*v) > 0.6)
+                            {
+                                BLACK
+                            } else {
+                                WHITE
+                            }),
+                        )))
+                        .map_err(err)?;
+                    if baseline {
+                        chart
+                            .draw_series(std::iter::once(Rectangle::new(
+                                [(j, i), (j + 1, i + 1)],
+                                RED.stroke_width(3),
+                            )))
+                            .map_err(err)?;
+                    }
                 }
             }
         }
-    });
+    );
     Ok(true)
 }
 
@@ -548,7 +579,12 @@ fn bias_plot(
                 })
                 .collect();
             (!pts.is_empty()).then(|| {
-                (cfg.strip_prefix(&format!("{env}/")).unwrap_or(cfg).to_string(), pts)
+                (
+                    cfg.strip_prefix(&format!("{env}/"))
+                        .unwrap_or(cfg)
+                        .to_string(),
+                    pts,
+                )
             })
         })
         .collect();
@@ -566,7 +602,9 @@ fn bias_plot(
     figure!(plots, format!("bias_{stem}"), (900, 520), |root| {
         let mut chart = ChartBuilder::on(&root)
             .caption(
-                format!("{env}: mean |B_t| by position in the window (recent windows, mean over seeds)"),
+                format!(
+                    "{env}: mean |B_t| by position in the window (recent windows, mean over seeds)"
+                ),
                 ("sans-serif", 18),
             )
             .margin(12)
@@ -578,6 +616,7 @@ fn bias_plot(
             .configure_mesh()
             .x_desc("position t in the window")
             .y_desc("mean |B_t| (log)")
+            .y_label_formatter(&|y| format!("{y:.0e}"))
             .draw()
             .map_err(err)?;
         for (k, (label, pts)) in series.iter().enumerate() {
@@ -586,7 +625,9 @@ fn bias_plot(
                 .draw_series(LineSeries::new(pts.iter().copied(), c.stroke_width(2)))
                 .map_err(err)?
                 .label(label.clone())
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2))
+                });
         }
         chart
             .configure_series_labels()

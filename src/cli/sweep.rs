@@ -384,7 +384,10 @@ fn local(args: &SweepArgs, out: &Path, grid: &Grid) -> Result<()> {
             let stdout = child.stdout.take().expect("piped");
             let (b, p) = (bar.clone(), progress.clone());
             let reader = std::thread::spawn(move || {
-                for line in std::io::BufReader::new(stdout).lines().map_while(Result::ok) {
+                for line in std::io::BufReader::new(stdout)
+                    .lines()
+                    .map_while(Result::ok)
+                {
                     let parts: Vec<&str> = line.split_whitespace().collect();
                     if parts.len() == 4 && parts[0] == "progress" {
                         if let Ok(s) = parts[1].parse::<u64>() {
@@ -428,7 +431,11 @@ fn local(args: &SweepArgs, out: &Path, grid: &Grid) -> Result<()> {
         }
         let live: u64 = running.iter().map(|j| *j.progress.lock().unwrap()).sum();
         overall.set_position(finished_steps + live);
-        overall.set_message(format!("{ok} done, {} failed, {} running", failed.len(), running.len()));
+        overall.set_message(format!(
+            "{ok} done, {} failed, {} running",
+            failed.len(),
+            running.len()
+        ));
     }
     overall.finish();
     if stop.load(Ordering::SeqCst) {
@@ -513,9 +520,16 @@ fn slurm(args: &SweepArgs, out: &Path, grid: &Grid) -> Result<()> {
         .next()
         .unwrap_or("")
         .to_string();
-    println!("submitted job array {job} ({} runs; logs in {})", todo.len(), logs.display());
+    println!(
+        "submitted job array {job} ({} runs; logs in {})",
+        todo.len(),
+        logs.display()
+    );
     if args.no_wait {
-        println!("not waiting: `pgae sweep status {}` tells where the runs stand", out.display());
+        println!(
+            "not waiting: `pgae sweep status {}` tells where the runs stand",
+            out.display()
+        );
         return Ok(());
     }
     let bar = ProgressBar::new(todo.len() as u64);

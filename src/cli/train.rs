@@ -217,17 +217,18 @@ fn open_run(args: &TrainArgs) -> Result<(Trainer, RunDir, bool)> {
     }
     pgae::env::make(&args.env)?;
     let toml = match &args.config {
-        Some(p) => Some(
-            std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?,
-        ),
+        Some(p) => {
+            Some(std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?)
+        }
         None => None,
     };
-    let cfg = PpoConfig::resolve(&args.env, args.preset, toml.as_deref(), &args.hp).map_err(
-        |e| match &args.config {
-            Some(p) => anyhow::anyhow!("{}: {e}", p.display()),
-            None => anyhow::anyhow!("{e}"),
-        },
-    )?;
+    let cfg =
+        PpoConfig::resolve(&args.env, args.preset, toml.as_deref(), &args.hp).map_err(|e| {
+            match &args.config {
+                Some(p) => anyhow::anyhow!("{}: {e}", p.display()),
+                None => anyhow::anyhow!("{e}"),
+            }
+        })?;
     let dir = RunDir::new(
         args.out
             .clone()
@@ -293,7 +294,13 @@ pub fn run(args: TrainArgs) -> Result<()> {
             .context("installing the Ctrl-C handler")?;
     }
     tracing::info!(env = %trainer.run_config().env_id, out = %dir.path.display(), "training");
-    let outcome = drive(&mut trainer, &dir, &mut sinks, args.checkpoint_every, &interrupted);
+    let outcome = drive(
+        &mut trainer,
+        &dir,
+        &mut sinks,
+        args.checkpoint_every,
+        &interrupted,
+    );
     if let Some(b) = &progress_bar {
         b.abandon();
     }

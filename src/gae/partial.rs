@@ -142,7 +142,6 @@ pub fn analyze(
     Ok(reports)
 }
 
-
 /// How ε is chosen: a fixed number of steps, or `auto` (from the measured bias, see
 /// [`EpsilonRule::observe`]). In TOML and on the command line: `partial = 256` or
 /// `partial = "auto"`.
@@ -308,7 +307,10 @@ impl EpsilonRule {
     }
 
     /// Steps of a window trained on: max(ε, last episode end + 1).
-    pub fn used_len(&self, done: impl DoubleEndedIterator<Item = bool> + ExactSizeIterator) -> usize {
+    pub fn used_len(
+        &self,
+        done: impl DoubleEndedIterator<Item = bool> + ExactSizeIterator,
+    ) -> usize {
         used_len(done, self.epsilon)
     }
 
@@ -466,7 +468,7 @@ mod tests {
         // position 7 with the fitted decay 0.9: ê_p = 0.009·0.9^(7−p) ≤ 0.05 ⇔ 7−p ≥ −16.27
         // ⇔ p ≤ 23: ε* = 24, within [ε/2, 2ε] of 32.
         let part: Vec<Option<f64>> = (0..32)
-            .map(|t| (t < 8).then(|| 0.01 * 0.9f64.powi(8 - t as i32)))
+            .map(|t| (t < 8).then(|| 0.01 * 0.9f64.powi(8 - t)))
             .collect();
         let s = profile(&part, 40, gl);
         let e = r.observe(&s, 0.5);
@@ -481,7 +483,11 @@ mod tests {
         let mut spiky = part.clone();
         spiky[3] = Some(1.0);
         r.epsilon = 8;
-        assert_eq!(r.observe(&profile(&spiky, 40, gl), 0.5), 4, "clamped at ε_min = T/8 = 4");
+        assert_eq!(
+            r.observe(&profile(&spiky, 40, gl), 0.5),
+            4,
+            "clamped at ε_min = T/8 = 4"
+        );
     }
 
     #[test]
@@ -511,7 +517,10 @@ mod tests {
 
     #[test]
     fn partial_rule_parses_numbers_and_auto() {
-        assert_eq!("256".parse::<PartialRule>().unwrap(), PartialRule::Fixed(256));
+        assert_eq!(
+            "256".parse::<PartialRule>().unwrap(),
+            PartialRule::Fixed(256)
+        );
         assert_eq!("auto".parse::<PartialRule>().unwrap(), PartialRule::Auto);
         assert!("half".parse::<PartialRule>().unwrap_err().contains("auto"));
         assert_eq!(PartialRule::Auto.initial(64), 64);

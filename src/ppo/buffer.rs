@@ -35,7 +35,10 @@ impl RolloutWindow {
     }
 
     /// Episode-end flags of env `env`'s window, in order.
-    pub fn done(&self, env: usize) -> impl DoubleEndedIterator<Item = bool> + ExactSizeIterator + '_ {
+    pub fn done(
+        &self,
+        env: usize,
+    ) -> impl DoubleEndedIterator<Item = bool> + ExactSizeIterator + '_ {
         let n = self.num_envs;
         (0..self.horizon).map(move |t| self.terminated[t * n + env] || self.truncated[t * n + env])
     }
@@ -220,7 +223,8 @@ impl RolloutBuffer {
                 let c = self.cell(e, t);
                 let k = t * n + e;
                 b.obs.extend_from_slice(&self.obs[c * d..(c + 1) * d]);
-                b.actions.extend_from_slice(&self.actions[c * a..(c + 1) * a]);
+                b.actions
+                    .extend_from_slice(&self.actions[c * a..(c + 1) * a]);
                 b.old_logprob.push(self.logprob[c]);
                 b.advantages.push(adv[k]);
                 b.returns.push(adv[k] + value[k]);

@@ -137,13 +137,22 @@ impl std::str::FromStr for Preset {
 /// (any subset of the fields, over [`PpoConfig::default`]), compiled in. Environments without
 /// a file use the `cleanrl` preset.
 pub const ENV_CONFIGS: &[(&str, &str)] = &[
-    ("CartPole-v1", include_str!("../../configs/CartPole-v1.toml")),
-    ("Pendulum-v1", include_str!("../../configs/Pendulum-v1.toml")),
+    (
+        "CartPole-v1",
+        include_str!("../../configs/CartPole-v1.toml"),
+    ),
+    (
+        "Pendulum-v1",
+        include_str!("../../configs/Pendulum-v1.toml"),
+    ),
     (
         "MountainCarContinuous-v0",
         include_str!("../../configs/MountainCarContinuous-v0.toml"),
     ),
-    ("SparseChain-v0", include_str!("../../configs/SparseChain-v0.toml")),
+    (
+        "SparseChain-v0",
+        include_str!("../../configs/SparseChain-v0.toml"),
+    ),
 ];
 
 impl PpoConfig {
@@ -231,7 +240,10 @@ impl PpoConfig {
             ));
         }
         if !(self.auto_tau.is_finite() && self.auto_tau >= 0.0) {
-            return Err(format!("auto_tau must be a finite number ≥ 0, got {}", self.auto_tau));
+            return Err(format!(
+                "auto_tau must be a finite number ≥ 0, got {}",
+                self.auto_tau
+            ));
         }
         self.gae_params().validate().map_err(|e| e.to_string())?;
         let positive = [
@@ -368,6 +380,10 @@ mod tests {
                 .partial,
             PartialRule::Auto
         );
-        assert!(PpoConfig::default().merge_toml("partial = \"half\"").is_err());
+        assert!(
+            PpoConfig::default()
+                .merge_toml("partial = \"half\"")
+                .is_err()
+        );
     }
 }

@@ -16,7 +16,9 @@ pub struct MetricsCsv {
 impl MetricsCsv {
     /// Appends to `path` (created with a header if missing or empty).
     pub fn append(path: &Path) -> Result<Self, String> {
-        let fresh = std::fs::metadata(path).map(|m| m.len() == 0).unwrap_or(true);
+        let fresh = std::fs::metadata(path)
+            .map(|m| m.len() == 0)
+            .unwrap_or(true);
         let file = OpenOptions::new()
             .create(true)
             .append(true)
@@ -78,7 +80,8 @@ impl EventSink for MetricsCsv {
         if let Some(w) = &mut self.writer
             && let Err(e) = w.flush().and_then(|_| w.get_ref().sync_data())
         {
-            self.error.get_or_insert(format!("writing {}: {e}", self.path.display()));
+            self.error
+                .get_or_insert(format!("writing {}: {e}", self.path.display()));
         }
         match self.error.take() {
             Some(e) => Err(e),

@@ -599,7 +599,10 @@ impl EventSink for RerunLogger {
         if RerunLogger::flush(self) {
             Ok(())
         } else {
-            Err("Rerun: the viewer did not take everything (training results are unaffected)".into())
+            Err(
+                "Rerun: the viewer did not take everything (training results are unaffected)"
+                    .into(),
+            )
         }
     }
 }

@@ -10,7 +10,9 @@
 //! counted). A gap in the rollouts drops the episodes in flight (counted when they end).
 
 use crate::events::RolloutEvent;
-use crate::gae::{self, BiasSample, BiasSummary, Bootstrap, GaeParams, PositionStats, Steps, summarize};
+use crate::gae::{
+    self, BiasSample, BiasSummary, Bootstrap, GaeParams, PositionStats, Steps, summarize,
+};
 use serde::{Deserialize, Serialize};
 use std::collections::VecDeque;
 
@@ -198,4 +200,3 @@ impl BiasTracker {
             .collect()
     }
 }
-

@@ -66,8 +66,12 @@ impl Trainer {
         if next.gamma != cur.gamma {
             self.state.rew_norm.gamma = next.gamma as f64;
         }
-        let rule_changed = (next.horizon, next.partial, next.auto_tau, next.auto_min_partial)
-            != (cur.horizon, cur.partial, cur.auto_tau, cur.auto_min_partial);
+        let rule_changed = (
+            next.horizon,
+            next.partial,
+            next.auto_tau,
+            next.auto_min_partial,
+        ) != (cur.horizon, cur.partial, cur.auto_tau, cur.auto_min_partial);
         if rule_changed {
             // A new T or rule starts the rule afresh; an `auto` rule whose τ changed keeps
             // its current ε as the starting point.

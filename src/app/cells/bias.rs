@@ -40,17 +40,17 @@ impl Cell for BiasCell {
             series(&b.mean_by_position, false)
         };
         let theory = series(&b.theory_by_position, log);
-        let auto = cx
-            .live
-            .bias_report
-            .as_ref()
-            .and_then(|r| r.auto.clone());
+        let auto = cx.live.bias_report.as_ref().and_then(|r| r.auto.clone());
         if let Some(a) = &auto {
             ui.label(format!(
                 "auto: ε = {} for the next window · threshold τ·std(Â) = {:.4}{}",
                 a.epsilon,
                 a.threshold,
-                if a.ready { "" } else { " (waiting for episodes: ε = T)" }
+                if a.ready {
+                    ""
+                } else {
+                    " (waiting for episodes: ε = T)"
+                }
             ));
         }
         ui.label(format!(
@@ -95,7 +95,10 @@ impl Cell for BiasCell {
                         .map(|(t, v)| [t as f64, if log { tf(*v) } else { *v }])
                         .collect();
                     p.line(Line::new("auto: estimated |B_t|", PlotPoints::from(est)));
-                    p.hline(egui_plot::HLine::new("auto: threshold τ·std(Â)", tf(a.threshold)));
+                    p.hline(egui_plot::HLine::new(
+                        "auto: threshold τ·std(Â)",
+                        tf(a.threshold),
+                    ));
                     p.vline(egui_plot::VLine::new("auto: chosen ε", a.epsilon as f64));
                 }
             });

@@ -5,8 +5,8 @@
 use super::{Cell, CellCtx};
 use crate::app::Request;
 use crate::app::settings::Settings;
-use crate::ppo::Preset;
 use crate::events::Command;
+use crate::ppo::Preset;
 
 /// Slider labels (also their accessibility names, which the UI tests use).
 pub const T_LABEL: &str = "T (rollout length)";
@@ -151,10 +151,14 @@ impl Cell for ControlsCell {
             });
             if s.auto {
                 let r = ui.add(
-                    egui::Slider::new(&mut s.auto_tau, 0.0..=1.0).text("τ (auto: accepted |B_t| / std Â)"),
+                    egui::Slider::new(&mut s.auto_tau, 0.0..=1.0)
+                        .text("τ (auto: accepted |B_t| / std Â)"),
                 );
                 if released(&r) {
-                    sends.push((Command::SetAutoTau(s.auto_tau as f64), format!("τ = {}", s.auto_tau)));
+                    sends.push((
+                        Command::SetAutoTau(s.auto_tau as f64),
+                        format!("τ = {}", s.auto_tau),
+                    ));
                 }
             }
             if released(&ui.add(egui::Slider::new(&mut s.gamma, 0.8..=1.0).text("γ (discount)"))) {
