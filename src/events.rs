@@ -1,9 +1,10 @@
 //! What flows between the trainer and everything that watches or steers it: commands in,
 //! acknowledgements and events out, the bounded queues that carry them, and the small
-//! [`EventSink`] interface every consumer implements (the Rerun logger, the app's live
-//! state, the metrics CSV writer, the CLI's progress line), fanned out by [`FanOut`].
+//! [`EventSink`] interface the run's outputs implement (the Rerun logger, the metrics CSV
+//! writer, the CLI's progress line), fanned out by [`FanOut`]. The app folds events into its
+//! own plot state.
 //!
-//! Nothing here depends on the trainer, so telemetry and the app depend on this module only.
+//! Nothing here depends on the trainer, so telemetry depends on this module only.
 
 use crate::env::RenderState;
 use crate::gae::{AutoChoice, BiasSample, BiasSummary, Bootstrap, PartialRule};
@@ -256,15 +257,6 @@ pub trait EventSink {
     /// Writes out what is buffered; `Err` names what failed.
     fn flush(&mut self) -> Result<(), String> {
         Ok(())
-    }
-}
-
-/// A closure as a sink.
-pub struct FnSink<F: FnMut(&Event)>(pub F);
-
-impl<F: FnMut(&Event)> EventSink for FnSink<F> {
-    fn log(&mut self, e: &Event) {
-        (self.0)(e)
     }
 }
 

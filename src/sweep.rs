@@ -109,20 +109,19 @@ pub fn expand(text_in: &str) -> Result<Grid, String> {
             })
             .collect::<Result<_, String>>()?,
     };
-    // The other keys in a fixed order: horizon, partial, then the rest as in PpoConfig, seed last.
-    let mut keys: Vec<String> = known
+    // The other keys in a fixed order: horizon, partial, the rest as in PpoConfig, seed last.
+    let (first, last) = (["horizon", "partial"], ["seed"]);
+    let middle = known
         .iter()
-        .filter(|k| table.contains_key(*k) && !["horizon", "partial", "seed"].contains(&k.as_str()))
-        .cloned()
+        .map(String::as_str)
+        .filter(|k| !first.contains(k) && !last.contains(k));
+    let keys: Vec<String> = first
+        .into_iter()
+        .chain(middle)
+        .chain(last)
+        .filter(|k| table.contains_key(*k))
+        .map(str::to_string)
         .collect();
-    for (pos, k) in [(0, "horizon"), (1, "partial")] {
-        if table.contains_key(k) {
-            keys.insert(pos.min(keys.len()), k.to_string());
-        }
-    }
-    if table.contains_key("seed") {
-        keys.push("seed".into());
-    }
     let lists: Vec<(String, Vec<toml::Value>)> = keys
         .iter()
         .map(|k| Ok((k.clone(), as_list(k, &table[k])?)))
@@ -178,11 +177,9 @@ pub fn expand(text_in: &str) -> Result<Grid, String> {
                     .map(text)
                     .unwrap_or_else(|| base.partial.to_string());
                 let mut name = format!("T{horizon}-e{partial_text}");
-                if let Some(p) = preset.filter(|_| presets.len() > 1) {
+                if presets.len() > 1 {
+                    let p = preset.map_or_else(|| "default".to_string(), |p| p.to_string());
                     name = format!("{p}-{name}");
-                }
-                if presets.len() > 1 && preset.is_none() {
-                    name = format!("default-{name}");
                 }
                 for (k, v) in &values {
                     if !["horizon", "partial", "seed"].contains(&k.as_str()) && multi(k) {

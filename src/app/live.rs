@@ -1,7 +1,7 @@
 //! What the notebook shows, folded from the trainer's events: the latest rollout, bias
 //! statistics, learning curves (bounded, older points thinned), acknowledgements.
 
-use crate::events::{Ack, BiasReport, Event, EventSink, IterationMetrics, RolloutEvent};
+use crate::events::{Ack, BiasReport, Event, IterationMetrics, RolloutEvent};
 use crate::gae::BiasSummary;
 use std::collections::{BTreeMap, VecDeque};
 
@@ -182,12 +182,6 @@ impl LiveState {
                 self.warnings.push_back(msg);
             }
         }
-    }
-}
-
-impl EventSink for LiveState {
-    fn log(&mut self, e: &Event) {
-        self.apply_one(e.clone());
     }
 }
 

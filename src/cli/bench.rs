@@ -92,16 +92,7 @@ pub fn bench(args: BenchArgs) -> Result<()> {
     if args.memory_rrd {
         let mut log =
             pgae::telemetry::rerun_sink::RerunLogger::in_memory(&args.env, Default::default());
-        let logged = {
-            let mut t = Trainer::new(run)?;
-            t.render_every = 4;
-            let events = t.events();
-            while t.step_for(Duration::from_millis(200))? != Status::Finished {
-                events.drain().iter().for_each(|e| log.log(e));
-            }
-            events.drain().iter().for_each(|e| log.log(e));
-            t
-        };
+        let logged = bench_run(run, 4, &mut log)?;
         let start = std::time::Instant::now();
         let bytes = log.to_rrd_bytes().map_err(|e| anyhow::anyhow!(e))?;
         let encode_s = start.elapsed().as_secs_f64();
@@ -119,14 +110,18 @@ pub fn bench(args: BenchArgs) -> Result<()> {
     Ok(())
 }
 
-/// Trains `run` to its budget, every event into `sinks`.
-fn bench_run(run: RunConfig, render_every: u64, sinks: &mut FanOut) -> Result<Trainer> {
+/// Trains `run` to its budget, every event into `sink`.
+fn bench_run(run: RunConfig, render_every: u64, sink: &mut dyn EventSink) -> Result<Trainer> {
     let mut t = Trainer::new(run)?;
     t.render_every = render_every;
     let events = t.events();
-    while t.step_for(Duration::from_millis(200))? != Status::Finished {
-        sinks.drain(&events);
+    loop {
+        let status = t.step_for(Duration::from_millis(200))?;
+        for e in events.drain() {
+            sink.log(&e);
+        }
+        if status == Status::Finished {
+            return Ok(t);
+        }
     }
-    sinks.drain(&events);
-    Ok(t)
 }

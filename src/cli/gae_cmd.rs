@@ -3,7 +3,7 @@
 use super::InputError;
 use anyhow::{Context, Result};
 use clap::Args;
-use pgae::gae::{self, Bootstrap, GaeParams, Steps};
+use pgae::gae::{self, Bootstrap, Columns, GaeParams};
 use std::io::{Read, Write};
 use std::path::PathBuf;
 
@@ -30,28 +30,6 @@ pub struct GaeArgs {
     /// true/false), one row per step of one environment in time order; `-` or nothing reads
     /// standard input.
     pub input: Option<PathBuf>,
-}
-
-/// The columns of one environment's sequence.
-#[derive(Debug, Default, Clone, PartialEq)]
-pub struct Columns {
-    pub reward: Vec<f32>,
-    pub value: Vec<f32>,
-    pub next_value: Vec<f32>,
-    pub terminated: Vec<bool>,
-    pub truncated: Vec<bool>,
-}
-
-impl Columns {
-    pub fn steps(&self) -> Steps<'_> {
-        Steps {
-            reward: &self.reward,
-            value: &self.value,
-            next_value: &self.next_value,
-            terminated: &self.terminated,
-            truncated: &self.truncated,
-        }
-    }
 }
 
 const COLUMNS: [&str; 5] = ["reward", "value", "next_value", "terminated", "truncated"];

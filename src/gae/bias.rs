@@ -146,14 +146,28 @@ fn fit_decay(mean_abs: &[Option<f64>]) -> Option<f64> {
     (sxx > 0.0).then(|| (-(sxy / sxx)).exp())
 }
 
-/// Aggregates samples of windows of length `horizon` (samples of other lengths count in
-/// `count`, `mean_bias` and `mean_abs_bias` only).
-pub fn summarize(samples: &[BiasSample], horizon: usize, gamma_lambda: f64) -> BiasSummary {
+/// The per-position sums of the samples of windows of length `horizon`.
+pub fn position_stats(samples: &[BiasSample], horizon: usize) -> Vec<PositionStats> {
     let mut stats = vec![PositionStats::default(); horizon];
     for x in samples.iter().filter(|x| x.horizon == horizon) {
         stats[x.position].add(x);
     }
-    let mut s = BiasSummary::from_stats(&stats, gamma_lambda);
+    stats
+}
+
+/// Aggregates samples of windows of length `horizon` (samples of other lengths count in
+/// `count`, `mean_bias` and `mean_abs_bias` only).
+pub fn summarize(samples: &[BiasSample], horizon: usize, gamma_lambda: f64) -> BiasSummary {
+    summarize_stats(&position_stats(samples, horizon), samples, gamma_lambda)
+}
+
+/// [`summarize`] with the samples' [`position_stats`] already at hand.
+pub fn summarize_stats(
+    stats: &[PositionStats],
+    samples: &[BiasSample],
+    gamma_lambda: f64,
+) -> BiasSummary {
+    let mut s = BiasSummary::from_stats(stats, gamma_lambda);
     s.count = samples.len();
     if !samples.is_empty() {
         let n = samples.len() as f64;

@@ -23,10 +23,12 @@ use serde::{Deserialize, Serialize};
 mod bias;
 mod partial;
 
-pub use bias::{BiasSample, BiasSummary, PositionStats, summarize};
+pub use bias::{
+    BiasSample, BiasSummary, PositionStats, position_stats, summarize, summarize_stats,
+};
 pub use partial::{
     AUTO_MIN_SAMPLES, AutoChoice, EpsilonRule, PartialRule, StepReport, Window, analyze,
-    auto_choice, partial_windows, partial_windows_with, used_len,
+    auto_choice, epsilon_min, partial_windows, partial_windows_with, used_len,
 };
 
 /// What the last step of a rollout window bootstraps from when the episode goes on.
@@ -155,6 +157,40 @@ pub struct Steps<'a> {
     pub next_value: &'a [f32],
     pub terminated: &'a [bool],
     pub truncated: &'a [bool],
+}
+
+/// Owned per-step data (what a [`Steps`] borrows): one environment's sequence, or a
+/// time-major block.
+#[derive(Debug, Default, Clone, PartialEq)]
+pub struct Columns {
+    pub reward: Vec<f32>,
+    pub value: Vec<f32>,
+    pub next_value: Vec<f32>,
+    pub terminated: Vec<bool>,
+    pub truncated: Vec<bool>,
+}
+
+impl Columns {
+    /// `len` steps of zeros and no episode ends.
+    pub fn zeros(len: usize) -> Self {
+        Self {
+            reward: vec![0.0; len],
+            value: vec![0.0; len],
+            next_value: vec![0.0; len],
+            terminated: vec![false; len],
+            truncated: vec![false; len],
+        }
+    }
+
+    pub fn steps(&self) -> Steps<'_> {
+        Steps {
+            reward: &self.reward,
+            value: &self.value,
+            next_value: &self.next_value,
+            terminated: &self.terminated,
+            truncated: &self.truncated,
+        }
+    }
 }
 
 impl<'a> Steps<'a> {

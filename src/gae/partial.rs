@@ -298,12 +298,7 @@ impl EpsilonRule {
 
     /// The smallest ε `auto` chooses: `min`, or T/8 (at least 1).
     pub fn epsilon_min(&self) -> usize {
-        let m = if self.min == 0 {
-            self.horizon / 8
-        } else {
-            self.min
-        };
-        m.clamp(1, self.horizon)
+        epsilon_min(self.horizon, self.min)
     }
 
     /// Steps of a window trained on: max(ε, last episode end + 1).
@@ -337,6 +332,13 @@ impl EpsilonRule {
         self.last = Some(choice);
         self.epsilon
     }
+}
+
+/// The smallest ε `auto` chooses at window length `horizon`: `min`, or T/8 when `min` is 0
+/// (at least 1, at most T).
+pub fn epsilon_min(horizon: usize, min: usize) -> usize {
+    let m = if min == 0 { horizon / 8 } else { min };
+    m.clamp(1, horizon)
 }
 
 /// The `auto` rule as a pure function (see [`EpsilonRule::observe`]).

@@ -6,7 +6,7 @@
 //! `used` new steps are collected into the freed slots before the next update.
 
 use super::TrainBatch;
-use crate::gae::Steps;
+use crate::gae::{Columns, Steps};
 use serde::{Deserialize, Serialize};
 
 /// The scalars of the full windows in logical, time-major order: what GAE reads.
@@ -14,24 +14,15 @@ use serde::{Deserialize, Serialize};
 pub struct RolloutWindow {
     pub num_envs: usize,
     pub horizon: usize,
-    pub reward: Vec<f32>,
+    /// Rewards (as trained), values, next values and flags.
+    pub cols: Columns,
     pub raw_reward: Vec<f64>,
-    pub value: Vec<f32>,
-    pub next_value: Vec<f32>,
-    pub terminated: Vec<bool>,
-    pub truncated: Vec<bool>,
     pub step_index: Vec<u64>,
 }
 
 impl RolloutWindow {
     pub fn steps(&self) -> Steps<'_> {
-        Steps {
-            reward: &self.reward,
-            value: &self.value,
-            next_value: &self.next_value,
-            terminated: &self.terminated,
-            truncated: &self.truncated,
-        }
+        self.cols.steps()
     }
 
     /// Episode-end flags of env `env`'s window, in order.
@@ -40,7 +31,8 @@ impl RolloutWindow {
         env: usize,
     ) -> impl DoubleEndedIterator<Item = bool> + ExactSizeIterator + '_ {
         let n = self.num_envs;
-        (0..self.horizon).map(move |t| self.terminated[t * n + env] || self.truncated[t * n + env])
+        let c = &self.cols;
+        (0..self.horizon).map(move |t| c.terminated[t * n + env] || c.truncated[t * n + env])
     }
 }
 
@@ -175,25 +167,21 @@ impl RolloutBuffer {
         let mut w = RolloutWindow {
             num_envs: n,
             horizon,
-            reward: vec![0.0; len],
+            cols: Columns::zeros(len),
             raw_reward: vec![0.0; len],
-            value: vec![0.0; len],
-            next_value: vec![0.0; len],
-            terminated: vec![false; len],
-            truncated: vec![false; len],
             step_index: vec![0; len],
         };
         for e in 0..n {
             for t in 0..horizon {
                 let c = self.cell(e, t);
                 let k = t * n + e;
-                w.reward[k] = self.reward[c];
+                w.cols.reward[k] = self.reward[c];
                 w.raw_reward[k] = self.raw_reward[c];
-                w.value[k] = value[c];
-                w.terminated[k] = self.terminated[c];
-                w.truncated[k] = self.truncated[c];
+                w.cols.value[k] = value[c];
+                w.cols.terminated[k] = self.terminated[c];
+                w.cols.truncated[k] = self.truncated[c];
                 w.step_index[k] = self.step_index[c];
-                w.next_value[k] = if self.truncated[c] {
+                w.cols.next_value[k] = if self.truncated[c] {
                     final_value[c]
                 } else if t + 1 < horizon {
                     value[self.cell(e, t + 1)]

@@ -284,13 +284,7 @@ impl PpoConfig {
     pub fn smallest_partial(&self) -> usize {
         match self.partial {
             PartialRule::Fixed(e) => e,
-            PartialRule::Auto => gae::EpsilonRule::new(
-                PartialRule::Auto,
-                self.horizon,
-                self.auto_tau as f64,
-                self.auto_min_partial,
-            )
-            .epsilon_min(),
+            PartialRule::Auto => gae::epsilon_min(self.horizon, self.auto_min_partial),
         }
     }
 

@@ -11,7 +11,8 @@
 
 use crate::events::RolloutEvent;
 use crate::gae::{
-    self, BiasSample, BiasSummary, Bootstrap, GaeParams, PositionStats, Steps, summarize,
+    self, BiasSample, BiasSummary, Bootstrap, GaeParams, PositionStats, Steps, position_stats,
+    summarize_stats,
 };
 use serde::{Deserialize, Serialize};
 use std::collections::VecDeque;
@@ -73,22 +74,13 @@ impl BiasTracker {
         if self.recent.front().is_some_and(|r| r.len() != horizon) {
             self.recent.clear();
         }
-        let mut stats = vec![PositionStats::default(); horizon];
-        for s in samples.iter().filter(|s| s.horizon == horizon) {
-            stats[s.position].add(s);
-        }
-        let latest = summarize(samples, horizon, gamma_lambda);
+        let stats = position_stats(samples, horizon);
+        let latest = summarize_stats(&stats, samples, gamma_lambda);
         self.recent.push_back(stats);
         while self.recent.len() > RECENT_ROLLOUTS {
             self.recent.pop_front();
         }
-        let mut sum = vec![PositionStats::default(); horizon];
-        for r in &self.recent {
-            for (a, b) in sum.iter_mut().zip(r) {
-                a.merge(b);
-            }
-        }
-        (latest, BiasSummary::from_stats(&sum, gamma_lambda))
+        (latest, self.recent_summary(horizon, gamma_lambda))
     }
 
     /// The summary of the recent rollouts of windows of length `horizon` (empty if none).

@@ -42,7 +42,7 @@ impl Trainer {
         // 3. Used and carried.
         let rule = &self.state.epsilon;
         let used: Vec<usize> = (0..n).map(|e| rule.used_len(w.done(e))).collect();
-        let mut batch = b.train_batch(&used, &adv, &w.value);
+        let mut batch = b.train_batch(&used, &adv, &w.cols.value);
         if cfg.recompute_logprob {
             batch.old_logprob = self.agent.log_probs(&batch.obs, &batch.actions);
         }
@@ -59,11 +59,11 @@ impl Trainer {
             lambda: cfg.gae_lambda,
             bootstrap: cfg.bootstrap,
             raw_reward: w.raw_reward,
-            reward: w.reward,
-            value: w.value,
-            next_value: w.next_value,
-            terminated: w.terminated,
-            truncated: w.truncated,
+            reward: w.cols.reward,
+            value: w.cols.value,
+            next_value: w.cols.next_value,
+            terminated: w.cols.terminated,
+            truncated: w.cols.truncated,
             advantage: adv,
             used: used.clone(),
             step_index: w.step_index,
