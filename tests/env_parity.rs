@@ -1,7 +1,10 @@
 //! Parity with Gymnasium 1.4.0: replay the episodes recorded by `tests/golden/gen.py`
 //! (same seed, same actions) and require identical observations, rewards and flags.
 
-use pgae::env::{self, Action, np_random::Pcg64};
+mod common;
+
+use common::golden::{self, Episode, as_f32};
+use pgae::env::{self, np_random::Pcg64};
 use serde::Deserialize;
 use std::collections::BTreeMap;
 
@@ -12,70 +15,31 @@ struct Golden {
     episodes: BTreeMap<String, Vec<Episode>>,
 }
 
-#[derive(Deserialize)]
-struct Episode {
-    seed: u64,
-    reset_obs: Vec<f64>,
-    steps: Vec<Step>,
-}
-
-#[derive(Deserialize)]
-#[serde(untagged)]
-enum GoldenAction {
-    Discrete(usize),
-    Continuous(Vec<f32>),
-}
-
-#[derive(Deserialize)]
-struct Step {
-    action: GoldenAction,
-    obs: Vec<f64>,
-    reward: f64,
-    terminated: bool,
-    truncated: bool,
-}
-
 fn golden() -> Golden {
     let text = include_str!("golden/classic.json");
     serde_json::from_str(text).expect("golden file parses")
 }
 
-fn as_f32(v: &[f64]) -> Vec<f32> {
-    v.iter().map(|x| *x as f32).collect()
-}
-
 fn replay(id: &str) {
     let g = golden();
     assert_eq!(g.gymnasium, "1.4.0");
-    let episodes = &g.episodes[id];
-    assert!(!episodes.is_empty());
-    for ep in episodes {
-        let mut e = env::make(id).unwrap();
-        let dim = e.spec().observation_space.flat_dim();
-        let mut obs = vec![0.0f32; dim];
-        e.reset(Some(ep.seed), &mut obs).unwrap();
-        assert_eq!(
-            obs,
-            as_f32(&ep.reset_obs),
-            "{id} seed {}: reset observation",
-            ep.seed
-        );
-        for (t, s) in ep.steps.iter().enumerate() {
-            let action = match &s.action {
-                GoldenAction::Discrete(a) => Action::Discrete(*a),
-                GoldenAction::Continuous(v) => Action::Continuous(v),
-            };
-            let tr = e.step(action, &mut obs).unwrap();
-            let ctx = format!("{id} seed {} step {t}", ep.seed);
-            assert_eq!(obs, as_f32(&s.obs), "{ctx}: observation");
-            assert_eq!(tr.reward, s.reward, "{ctx}: reward");
-            assert_eq!(
-                (tr.terminated, tr.truncated),
-                (s.terminated, s.truncated),
-                "{ctx}: flags"
-            );
-        }
-    }
+    golden::replay(
+        id,
+        &g.episodes[id],
+        || env::make(id).unwrap(),
+        |_, m| {
+            assert_eq!(m.obs, as_f32(m.expected_obs), "{}: observation", m.ctx);
+            if let Some((tr, s)) = &m.transition {
+                assert_eq!(tr.reward, s.reward, "{}: reward", m.ctx);
+                assert_eq!(
+                    (tr.terminated, tr.truncated),
+                    (s.terminated, s.truncated),
+                    "{}: flags",
+                    m.ctx
+                );
+            }
+        },
+    );
 }
 
 #[test]

@@ -3,6 +3,9 @@
 //! bit-identical float64 observations and rewards, and the same flags.
 #![cfg(feature = "mujoco")]
 
+mod common;
+
+use common::golden::{self, Episode, as_f32};
 use pgae::env::mujoco::{MujocoEnv, Task};
 use pgae::env::np_random::Pcg64;
 use pgae::env::{self, Action, Env, EnvError, GeomKind, RenderState};
@@ -15,22 +18,6 @@ struct Golden {
     mujoco: String,
     standard_normal2000: BTreeMap<String, Vec<f64>>,
     episodes: BTreeMap<String, Vec<Episode>>,
-}
-
-#[derive(Deserialize)]
-struct Episode {
-    seed: u64,
-    reset_obs: Vec<f64>,
-    steps: Vec<Step>,
-}
-
-#[derive(Deserialize)]
-struct Step {
-    action: Vec<f32>,
-    obs: Vec<f64>,
-    reward: f64,
-    terminated: bool,
-    truncated: bool,
 }
 
 fn golden() -> Golden {
@@ -54,47 +41,36 @@ fn replay(task: Task) {
         (g.gymnasium.as_str(), g.mujoco.as_str()),
         ("1.4.0", "3.17.0")
     );
-    let episodes = &g.episodes[task.id()];
-    assert!(!episodes.is_empty());
-    let mut steps = 0;
-    for ep in episodes {
-        let mut e = MujocoEnv::new(task).unwrap();
-        let dim = e.spec().observation_space.flat_dim();
-        assert_eq!(dim, ep.reset_obs.len(), "{}: observation size", task.id());
-        let mut obs = vec![0.0f32; dim];
-        e.reset(Some(ep.seed), &mut obs).unwrap();
-        assert!(
-            e.obs_f64() == ep.reset_obs.as_slice(),
-            "{} seed {}: reset observation differs at {}",
-            task.id(),
-            ep.seed,
-            first_diff(e.obs_f64(), &ep.reset_obs)
-        );
-        for (t, s) in ep.steps.iter().enumerate() {
-            let tr = e.step(Action::Continuous(&s.action), &mut obs).unwrap();
-            let ctx = format!("{} seed {} step {t}", task.id(), ep.seed);
+    let steps = golden::replay(
+        task.id(),
+        &g.episodes[task.id()],
+        || Box::new(MujocoEnv::new(task).unwrap()),
+        |e: &MujocoEnv, m| {
             assert!(
-                e.obs_f64() == s.obs.as_slice(),
-                "{ctx}: observation differs at {}",
-                first_diff(e.obs_f64(), &s.obs)
+                e.obs_f64() == m.expected_obs,
+                "{}: observation differs at {}",
+                m.ctx,
+                first_diff(e.obs_f64(), m.expected_obs)
             );
-            let f32_obs: Vec<f32> = s.obs.iter().map(|x| *x as f32).collect();
-            assert_eq!(obs, f32_obs, "{ctx}: float32 observation");
-            assert_eq!(
-                tr.reward.to_bits(),
-                s.reward.to_bits(),
-                "{ctx}: reward {} vs {}",
-                tr.reward,
-                s.reward
-            );
-            assert_eq!(
-                (tr.terminated, tr.truncated),
-                (s.terminated, s.truncated),
-                "{ctx}: flags"
-            );
-            steps += 1;
-        }
-    }
+            if let Some((tr, s)) = &m.transition {
+                assert_eq!(m.obs, as_f32(&s.obs), "{}: float32 observation", m.ctx);
+                assert_eq!(
+                    tr.reward.to_bits(),
+                    s.reward.to_bits(),
+                    "{}: reward {} vs {}",
+                    m.ctx,
+                    tr.reward,
+                    s.reward
+                );
+                assert_eq!(
+                    (tr.terminated, tr.truncated),
+                    (s.terminated, s.truncated),
+                    "{}: flags",
+                    m.ctx
+                );
+            }
+        },
+    );
     assert!(steps > 50, "{}: only {steps} steps replayed", task.id());
 }
 

@@ -12,6 +12,7 @@ mod geom;
 #[cfg(all(feature = "mujoco", not(target_arch = "wasm32")))]
 pub mod mujoco;
 pub mod np_random;
+mod scene;
 mod time_limit;
 mod vec_env;
 mod ziggurat_tables;
@@ -22,6 +23,7 @@ pub use vec_env::{Parallelism, VecEnv, VecStep};
 use serde::{Deserialize, Serialize};
 
 pub use geom::{GeomKind, GeomPose};
+pub use scene::{Scene2D, Shape2D};
 
 /// An observation or action space.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -18,7 +18,7 @@
 
 use super::memory::MemoryRecording;
 use super::recorder::Recorder;
-use crate::env::RenderState;
+use crate::env::{RenderState, Scene2D, Shape2D};
 use crate::events::{Event, EventSink, IterationMetrics, RolloutEvent};
 use re_sdk_types::archetypes as ar;
 use re_sdk_types::components::{FillMode, TextLogLevel};
@@ -502,69 +502,59 @@ impl RerunLogger {
     }
 
     fn log_frame(&mut self, s: &RenderState) {
-        match *s {
-            RenderState::Bodies(ref geoms) => self.log_bodies(geoms),
-            RenderState::CartPole { x, theta, x_limit } => {
-                let (cx, cy) = (x as f32, 0.0f32);
-                let pole = [
-                    [cx, cy],
-                    [cx + (theta.sin() as f32), cy + theta.cos() as f32],
-                ];
-                self.rec().log(
-                    "/rollout/track",
-                    &ar::LineStrips2D::new([[[-x_limit as f32, 0.0], [x_limit as f32, 0.0]]]),
-                );
-                self.rec().log(
-                    "/rollout/cart",
-                    &ar::Boxes2D::from_centers_and_sizes([(cx, cy)], [(0.5, 0.3)]),
-                );
-                self.rec().log(
-                    "/rollout/pole",
-                    &ar::LineStrips2D::new([pole]).with_colors([[200u8, 120, 40]]),
-                );
-            }
-            RenderState::Pendulum { theta, .. } => {
-                let tip = [theta.sin() as f32, theta.cos() as f32];
-                self.rec().log(
-                    "/rollout/pendulum",
-                    &ar::LineStrips2D::new([[[0.0, 0.0], tip]]),
-                );
-            }
-            RenderState::MountainCar {
-                position,
-                min,
-                max,
-                goal,
-            } => {
-                let h = |x: f64| RenderState::mountain_car_height(x) as f32;
-                let hill: Vec<[f32; 2]> = RenderState::mountain_car_hill(min, max, 60)
-                    .map(|(x, y)| [x as f32, y as f32])
-                    .collect();
-                self.rec()
-                    .log("/rollout/hill", &ar::LineStrips2D::new([hill]));
-                self.rec().log(
-                    "/rollout/car",
-                    &ar::Points2D::new([(position as f32, h(position))]).with_radii([0.04]),
-                );
-                self.rec().log(
-                    "/rollout/goal",
-                    &ar::Points2D::new([(goal as f32, h(goal))])
-                        .with_radii([0.02])
-                        .with_colors([[44u8, 160, 44]]),
-                );
-            }
-            RenderState::Chain { position, len } => {
-                let cells: Vec<(f32, f32)> = (0..len).map(|i| (i as f32, 0.0)).collect();
-                self.rec().log(
-                    "/rollout/cells",
-                    &ar::Points2D::new(cells).with_radii([0.3]),
-                );
-                self.rec().log(
-                    "/rollout/agent",
-                    &ar::Points2D::new([(position as f32, 0.0)])
-                        .with_radii([0.45])
-                        .with_colors([[214u8, 39, 40]]),
-                );
+        match s {
+            RenderState::Bodies(geoms) => self.log_bodies(geoms),
+            other => self.log_scene(&other.shapes()),
+        }
+    }
+
+    /// A 2-D scene (the same one the app draws), each shape at `/rollout/<name>`.
+    fn log_scene(&mut self, scene: &Scene2D) {
+        let f = |q: &[f64; 2]| [q[0] as f32, q[1] as f32];
+        for shape in &scene.shapes {
+            match shape {
+                Shape2D::Line {
+                    name,
+                    points,
+                    width,
+                    color,
+                } => {
+                    let mut a = ar::LineStrips2D::new([points.iter().map(f).collect::<Vec<_>>()]);
+                    if *width > 0.0 {
+                        a = a.with_radii([(*width / 2.0) as f32]);
+                    }
+                    if let Some(c) = color {
+                        a = a.with_colors([*c]);
+                    }
+                    self.rec().log(&format!("/rollout/{name}"), &a);
+                }
+                Shape2D::Box {
+                    name,
+                    center,
+                    size,
+                    color,
+                } => {
+                    let mut a = ar::Boxes2D::from_centers_and_sizes(
+                        [(center[0] as f32, center[1] as f32)],
+                        [(size[0] as f32, size[1] as f32)],
+                    );
+                    if let Some(c) = color {
+                        a = a.with_colors([*c]);
+                    }
+                    self.rec().log(&format!("/rollout/{name}"), &a);
+                }
+                Shape2D::Points {
+                    name,
+                    points,
+                    radius,
+                    colors,
+                    ..
+                } => {
+                    let a = ar::Points2D::new(points.iter().map(|q| (q[0] as f32, q[1] as f32)))
+                        .with_radii([*radius as f32])
+                        .with_colors(colors.iter().copied());
+                    self.rec().log(&format!("/rollout/{name}"), &a);
+                }
             }
         }
     }

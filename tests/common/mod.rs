@@ -2,6 +2,8 @@
 //! naively (O(T²), f64), never calling the estimators under test.
 #![allow(dead_code, clippy::needless_range_loop)]
 
+pub mod golden;
+
 use pgae::gae::{Bootstrap, GaeParams, Steps};
 
 #[derive(Debug, Clone)]

@@ -21,7 +21,12 @@
 //! The tests replay episodes recorded from Gymnasium (`tests/golden/mujoco.json`) and require
 //! identical float64 observations and rewards.
 
+mod ant;
+mod half_cheetah;
+mod hopper;
 mod numpy;
+mod task;
+mod walker2d;
 
 use crate::env::classic::Seeding;
 use crate::env::{
@@ -33,6 +38,7 @@ use mujoco_rs::wrappers::mj_data::MjtState;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 use std::sync::Arc;
+use task::{QvelNoise, Rules, np_clip};
 
 pub use numpy::pairwise_sum;
 
@@ -48,79 +54,31 @@ pub enum Task {
 impl Task {
     pub const ALL: [Task; 4] = [Task::Hopper, Task::Walker2d, Task::HalfCheetah, Task::Ant];
 
-    pub fn id(self) -> &'static str {
+    /// The task's rules (its `*_v5.py`), one file each.
+    fn rules(self) -> &'static dyn Rules {
         match self {
-            Task::Hopper => "Hopper-v5",
-            Task::Walker2d => "Walker2d-v5",
-            Task::HalfCheetah => "HalfCheetah-v5",
-            Task::Ant => "Ant-v5",
+            Task::Hopper => &hopper::Hopper,
+            Task::Walker2d => &walker2d::Walker2d,
+            Task::HalfCheetah => &half_cheetah::HalfCheetah,
+            Task::Ant => &ant::Ant,
         }
+    }
+
+    pub fn id(self) -> &'static str {
+        self.rules().id()
     }
 
     /// The model Gymnasium 1.4.0 loads (copies in `assets/mujoco/`, hash-checked by a test).
     pub fn xml(self) -> &'static str {
-        match self {
-            Task::Hopper => include_str!("../../../assets/mujoco/hopper.xml"),
-            Task::Walker2d => include_str!("../../../assets/mujoco/walker2d_v5.xml"),
-            Task::HalfCheetah => include_str!("../../../assets/mujoco/half_cheetah.xml"),
-            Task::Ant => include_str!("../../../assets/mujoco/ant.xml"),
-        }
+        self.rules().xml()
     }
 
     pub fn frame_skip(self) -> usize {
-        match self {
-            Task::Hopper | Task::Walker2d => 4,
-            Task::HalfCheetah | Task::Ant => 5,
-        }
-    }
-
-    fn reward_threshold(self) -> Option<f64> {
-        match self {
-            Task::Hopper => Some(3800.0),
-            Task::HalfCheetah => Some(4800.0),
-            Task::Ant => Some(6000.0),
-            Task::Walker2d => None,
-        }
-    }
-
-    fn ctrl_cost_weight(self) -> f32 {
-        match self {
-            Task::Hopper | Task::Walker2d => 0.001,
-            Task::HalfCheetah => 0.1,
-            Task::Ant => 0.5,
-        }
-    }
-
-    fn reset_noise_scale(self) -> f64 {
-        match self {
-            Task::Hopper | Task::Walker2d => 0.005,
-            Task::HalfCheetah | Task::Ant => 0.1,
-        }
-    }
-
-    /// Leading `qpos` entries left out of the observation (the x, or x and y, position).
-    fn skipped_qpos(self) -> usize {
-        match self {
-            Task::Ant => 2,
-            _ => 1,
-        }
+        self.rules().frame_skip()
     }
 
     fn summary(self) -> &'static str {
-        match self {
-            Task::Hopper => {
-                "one-legged hopper: move forward without falling; 11-d obs, 3 torques (Gymnasium 1.4.0, MuJoCo 3.17.0)"
-            }
-            Task::Walker2d => {
-                "2-D biped: walk forward without falling; 17-d obs, 6 torques (Gymnasium 1.4.0, MuJoCo 3.17.0)"
-            }
-            Task::HalfCheetah => {
-                "2-D cheetah: run forward, never terminates; 17-d obs, 6 torques (Gymnasium 1.4.0, MuJoCo 3.17.0)"
-            }
-            Task::Ant => {
-                "quadruped: walk forward, contact forces observed; 105-d obs, 8 torques (Gymnasium 1.4.0, MuJoCo 3.17.0)"
-            }
-        }
+        self.rules().summary()
     }
 }
 
@@ -190,12 +148,8 @@ impl MujocoEnv {
             m.nu as usize,
             m.nbody as usize,
         );
-        let want = match task {
-            Task::Hopper => (6, 6, 3),
-            Task::Walker2d => (9, 9, 6),
-            Task::HalfCheetah => (9, 9, 6),
-            Task::Ant => (15, 14, 8),
-        };
+        let rules = task.rules();
+        let want = rules.dims();
         if (nq, nv, nu) != want {
             return Err(backend(
                 task,
@@ -208,10 +162,10 @@ impl MujocoEnv {
                 ),
             ));
         }
-        let frame_skip = task.frame_skip();
+        let frame_skip = rules.frame_skip();
         let dt = m.opt.timestep * frame_skip as f64;
-        let obs_dim = nq + nv - task.skipped_qpos()
-            + if task == Task::Ant {
+        let obs_dim = nq + nv - rules.skipped_qpos()
+            + if rules.contact_forces() {
                 6 * (nbody - 1)
             } else {
                 0
@@ -242,7 +196,7 @@ impl MujocoEnv {
                 action_space: Space::Box { low, high },
                 dt,
                 max_episode_steps: Some(1000),
-                reward_threshold: task.reward_threshold(),
+                reward_threshold: rules.reward_threshold(),
             },
             data,
             init_qpos,
@@ -330,22 +284,22 @@ impl MujocoEnv {
 
     /// Recomputes the observation from the simulator state.
     fn after_physics(&mut self) {
-        let skip = self.task.skipped_qpos();
+        let rules = self.task.rules();
+        let skip = rules.skipped_qpos();
         let qpos = self.data.qpos();
         let qvel = self.data.qvel();
         let nq = qpos.len();
         let o = &mut self.obs64;
         o[..nq - skip].copy_from_slice(&qpos[skip..]);
         let v = &mut o[nq - skip..nq - skip + qvel.len()];
-        match self.task {
-            Task::Hopper | Task::Walker2d => {
-                for (d, s) in v.iter_mut().zip(qvel) {
-                    *d = np_clip(*s, -10.0, 10.0);
-                }
+        if rules.clip_qvel() {
+            for (d, s) in v.iter_mut().zip(qvel) {
+                *d = np_clip(*s, -10.0, 10.0);
             }
-            Task::HalfCheetah | Task::Ant => v.copy_from_slice(qvel),
+        } else {
+            v.copy_from_slice(qvel);
         }
-        if self.task == Task::Ant {
+        if rules.contact_forces() {
             let base = nq - skip + qvel.len();
             let cfrc = self.data.cfrc_ext();
             for (b, f) in cfrc.iter().enumerate().skip(1) {
@@ -358,38 +312,19 @@ impl MujocoEnv {
     }
 
     fn is_healthy(&self) -> bool {
-        let qpos = self.data.qpos();
-        let qvel = self.data.qvel();
-        match self.task {
-            Task::Hopper => {
-                let (z, angle) = (qpos[1], qpos[2]);
-                let state_ok = qpos[2..]
-                    .iter()
-                    .chain(qvel)
-                    .all(|s| -100.0 < *s && *s < 100.0);
-                state_ok && 0.7 < z && z < f64::INFINITY && -0.2 < angle && angle < 0.2
-            }
-            Task::Walker2d => {
-                let (z, angle) = (qpos[1], qpos[2]);
-                0.8 < z && z < 2.0 && -1.0 < angle && angle < 1.0
-            }
-            Task::Ant => {
-                let finite = qpos.iter().chain(qvel).all(|s| s.is_finite());
-                finite && 0.2 <= qpos[2] && qpos[2] <= 1.0
-            }
-            Task::HalfCheetah => true,
-        }
+        self.task
+            .rules()
+            .is_healthy(self.data.qpos(), self.data.qvel())
     }
-}
 
-/// `np.clip(x, lo, hi)` (NaN stays NaN).
-fn np_clip(x: f64, lo: f64, hi: f64) -> f64 {
-    if x < lo {
-        lo
-    } else if x > hi {
-        hi
-    } else {
-        x
+    /// The forward position whose change is the velocity: the torso's x for tasks that
+    /// observe contact forces (Ant, as Gymnasium reads `xpos`), else `qpos[0]`.
+    fn forward_x(&self, before: bool) -> f64 {
+        match (self.task.rules().contact_forces(), before) {
+            (true, true) => self.xy_before[0],
+            (true, false) => self.torso_xy()[0],
+            (false, _) => self.data.qpos()[0],
+        }
     }
 }
 
@@ -438,20 +373,21 @@ impl Env for MujocoEnv {
     fn reset(&mut self, seed: Option<u64>, obs: &mut [f32]) -> Result<(), EnvError> {
         self.seeding.reseed(seed);
         self.data.reset();
-        let s = self.task.reset_noise_scale();
+        let rules = self.task.rules();
+        let s = rules.reset_noise_scale();
         let rng = &mut self.seeding.rng;
         let qpos: Vec<f64> = self
             .init_qpos
             .iter()
             .map(|q| q + rng.uniform(-s, s))
             .collect();
-        let qvel: Vec<f64> = match self.task {
-            Task::Hopper | Task::Walker2d => self
+        let qvel: Vec<f64> = match rules.qvel_noise() {
+            QvelNoise::Uniform => self
                 .init_qvel
                 .iter()
                 .map(|q| q + rng.uniform(-s, s))
                 .collect(),
-            Task::HalfCheetah | Task::Ant => self
+            QvelNoise::Normal => self
                 .init_qvel
                 .iter()
                 .map(|q| q + s * rng.standard_normal())
@@ -475,45 +411,22 @@ impl Env for MujocoEnv {
         for (c, x) in self.data.ctrl_mut().iter_mut().zip(a) {
             *c = *x as f64;
         }
-        let before = match self.task {
-            Task::Ant => self.xy_before[0],
-            _ => self.data.qpos()[0],
-        };
+        let before = self.forward_x(true);
         for _ in 0..self.frame_skip {
             self.data.step();
         }
         self.data.rne_post_constraint();
-        let after = match self.task {
-            Task::Ant => self.torso_xy()[0],
-            _ => self.data.qpos()[0],
-        };
+        let after = self.forward_x(false);
         let x_velocity = (after - before) / self.spec.dt;
         self.after_physics();
 
         // float32, as NumPy computes `w * np.sum(np.square(action))` for a float32 action.
         let squares: Vec<f32> = a.iter().map(|x| x * x).collect();
-        let ctrl_cost = self.task.ctrl_cost_weight() * pairwise_sum(&squares);
+        let rules = self.task.rules();
+        let ctrl_cost = rules.ctrl_cost_weight() * pairwise_sum(&squares);
         let healthy = self.is_healthy();
-        let healthy_reward = if healthy { 1.0 } else { 0.0 };
-        let reward = match self.task {
-            Task::HalfCheetah => x_velocity - ctrl_cost as f64,
-            Task::Hopper | Task::Walker2d => (x_velocity + healthy_reward) - ctrl_cost as f64,
-            Task::Ant => {
-                let squares: Vec<f64> = self
-                    .data
-                    .cfrc_ext()
-                    .iter()
-                    .flatten()
-                    .map(|f| {
-                        let c = np_clip(*f, -1.0, 1.0);
-                        c * c
-                    })
-                    .collect();
-                let contact_cost = 0.0005 * pairwise_sum(&squares);
-                (x_velocity + healthy_reward) - (ctrl_cost as f64 + contact_cost)
-            }
-        };
-        let terminated = self.task != Task::HalfCheetah && !healthy;
+        let reward = rules.reward(x_velocity, healthy, ctrl_cost, self.data.cfrc_ext());
+        let terminated = rules.terminates() && !healthy;
         write_f32(&self.obs64, obs);
         Ok(Transition {
             reward,
