@@ -14,6 +14,7 @@ pub mod env;
 pub mod events;
 pub mod gae;
 pub mod ppo;
+#[cfg(not(target_arch = "wasm32"))]
 pub mod sweep;
 pub mod telemetry;
 pub mod trainer;

@@ -134,26 +134,10 @@ impl std::str::FromStr for Preset {
 }
 
 /// Tuned hyperparameters per environment, as RL Baselines3 Zoo keeps them: `configs/<id>.toml`
-/// (any subset of the fields, over [`PpoConfig::default`]), compiled in. Environments without
-/// a file use the `cleanrl` preset.
-pub const ENV_CONFIGS: &[(&str, &str)] = &[
-    (
-        "CartPole-v1",
-        include_str!("../../configs/CartPole-v1.toml"),
-    ),
-    (
-        "Pendulum-v1",
-        include_str!("../../configs/Pendulum-v1.toml"),
-    ),
-    (
-        "MountainCarContinuous-v0",
-        include_str!("../../configs/MountainCarContinuous-v0.toml"),
-    ),
-    (
-        "SparseChain-v0",
-        include_str!("../../configs/SparseChain-v0.toml"),
-    ),
-];
+/// (any subset of the fields, over [`PpoConfig::default`]), compiled in (build.rs turns the
+/// files into one JSON object: `{"<id>": {field: value, …}, …}`). Environments without a file
+/// use the `cleanrl` preset.
+pub const ENV_CONFIGS_JSON: &str = include_str!(concat!(env!("OUT_DIR"), "/env_configs.json"));
 
 impl PpoConfig {
     pub fn preset(p: Preset) -> Self {
@@ -186,12 +170,26 @@ impl PpoConfig {
     /// Hyperparameters tuned for one environment (its `configs/<id>.toml`), used when no
     /// preset is given.
     pub fn for_env(id: &str) -> Self {
-        match ENV_CONFIGS.iter().find(|(e, _)| *e == id) {
-            Some((_, text)) => PpoConfig::default()
-                .merge_toml(text)
+        let all: serde_json::Map<String, serde_json::Value> =
+            serde_json::from_str(ENV_CONFIGS_JSON).expect("build.rs writes a JSON object");
+        match all.get(id) {
+            Some(fields) => PpoConfig::default()
+                .merge_json(fields)
                 .unwrap_or_else(|e| panic!("configs/{id}.toml: {e}")),
             None => PpoConfig::preset(Preset::Cleanrl),
         }
+    }
+
+    /// A JSON object of fields over `self` (as [`PpoConfig::merge_toml`]).
+    fn merge_json(&self, fields: &serde_json::Value) -> Result<Self, String> {
+        let mut base = serde_json::to_value(self).map_err(|e| e.to_string())?;
+        let (Some(b), Some(f)) = (base.as_object_mut(), fields.as_object()) else {
+            return Err("a config is a table of fields".into());
+        };
+        for (k, v) in f {
+            b.insert(k.clone(), v.clone());
+        }
+        serde_json::from_value(base).map_err(|e| e.to_string())
     }
 
     /// The configuration of a run, resolved in one place for `train`, `bench`, `sweep` and the
@@ -328,6 +326,53 @@ mod tests {
         for e in crate::env::registry() {
             PpoConfig::for_env(e.id).validate().unwrap();
         }
+    }
+
+    #[test]
+    fn compiled_env_configs_equal_their_toml_files() {
+        // The build-time JSON against the files read by the TOML path (an independent parser).
+        for (id, text) in [
+            (
+                "CartPole-v1",
+                include_str!("../../configs/CartPole-v1.toml"),
+            ),
+            (
+                "Pendulum-v1",
+                include_str!("../../configs/Pendulum-v1.toml"),
+            ),
+            (
+                "MountainCarContinuous-v0",
+                include_str!("../../configs/MountainCarContinuous-v0.toml"),
+            ),
+            (
+                "SparseChain-v0",
+                include_str!("../../configs/SparseChain-v0.toml"),
+            ),
+        ] {
+            assert_eq!(
+                PpoConfig::for_env(id),
+                PpoConfig::default().merge_toml(text).unwrap(),
+                "{id}"
+            );
+        }
+        // The values the tuned CartPole defaults had before they moved into a file.
+        let c = PpoConfig::for_env("CartPole-v1");
+        assert_eq!(
+            (
+                c.num_envs,
+                c.horizon,
+                c.partial,
+                c.update_epochs,
+                c.num_minibatches
+            ),
+            (8, 32, PartialRule::Fixed(32), 20, 1)
+        );
+        assert_eq!((c.gamma, c.gae_lambda, c.learning_rate), (0.98, 0.8, 1e-3));
+        assert!(!c.clip_vloss && c.total_steps == 100_000);
+        assert_eq!(
+            PpoConfig::for_env("Hopper-v5"),
+            PpoConfig::preset(Preset::Cleanrl)
+        );
     }
 
     #[test]
