@@ -2,7 +2,7 @@
 //! the web, so a link restores them.
 
 use crate::gae::PartialRule;
-use crate::ppo::{PpoConfig, Preset};
+use crate::ppo::{PpoConfig, PpoOverrides, Preset};
 use crate::trainer::RunConfig;
 use serde::{Deserialize, Serialize};
 
@@ -37,10 +37,8 @@ impl Default for Settings {
 impl Settings {
     /// The defaults of `env_id` (or of a preset).
     pub fn for_env(env_id: &str, preset: Option<Preset>, seed: u64) -> Self {
-        let c = match preset {
-            Some(p) => PpoConfig::preset(p),
-            None => PpoConfig::for_env(env_id),
-        };
+        let c = PpoConfig::assemble(env_id, preset, None, &PpoOverrides::default())
+            .expect("no TOML text, nothing to fail");
         Self {
             env_id: env_id.to_string(),
             preset,
@@ -66,23 +64,26 @@ impl Settings {
         }
     }
 
-    /// The run these settings describe. The app trains until paused (no step budget).
+    /// The run these settings describe (through [`PpoConfig::assemble`], as `pgae train`
+    /// resolves its flags). The app trains until paused (no step budget).
     pub fn run_config(&self) -> RunConfig {
-        let mut c = match self.preset {
-            Some(p) => PpoConfig::preset(p),
-            None => PpoConfig::for_env(&self.env_id),
+        let horizon = self.horizon.max(1);
+        let overrides = PpoOverrides {
+            seed: Some(self.seed),
+            horizon: Some(horizon),
+            partial: Some(self.partial_rule(horizon)),
+            auto_tau: Some(self.auto_tau),
+            gamma: Some(self.gamma),
+            gae_lambda: Some(self.lambda),
+            learning_rate: Some(self.learning_rate),
+            ent_coef: Some(self.ent_coef),
+            total_steps: Some(1_000_000_000),
+            // Annealing towards a billion steps would freeze the learning rate: keep it constant.
+            anneal_lr: Some(false),
+            ..Default::default()
         };
-        c.seed = self.seed;
-        c.horizon = self.horizon.max(1);
-        c.partial = self.partial_rule(c.horizon);
-        c.auto_tau = self.auto_tau;
-        c.gamma = self.gamma;
-        c.gae_lambda = self.lambda;
-        c.learning_rate = self.learning_rate;
-        c.ent_coef = self.ent_coef;
-        c.total_steps = 1_000_000_000;
-        // Annealing towards a billion steps would freeze the learning rate: keep it constant.
-        c.anneal_lr = false;
+        let c = PpoConfig::assemble(&self.env_id, self.preset, None, &overrides)
+            .expect("no TOML text, nothing to fail");
         RunConfig::new(&self.env_id, c)
     }
 

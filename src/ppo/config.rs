@@ -202,6 +202,19 @@ impl PpoConfig {
         toml: Option<&str>,
         overrides: &PpoOverrides,
     ) -> Result<Self, String> {
+        let cfg = Self::assemble(env_id, preset, toml, overrides)?;
+        cfg.validate()?;
+        Ok(cfg)
+    }
+
+    /// [`PpoConfig::resolve`] without the validation (an error is a bad TOML text only): the
+    /// app assembles its run this way and lets the trainer report an invalid setting.
+    pub fn assemble(
+        env_id: &str,
+        preset: Option<Preset>,
+        toml: Option<&str>,
+        overrides: &PpoOverrides,
+    ) -> Result<Self, String> {
         let mut cfg = match preset {
             Some(p) => PpoConfig::preset(p),
             None => PpoConfig::for_env(env_id),
@@ -215,7 +228,6 @@ impl PpoConfig {
             cfg.partial = PartialRule::Fixed(h);
         }
         overrides.apply(&mut cfg);
-        cfg.validate()?;
         Ok(cfg)
     }
 

@@ -1,276 +1,13 @@
-//! `pgae report DIR`: the statistics and figures of a sweep (also of a partly finished one).
-//!
-//! Writes into DIR: `results.csv` (one row per run), `report.md` (per configuration: seeds,
-//! mean final return with a 95 % t-interval, interquartile mean with a 95 % bootstrap
-//! interval over seeds, as rliable recommends for few runs), and PNG + SVG figures under
-//! `plots/`: learning curves per environment (mean over seeds, 95 % band), the T × ε heat map
-//! of final return (ε = T marked as the baseline), and mean |B_t| by position per configuration.
+//! The figures of a report, each drawn once into a PNG (in memory, encoded with `image`) and
+//! once into an SVG.
 
-use super::run_dir::{RunDir, Summary};
-use super::sweep::{RunState, load_grid, run_state};
-use anyhow::{Context, Result, bail};
-use clap::Args;
+use super::stats::mean_ci;
+use super::{RunRow, final_return};
+use anyhow::{Context, Result};
 use pgae::gae::BiasSummary;
-use pgae::telemetry::MetricsCsv;
-use pgae::trainer::write_atomic;
 use plotters::prelude::*;
-use rand::{Rng, SeedableRng};
 use std::collections::BTreeMap;
-use std::fmt::Write as _;
-use std::path::{Path, PathBuf};
-
-#[derive(Debug, Args)]
-pub struct ReportArgs {
-    /// A sweep folder (`pgae sweep FILE --out DIR`).
-    pub dir: PathBuf,
-    /// Steps of the common grid the learning curves are resampled on.
-    #[arg(long, default_value_t = 60)]
-    pub curve_points: usize,
-}
-
-/// One run as the report sees it.
-struct RunRow {
-    name: String,
-    config: String,
-    env: String,
-    horizon: usize,
-    partial: String,
-    seed: u64,
-    summary: Summary,
-    curve: Vec<(f64, f64)>,
-    bias: Option<BiasSummary>,
-    state: RunState,
-}
-
-/// 97.5 % quantile of Student's t with `df` degrees of freedom.
-fn t975(df: usize) -> f64 {
-    const T: [f64; 30] = [
-        12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179, 2.160,
-        2.145, 2.131, 2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064, 2.060, 2.056,
-        2.052, 2.048, 2.045, 2.042,
-    ];
-    if df == 0 {
-        f64::NAN
-    } else {
-        T.get(df - 1).copied().unwrap_or(1.96)
-    }
-}
-
-/// Mean and the half-width of its 95 % t-interval.
-pub fn mean_ci(x: &[f64]) -> (f64, f64) {
-    let n = x.len();
-    if n == 0 {
-        return (f64::NAN, f64::NAN);
-    }
-    let m = x.iter().sum::<f64>() / n as f64;
-    if n < 2 {
-        return (m, f64::NAN);
-    }
-    let var = x.iter().map(|v| (v - m).powi(2)).sum::<f64>() / (n - 1) as f64;
-    (m, t975(n - 1) * (var / n as f64).sqrt())
-}
-
-/// Interquartile mean as rliable computes it: `scipy.stats.trim_mean(x, 0.25)`, i.e. the
-/// mean after cutting ⌊n/4⌋ values from each end.
-pub fn iqm(x: &[f64]) -> f64 {
-    let n = x.len();
-    if n == 0 {
-        return f64::NAN;
-    }
-    let mut v = x.to_vec();
-    v.sort_by(|a, b| a.total_cmp(b));
-    let k = n / 4;
-    let mid = &v[k..n - k];
-    mid.iter().sum::<f64>() / mid.len() as f64
-}
-
-/// 95 % percentile-bootstrap interval of the IQM, resampling runs within each stratum (task).
-pub fn iqm_bootstrap(strata: &[Vec<f64>], reps: usize, seed: u64) -> (f64, f64) {
-    let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
-    let mut stats: Vec<f64> = (0..reps)
-        .map(|_| {
-            let mut pooled = vec![];
-            for s in strata {
-                for _ in 0..s.len() {
-                    pooled.push(s[rng.random_range(0..s.len())]);
-                }
-            }
-            iqm(&pooled)
-        })
-        .collect();
-    stats.sort_by(|a, b| a.total_cmp(b));
-    let q = |p: f64| stats[((p * (reps - 1) as f64).round() as usize).min(reps - 1)];
-    (q(0.025), q(0.975))
-}
-
-fn read_runs(dir: &Path) -> Result<(Vec<RunRow>, Vec<String>)> {
-    let grid = load_grid(dir)?;
-    let mut rows = vec![];
-    let mut missing = vec![];
-    for c in &grid.cells {
-        let rd = RunDir::new(dir.join(&c.name));
-        let state = run_state(&rd);
-        let Ok(summary) = rd.read_summary() else {
-            missing.push(c.name.clone());
-            continue;
-        };
-        let curve = MetricsCsv::read(&rd.metrics())
-            .unwrap_or_default()
-            .iter()
-            .filter_map(|m| m.mean_return_last20.map(|r| (m.global_step as f64, r)))
-            .collect();
-        let bias = std::fs::read_to_string(rd.path.join("bias.json"))
-            .ok()
-            .and_then(|t| serde_json::from_str(&t).ok());
-        let config = c.name.rsplit_once('/').map(|x| x.0).unwrap_or(&c.name);
-        rows.push(RunRow {
-            name: c.name.clone(),
-            config: config.to_string(),
-            env: c.env.clone(),
-            horizon: c.config.horizon,
-            partial: c.config.partial.to_string(),
-            seed: c.config.seed,
-            summary,
-            curve,
-            bias,
-            state,
-        });
-    }
-    Ok((rows, missing))
-}
-
-fn final_return(r: &RunRow) -> Option<f64> {
-    r.summary.mean_return_last20
-}
-
-pub fn report(args: ReportArgs) -> Result<()> {
-    let dir = &args.dir;
-    let (rows, missing) = read_runs(dir)?;
-    if rows.is_empty() {
-        bail!(
-            "no run in {} has a summary.json yet: run the sweep first (`pgae sweep FILE --out {}`)",
-            dir.display(),
-            dir.display()
-        );
-    }
-    if !missing.is_empty() {
-        eprintln!(
-            "note: {} runs have no summary.json yet and are left out: {}",
-            missing.len(),
-            missing.join(", ")
-        );
-    }
-    // results.csv
-    let mut w = csv::Writer::from_writer(vec![]);
-    w.write_record([
-        "run",
-        "env",
-        "horizon",
-        "partial",
-        "seed",
-        "state",
-        "final_return",
-        "best_return",
-        "steps",
-        "wall_s",
-        "sps",
-        "mean_abs_bias",
-    ])?;
-    for r in &rows {
-        let f = |x: Option<f64>| x.map(|v| format!("{v:.4}")).unwrap_or_default();
-        w.write_record([
-            r.name.clone(),
-            r.env.clone(),
-            r.horizon.to_string(),
-            r.partial.clone(),
-            r.seed.to_string(),
-            format!("{:?}", r.state).to_lowercase(),
-            f(final_return(r)),
-            f(r.summary.best_mean_return_last20),
-            r.summary.total_steps.to_string(),
-            format!("{:.1}", r.summary.wall_s),
-            format!("{:.0}", r.summary.sps),
-            f(r.bias.as_ref().map(|b| b.mean_abs_bias)),
-        ])?;
-    }
-    let bytes = w.into_inner().map_err(|e| anyhow::anyhow!("{e}"))?;
-    write_atomic(&dir.join("results.csv"), &bytes).context("writing results.csv")?;
-
-    let plots = dir.join("plots");
-    std::fs::create_dir_all(&plots)?;
-    let mut md = String::new();
-    writeln!(md, "# Sweep report: {}\n", dir.display())?;
-    writeln!(
-        md,
-        "Written by `pgae report {}`. Final return = mean return of the last 20 training episodes; \
-         95 % CI of the mean is a t-interval over seeds; IQM = interquartile mean over seeds with a \
-         95 % percentile bootstrap (2000 resamples). {} runs read, {} without summary.\n",
-        dir.display(),
-        rows.len(),
-        missing.len()
-    )?;
-    let mut by_env: BTreeMap<&str, Vec<&RunRow>> = BTreeMap::new();
-    for r in &rows {
-        by_env.entry(&r.env).or_default().push(r);
-    }
-    for (env, runs) in &by_env {
-        let mut by_cfg: BTreeMap<&str, Vec<&RunRow>> = BTreeMap::new();
-        for r in runs {
-            by_cfg.entry(&r.config).or_default().push(r);
-        }
-        writeln!(md, "## {env}\n")?;
-        writeln!(
-            md,
-            "| configuration | seeds | done | steps | final return (mean ± 95 % CI) | IQM [95 % CI] | mean \\|B_t\\| |"
-        )?;
-        writeln!(md, "|---|---|---|---|---|---|---|")?;
-        for (k, (cfg, rs)) in by_cfg.iter().enumerate() {
-            let finals: Vec<f64> = rs.iter().filter_map(|r| final_return(r)).collect();
-            let (m, ci) = mean_ci(&finals);
-            let (lo, hi) = if finals.is_empty() {
-                (f64::NAN, f64::NAN)
-            } else {
-                iqm_bootstrap(std::slice::from_ref(&finals), 2000, k as u64 + 1)
-            };
-            let bias: Vec<f64> = rs
-                .iter()
-                .filter_map(|r| r.bias.as_ref().map(|b| b.mean_abs_bias))
-                .collect();
-            let steps: Vec<f64> = rs.iter().map(|r| r.summary.total_steps as f64).collect();
-            writeln!(
-                md,
-                "| `{}` | {} | {} | {:.0} | {m:.1} ± {ci:.1} | {:.1} [{lo:.1}, {hi:.1}] | {} |",
-                cfg.strip_prefix(&format!("{env}/")).unwrap_or(cfg),
-                rs.len(),
-                rs.iter().filter(|r| r.state == RunState::Done).count(),
-                mean_ci(&steps).0,
-                iqm(&finals),
-                if bias.is_empty() {
-                    "–".into()
-                } else {
-                    format!("{:.4}", mean_ci(&bias).0)
-                }
-            )?;
-        }
-        writeln!(md)?;
-        let stem = env.replace(['/', ' '], "_");
-        curves(&plots, &stem, env, &by_cfg, args.curve_points)?;
-        writeln!(md, "![learning curves](plots/curves_{stem}.png)\n")?;
-        if heatmap(&plots, &stem, env, runs)? {
-            writeln!(md, "![T × ε heat map](plots/heatmap_{stem}.png)\n")?;
-        }
-        if bias_plot(&plots, &stem, env, &by_cfg)? {
-            writeln!(md, "![mean |B_t| by position](plots/bias_{stem}.png)\n")?;
-        }
-    }
-    write_atomic(&dir.join("report.md"), md.as_bytes()).context("writing report.md")?;
-    println!(
-        "wrote {0}/results.csv, {0}/report.md and {0}/plots/ ({1} runs)",
-        dir.display(),
-        rows.len()
-    );
-    Ok(())
-}
+use std::path::Path;
 
 const PALETTE: [RGBColor; 8] = [
     RGBColor(31, 119, 180),
@@ -379,7 +116,7 @@ fn mean_curve(rs: &[&RunRow], points: usize) -> Vec<(f64, f64, f64)> {
         .collect()
 }
 
-fn curves(
+pub(super) fn curves(
     plots: &Path,
     stem: &str,
     env: &str,
@@ -449,7 +186,7 @@ fn curves(
 }
 
 /// The T × ε heat map of mean final return; false when the sweep has a single T or ε.
-fn heatmap(plots: &Path, stem: &str, env: &str, runs: &[&RunRow]) -> Result<bool> {
+pub(super) fn heatmap(plots: &Path, stem: &str, env: &str, runs: &[&RunRow]) -> Result<bool> {
     let mut ts: Vec<usize> = runs.iter().map(|r| r.horizon).collect();
     ts.sort();
     ts.dedup();
@@ -571,7 +308,7 @@ fn heatmap(plots: &Path, stem: &str, env: &str, runs: &[&RunRow]) -> Result<bool
 }
 
 /// Mean |B_t| by position per configuration (log scale); false when no run measured it.
-fn bias_plot(
+pub(super) fn bias_plot(
     plots: &Path,
     stem: &str,
     env: &str,
@@ -640,23 +377,4 @@ fn bias_plot(
         legend(&mut chart, SeriesLabelPosition::UpperLeft)?;
     });
     Ok(true)
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn iqm_matches_a_trimmed_mean() {
-        // scipy.stats.trim_mean([1..8], 0.25) = mean(3, 4, 5, 6) = 4.5
-        assert!((iqm(&[1., 2., 3., 4., 5., 6., 7., 8.]) - 4.5).abs() < 1e-12);
-        // scipy.stats.trim_mean([0, 10, 100], 0.25) = 36.666… (n = 3 cuts nothing);
-        // trim_mean([5, 1, 9, 3, 7], 0.25) = mean(3, 5, 7) = 5.
-        assert!((iqm(&[0., 10., 100.]) - 110.0 / 3.0).abs() < 1e-9);
-        assert!((iqm(&[5., 1., 9., 3., 7.]) - 5.0).abs() < 1e-12);
-        let (m, ci) = mean_ci(&[1.0, 2.0, 3.0]);
-        assert!((m - 2.0).abs() < 1e-12 && (ci - 4.303 / 3f64.sqrt()).abs() < 1e-3);
-        let (lo, hi) = iqm_bootstrap(&[vec![1.0, 2.0, 3.0, 4.0]], 500, 1);
-        assert!(lo >= 1.0 && hi <= 4.0 && lo <= hi);
-    }
 }

@@ -9,17 +9,17 @@
 //! * interrupted: a checkpoint but none of the above (the next start resumes it);
 //! * pending: nothing yet.
 
+mod local;
+mod slurm;
+
 use super::run_dir::RunDir;
 use super::train::{Outcome, drive};
 use anyhow::{Context, Result, bail};
 use clap::{Args, Subcommand, ValueEnum};
-use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
 use pgae::events::{Event, EventSink, FanOut};
 use pgae::sweep::{Cell, Grid};
 use pgae::trainer::{RunConfig, Trainer, write_atomic};
-use std::io::BufRead;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, SystemTime};
@@ -191,8 +191,8 @@ pub fn run(args: SweepArgs) -> Result<()> {
         );
     }
     match args.backend {
-        Backend::Local => local(&args, &out, &grid),
-        Backend::Slurm => slurm(&args, &out, &grid),
+        Backend::Local => local::run(&args, &out, &grid),
+        Backend::Slurm => slurm::run(&args, &out, &grid),
     }
 }
 
@@ -311,286 +311,4 @@ fn status(dir: &Path) -> Result<(usize, usize, usize)> {
         grid.cells.len()
     );
     Ok((done, failed, other))
-}
-
-fn cores() -> usize {
-    std::thread::available_parallelism()
-        .map(|n| n.get())
-        .unwrap_or(1)
-}
-
-/// Child processes, `--jobs` at a time, each `pgae sweep run-one`.
-fn local(args: &SweepArgs, out: &Path, grid: &Grid) -> Result<()> {
-    let jobs = args.jobs.unwrap_or_else(cores).max(1);
-    let todo: Vec<&Cell> = grid
-        .cells
-        .iter()
-        .filter(|c| run_state(&RunDir::new(out.join(&c.name))) != RunState::Done)
-        .collect();
-    println!(
-        "{} runs, {} done already, {} to run, {jobs} at a time",
-        grid.cells.len(),
-        grid.cells.len() - todo.len(),
-        todo.len()
-    );
-    let exe = std::env::current_exe().context("locating the pgae binary")?;
-    let stop = Arc::new(AtomicBool::new(false));
-    {
-        let flag = stop.clone();
-        ctrlc::set_handler(move || flag.store(true, Ordering::SeqCst))
-            .context("installing the Ctrl-C handler")?;
-    }
-    let multi = MultiProgress::new();
-    let total_steps: u64 = todo.iter().map(|c| c.config.total_steps as u64).sum();
-    let overall = multi.add(ProgressBar::new(total_steps.max(1)));
-    overall.set_style(
-        ProgressStyle::with_template(
-            "sweep {elapsed_precise} [{bar:30}] {percent:>3}%  ETA {eta_precise}  {msg}",
-        )
-        .unwrap()
-        .progress_chars("=> "),
-    );
-    struct Job {
-        child: Child,
-        bar: ProgressBar,
-        name: String,
-        reader: std::thread::JoinHandle<()>,
-        progress: Arc<std::sync::Mutex<u64>>,
-    }
-    let mut queue = todo.into_iter();
-    let mut running: Vec<Job> = vec![];
-    let (mut ok, mut failed) = (0usize, Vec::new());
-    let mut finished_steps = 0u64;
-    loop {
-        while running.len() < jobs && !stop.load(Ordering::SeqCst) {
-            let Some(cell) = queue.next() else { break };
-            let mut child = Command::new(&exe)
-                .args(["sweep", "run-one"])
-                .arg(out)
-                .args(["--index", &cell.index.to_string()])
-                .env("RUST_LOG", "warn")
-                .stdout(Stdio::piped())
-                .stderr(Stdio::null())
-                .spawn()
-                .with_context(|| format!("starting {}", exe.display()))?;
-            let bar = multi.add(ProgressBar::new(cell.config.total_steps as u64));
-            bar.set_style(
-                ProgressStyle::with_template("  {prefix:<40} [{bar:20}] {pos}/{len}  {msg}")
-                    .unwrap()
-                    .progress_chars("=> "),
-            );
-            bar.set_prefix(cell.name.clone());
-            let progress = Arc::new(std::sync::Mutex::new(0u64));
-            let stdout = child.stdout.take().expect("piped");
-            let (b, p) = (bar.clone(), progress.clone());
-            let reader = std::thread::spawn(move || {
-                for line in std::io::BufReader::new(stdout)
-                    .lines()
-                    .map_while(Result::ok)
-                {
-                    let parts: Vec<&str> = line.split_whitespace().collect();
-                    if parts.len() == 4 && parts[0] == "progress" {
-                        if let Ok(s) = parts[1].parse::<u64>() {
-                            b.set_position(s);
-                            *p.lock().unwrap() = s;
-                        }
-                        b.set_message(format!("return {}", parts[3]));
-                    }
-                }
-            });
-            running.push(Job {
-                child,
-                bar,
-                name: cell.name.clone(),
-                reader,
-                progress,
-            });
-        }
-        if running.is_empty() {
-            break;
-        }
-        std::thread::sleep(Duration::from_millis(200));
-        let mut i = 0;
-        while i < running.len() {
-            if let Some(status) = running[i].child.try_wait()? {
-                let job = running.swap_remove(i);
-                let _ = job.reader.join();
-                finished_steps += *job.progress.lock().unwrap();
-                job.bar.finish_and_clear();
-                if status.success() {
-                    ok += 1;
-                } else {
-                    let why = std::fs::read_to_string(out.join(&job.name).join("error.txt"))
-                        .unwrap_or_else(|_| format!("exit status {status}"));
-                    multi.println(format!("failed: {} ({})", job.name, why.trim()))?;
-                    failed.push(job.name);
-                }
-            } else {
-                i += 1;
-            }
-        }
-        let live: u64 = running.iter().map(|j| *j.progress.lock().unwrap()).sum();
-        overall.set_position(finished_steps + live);
-        overall.set_message(format!(
-            "{ok} done, {} failed, {} running",
-            failed.len(),
-            running.len()
-        ));
-    }
-    overall.finish();
-    if stop.load(Ordering::SeqCst) {
-        eprintln!(
-            "interrupted: the running jobs checkpointed; run the same command again to continue"
-        );
-    }
-    let (done, nfailed, other) = status(out)?;
-    if nfailed > 0 || other > 0 {
-        bail!(
-            "{nfailed} runs failed and {other} did not finish (see `pgae sweep status {}`)",
-            out.display()
-        );
-    }
-    println!("all {done} runs done");
-    Ok(())
-}
-
-/// One Slurm job array over the runs that are not done.
-fn slurm(args: &SweepArgs, out: &Path, grid: &Grid) -> Result<()> {
-    let out = std::fs::canonicalize(out)?;
-    let todo: Vec<usize> = grid
-        .cells
-        .iter()
-        .filter(|c| run_state(&RunDir::new(out.join(&c.name))) != RunState::Done)
-        .map(|c| c.index)
-        .collect();
-    if todo.is_empty() {
-        println!("all {} runs are done", grid.cells.len());
-        return Ok(());
-    }
-    let exe = std::fs::canonicalize(std::env::current_exe()?)?;
-    let logs = out.join("slurm");
-    std::fs::create_dir_all(&logs)?;
-    let mut array = compress_ranges(&todo);
-    if let Some(k) = args.max_parallel {
-        array.push_str(&format!("%{k}"));
-    }
-    let mut script = String::from("#!/bin/bash\n");
-    script.push_str("#SBATCH --job-name=pgae-sweep\n");
-    script.push_str(&format!("#SBATCH --array={array}\n"));
-    script.push_str(&format!("#SBATCH --output={}/%A_%a.out\n", logs.display()));
-    script.push_str(&format!("#SBATCH --cpus-per-task={}\n", args.cpus_per_task));
-    if let Some(p) = &args.partition {
-        script.push_str(&format!("#SBATCH --partition={p}\n"));
-    }
-    if let Some(t) = &args.time {
-        script.push_str(&format!("#SBATCH --time={t}\n"));
-    }
-    script.push_str(&format!(
-        "# The sweep folder must be on a filesystem every node sees.\nexec {} sweep run-one {} --index \"$SLURM_ARRAY_TASK_ID\"\n",
-        shell_quote(&exe.display().to_string()),
-        shell_quote(&out.display().to_string())
-    ));
-    let path = logs.join("sweep.sbatch");
-    write_atomic(&path, script.as_bytes())?;
-    let cmd = format!("sbatch --parsable {}", path.display());
-    if args.dry_run {
-        println!("{script}");
-        println!("dry run: would submit {} runs with `{cmd}`", todo.len());
-        return Ok(());
-    }
-    let sub = Command::new("sbatch")
-        .arg("--parsable")
-        .arg(&path)
-        .output()
-        .map_err(|e| {
-            anyhow::anyhow!(
-                "cannot run sbatch ({e}): install Slurm's client tools (Debian: slurm-client) and \
-                 point SLURM_CONF at the cluster, or use --backend local"
-            )
-        })?;
-    if !sub.status.success() {
-        bail!(
-            "sbatch refused the array: {}",
-            String::from_utf8_lossy(&sub.stderr).trim()
-        );
-    }
-    let job = String::from_utf8_lossy(&sub.stdout)
-        .trim()
-        .split(';')
-        .next()
-        .unwrap_or("")
-        .to_string();
-    println!(
-        "submitted job array {job} ({} runs; logs in {})",
-        todo.len(),
-        logs.display()
-    );
-    if args.no_wait {
-        println!(
-            "not waiting: `pgae sweep status {}` tells where the runs stand",
-            out.display()
-        );
-        return Ok(());
-    }
-    let bar = ProgressBar::new(todo.len() as u64);
-    bar.set_style(
-        ProgressStyle::with_template("slurm {elapsed_precise} [{bar:30}] {pos}/{len} runs ended")
-            .unwrap()
-            .progress_chars("=> "),
-    );
-    loop {
-        let q = Command::new("squeue")
-            .args(["-h", "-j", &job, "-o", "%i"])
-            .output();
-        let queued = match q {
-            Ok(o) if o.status.success() => String::from_utf8_lossy(&o.stdout).lines().count(),
-            // The job left squeue's memory: nothing of it is queued.
-            Ok(_) => 0,
-            Err(e) => bail!("cannot run squeue ({e}): is Slurm's client installed?"),
-        };
-        bar.set_position(todo.len().saturating_sub(queued) as u64);
-        if queued == 0 {
-            break;
-        }
-        std::thread::sleep(Duration::from_secs(1));
-    }
-    bar.finish();
-    let (done, failed, other) = status(&out)?;
-    if failed > 0 || other > 0 {
-        bail!("{failed} runs failed and {other} did not finish");
-    }
-    println!("all {done} runs done");
-    Ok(())
-}
-
-/// `[0,1,2,5,7,8]` → `0-2,5,7-8`.
-fn compress_ranges(v: &[usize]) -> String {
-    let mut parts = vec![];
-    let mut i = 0;
-    while i < v.len() {
-        let mut j = i;
-        while j + 1 < v.len() && v[j + 1] == v[j] + 1 {
-            j += 1;
-        }
-        parts.push(if i == j {
-            v[i].to_string()
-        } else {
-            format!("{}-{}", v[i], v[j])
-        });
-        i = j + 1;
-    }
-    parts.join(",")
-}
-
-fn shell_quote(s: &str) -> String {
-    format!("'{}'", s.replace('\'', "'\\''"))
-}
-
-#[cfg(test)]
-mod tests {
-    #[test]
-    fn ranges_compress() {
-        assert_eq!(super::compress_ranges(&[0, 1, 2, 5, 7, 8]), "0-2,5,7-8");
-        assert_eq!(super::compress_ranges(&[3]), "3");
-    }
 }
