@@ -25,8 +25,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut trainer = Trainer::new(RunConfig::new("CartPole-v1", cfg))?;
     trainer.render_every = 10;
     let target = pgae::telemetry::rerun_sink::RerunTarget::Save(out.clone().into());
-    let mut rerun =
-        pgae::telemetry::rerun_sink::RerunLogger::new(&target, "CartPole-v1", Default::default())?;
+    let opts = pgae::telemetry::rerun_sink::LogOptions::for_run(
+        trainer.config().num_envs,
+        trainer.config().horizon,
+    );
+    let mut rerun = pgae::telemetry::rerun_sink::RerunLogger::new(&target, "CartPole-v1", opts)?;
     // The run's own bias measurement: every iteration's samples (env 0's, per rollout).
     let mut samples: Vec<BiasSample> = vec![];
     let events = trainer.events();

@@ -1,7 +1,7 @@
 //! What an `.rrd` file holds, read with Rerun's own decoder: one line per entity with its rows,
 //! timelines and components, and a check that named entities are there.
 //!
-//!     cargo run --release --example rrd_summary -- FILE.rrd [--require /bias/B_t,/advantage/full]
+//!     cargo run --release --example rrd_summary -- FILE.rrd [--require /bias/B_t,/advantage/full] [--require-blueprint]
 //!
 //! Exits with 1 if the file does not decode or a required entity has no rows. The browser test
 //! (scripts/test-web.sh) checks the page's "Download .rrd" with it.
@@ -96,6 +96,10 @@ fn main() {
         .iter()
         .filter(|r| entities.get(*r).is_none_or(|e| e.rows == 0))
         .collect();
+    if std::env::args().any(|a| a == "--require-blueprint") && blueprints == 0 {
+        eprintln!("rrd_summary: {path} carries no blueprint (the viewer layout)");
+        std::process::exit(1);
+    }
     if recordings.is_empty() || !missing.is_empty() {
         eprintln!(
             "rrd_summary: {path} lacks {}",

@@ -38,7 +38,7 @@ node web/test/check.mjs "http://127.0.0.1:$port/" "$secs" "${TMPDIR:-/tmp}/pgae-
 # The downloaded recording, decoded by Rerun's own decoder, holds the run.
 summary="$rrd.txt"
 if ! cargo run --quiet --release --features "${PGAE_TEST_FEATURES:-rrd}" --example rrd_summary -- "$rrd" \
-  --require /advantage/truncated,/advantage/full,/bias/B_t,/bias/by_position,/train/policy_loss,/episode/return,/params/partial,/rollout/cart \
+  --require /advantage/truncated,/advantage/full,/bias/B_t,/bias/profile/recent/measured,/train/policy_loss,/episode/return,/params/partial,/rollout/cart --require-blueprint \
   >"$summary" 2>&1; then
   cat "$summary"
   echo "web check FAILED: the downloaded .rrd"

@@ -8,6 +8,12 @@
 //! seed = [1, 2, 3]
 //! total_steps = 200_000
 //! learning_rate = [3e-4, 1e-4]  # any PpoConfig field, as a scalar or a list
+//!
+//! # Optional named variants (an ablation): each is a set of fields over the preset, and
+//! # multiplies the grid like a preset list; its name prefixes the cell's.
+//! [variant.base]                # no change
+//! [variant.epochs2]
+//! update_epochs = 2
 //! ```
 //!
 //! Each cell of the grid gets a stable, readable name, e.g. `Hopper-v5/T512-e256/seed3`
@@ -39,7 +45,7 @@ pub struct Grid {
 }
 
 /// The keys a sweep file may hold besides the PpoConfig fields.
-const OWN_KEYS: [&str; 2] = ["env", "preset"];
+const OWN_KEYS: [&str; 3] = ["env", "preset", "variant"];
 
 fn as_list(key: &str, v: &toml::Value) -> Result<Vec<toml::Value>, String> {
     match v {
@@ -109,6 +115,35 @@ pub fn expand(text_in: &str) -> Result<Grid, String> {
             })
             .collect::<Result<_, String>>()?,
     };
+    let variants: Vec<(String, toml::Table)> = match table.get("variant") {
+        None => vec![(String::new(), toml::Table::new())],
+        Some(toml::Value::Table(t)) if t.is_empty() => {
+            return Err("`[variant]` has no variants: add `[variant.NAME]` tables or remove it".into());
+        }
+        Some(toml::Value::Table(t)) => t
+            .iter()
+            .map(|(name, v)| {
+                let fields = v.as_table().ok_or_else(|| {
+                    format!("variant `{name}` is not a table: write `[variant.{name}]` and its fields below")
+                })?;
+                if let Some(k) = fields.keys().find(|k| !known.contains(k)) {
+                    return Err(format!(
+                        "unknown field `{k}` in variant `{name}`: use a field of `pgae train --help`"
+                    ));
+                }
+                if let Some(k) = fields.keys().find(|k| table.contains_key(*k)) {
+                    return Err(format!(
+                        "`{k}` is set both by variant `{name}` and at the top of the sweep file: keep one"
+                    ));
+                }
+                if name.is_empty() || name.contains(['/', '\\', ' ']) {
+                    return Err(format!("variant name `{name}` cannot name a folder: use letters, digits, - or _"));
+                }
+                Ok((name.clone(), fields.clone()))
+            })
+            .collect::<Result<_, String>>()?,
+        Some(_) => return Err("`variant` is a table of tables: `[variant.NAME]`".into()),
+    };
     // The other keys in a fixed order: horizon, partial, the rest as in PpoConfig, seed last.
     let (first, last) = (["horizon", "partial"], ["seed"]);
     let middle = known
@@ -133,86 +168,107 @@ pub fn expand(text_in: &str) -> Result<Grid, String> {
     };
     for env in &env_ids {
         for preset in &presets {
-            let mut combos: Vec<Vec<(String, toml::Value)>> = vec![vec![]];
-            for (k, list) in &lists {
-                combos = combos
-                    .into_iter()
-                    .flat_map(|c| {
-                        list.iter().map(move |v| {
-                            let mut c = c.clone();
-                            c.push((k.clone(), v.clone()));
-                            c
+            for (variant, variant_fields) in &variants {
+                let mut combos: Vec<Vec<(String, toml::Value)>> = vec![vec![]];
+                for (k, list) in &lists {
+                    combos = combos
+                        .into_iter()
+                        .flat_map(|c| {
+                            list.iter().map(move |v| {
+                                let mut c = c.clone();
+                                c.push((k.clone(), v.clone()));
+                                c
+                            })
                         })
-                    })
-                    .collect();
-            }
-            for combo in combos {
-                let base = match preset {
-                    Some(p) => PpoConfig::preset(*p),
-                    None => PpoConfig::for_env(env),
-                };
-                let horizon = combo
-                    .iter()
-                    .find(|(k, _)| k == "horizon")
-                    .and_then(|(_, v)| v.as_integer())
-                    .map(|h| h as usize)
-                    .unwrap_or(base.horizon);
-                let mut fields = toml::Table::new();
-                let mut values = vec![];
-                for (k, v) in &combo {
-                    let v = if k == "partial" && v.as_str() == Some("T") {
-                        toml::Value::Integer(horizon as i64)
-                    } else {
-                        v.clone()
+                        .collect();
+                }
+                for combo in combos {
+                    let base = match preset {
+                        Some(p) => PpoConfig::preset(*p),
+                        None => PpoConfig::for_env(env),
                     };
-                    values.push((k.clone(), text(&v)));
-                    fields.insert(k.clone(), v);
-                }
-                // A cell without `partial` keeps plain PPO at its T.
-                if !fields.contains_key("partial") && base.partial == base.horizon {
-                    fields.insert("partial".into(), toml::Value::Integer(horizon as i64));
-                }
-                let partial_text = fields
-                    .get("partial")
-                    .map(text)
-                    .unwrap_or_else(|| base.partial.to_string());
-                let mut name = format!("T{horizon}-e{partial_text}");
-                if presets.len() > 1 {
-                    let p = preset.map_or_else(|| "default".to_string(), |p| p.to_string());
-                    name = format!("{p}-{name}");
-                }
-                for (k, v) in &values {
-                    if !["horizon", "partial", "seed"].contains(&k.as_str()) && multi(k) {
-                        name.push_str(&format!("-{k}{v}"));
+                    let base = if variant_fields.is_empty() {
+                        base
+                    } else {
+                        // Plain PPO stays plain PPO when a variant changes T alone.
+                        let mut f = variant_fields.clone();
+                        if base.partial == base.horizon
+                            && f.contains_key("horizon")
+                            && !f.contains_key("partial")
+                        {
+                            f.insert("partial".into(), f["horizon"].clone());
+                        }
+                        let text = toml::to_string(&f).map_err(|e| e.to_string())?;
+                        base.merge_toml(&text)
+                            .map_err(|e| format!("variant `{variant}`: {e}"))?
+                    };
+                    let horizon = combo
+                        .iter()
+                        .find(|(k, _)| k == "horizon")
+                        .and_then(|(_, v)| v.as_integer())
+                        .map(|h| h as usize)
+                        .unwrap_or(base.horizon);
+                    let mut fields = toml::Table::new();
+                    let mut values = vec![];
+                    for (k, v) in &combo {
+                        let v = if k == "partial" && v.as_str() == Some("T") {
+                            toml::Value::Integer(horizon as i64)
+                        } else {
+                            v.clone()
+                        };
+                        values.push((k.clone(), text(&v)));
+                        fields.insert(k.clone(), v);
                     }
+                    // A cell without `partial` keeps plain PPO at its T.
+                    if !fields.contains_key("partial") && base.partial == base.horizon {
+                        fields.insert("partial".into(), toml::Value::Integer(horizon as i64));
+                    }
+                    let partial_text = fields
+                        .get("partial")
+                        .map(text)
+                        .unwrap_or_else(|| base.partial.to_string());
+                    let mut name = format!("T{horizon}-e{partial_text}");
+                    if !variant.is_empty() {
+                        name = format!("{variant}-{name}");
+                        values.insert(0, ("variant".to_string(), variant.clone()));
+                    }
+                    if presets.len() > 1 {
+                        let p = preset.map_or_else(|| "default".to_string(), |p| p.to_string());
+                        name = format!("{p}-{name}");
+                    }
+                    for (k, v) in &values {
+                        if !["horizon", "partial", "seed"].contains(&k.as_str()) && multi(k) {
+                            name.push_str(&format!("-{k}{v}"));
+                        }
+                    }
+                    let seed = values
+                        .iter()
+                        .find(|(k, _)| k == "seed")
+                        .map(|(_, v)| v.clone())
+                        .unwrap_or_else(|| base.seed.to_string());
+                    let name = format!("{env}/{name}/seed{seed}");
+                    let fields_text = toml::to_string(&fields).map_err(|e| e.to_string())?;
+                    let cfg = match base.merge_toml(&fields_text) {
+                        Ok(c) => c,
+                        Err(e) => return Err(format!("{name}: {e}")),
+                    };
+                    if let PartialRule::Fixed(e) = cfg.partial
+                        && e > cfg.horizon
+                    {
+                        grid.skipped
+                            .push(format!("{name} (ε = {e} > T = {})", cfg.horizon));
+                        continue;
+                    }
+                    cfg.validate().map_err(|e| format!("{name}: {e}"))?;
+                    grid.cells.push(Cell {
+                        index: grid.cells.len(),
+                        name,
+                        env: env.clone(),
+                        preset: *preset,
+                        values,
+                        config: cfg,
+                    });
                 }
-                let seed = values
-                    .iter()
-                    .find(|(k, _)| k == "seed")
-                    .map(|(_, v)| v.clone())
-                    .unwrap_or_else(|| base.seed.to_string());
-                let name = format!("{env}/{name}/seed{seed}");
-                let fields_text = toml::to_string(&fields).map_err(|e| e.to_string())?;
-                let cfg = match base.merge_toml(&fields_text) {
-                    Ok(c) => c,
-                    Err(e) => return Err(format!("{name}: {e}")),
-                };
-                if let PartialRule::Fixed(e) = cfg.partial
-                    && e > cfg.horizon
-                {
-                    grid.skipped
-                        .push(format!("{name} (ε = {e} > T = {})", cfg.horizon));
-                    continue;
-                }
-                cfg.validate().map_err(|e| format!("{name}: {e}"))?;
-                grid.cells.push(Cell {
-                    index: grid.cells.len(),
-                    name,
-                    env: env.clone(),
-                    preset: *preset,
-                    values,
-                    config: cfg,
-                });
             }
         }
     }
@@ -283,6 +339,78 @@ total_steps = 1000
         assert!(e.contains("every cell of the grid was skipped"), "{e}");
         let e = expand("horizon = 8").unwrap_err();
         assert!(e.contains("needs `env`"), "{e}");
+    }
+
+    #[test]
+    fn variants_change_the_preset_one_set_of_fields_each() {
+        let g = expand(
+            r#"
+env = "Hopper-v5"
+preset = "authors"
+seed = [1, 2]
+[variant.base]
+[variant.epochs2]
+update_epochs = 2
+[variant.t256]
+horizon = 256
+partial = 128
+"#,
+        )
+        .unwrap();
+        assert_eq!(g.cells.len(), 6);
+        let cell = |n: &str| g.cells.iter().find(|c| c.name == n).unwrap();
+        let base = cell("Hopper-v5/base-T512-e384/seed1");
+        assert_eq!(base.config, {
+            let mut c = PpoConfig::preset(Preset::Authors);
+            c.seed = 1;
+            c
+        });
+        let e2 = cell("Hopper-v5/epochs2-T512-e384/seed2");
+        assert_eq!(e2.config.update_epochs, 2);
+        assert_eq!(e2.config.vf_coef, 4.0, "the rest stays the preset's");
+        assert_eq!(e2.values[0], ("variant".into(), "epochs2".into()));
+        let t = cell("Hopper-v5/t256-T256-e128/seed1");
+        assert_eq!(
+            (t.config.horizon, t.config.partial),
+            (256, PartialRule::Fixed(128))
+        );
+        let e = expand("env = \"Hopper-v5\"\nseed = 1\n[variant.a]\nseed = 2").unwrap_err();
+        assert!(e.contains("both by variant `a`"), "{e}");
+        let e = expand("env = \"Hopper-v5\"\n[variant.a]\nepochs = 2").unwrap_err();
+        assert!(e.contains("unknown field `epochs` in variant `a`"), "{e}");
+        let e = expand("env = \"Hopper-v5\"\nvariant = 3").unwrap_err();
+        assert!(e.contains("table of tables"), "{e}");
+    }
+
+    #[test]
+    fn the_shipped_sweep_files_expand() {
+        let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/examples/sweeps");
+        let mut n = 0;
+        for entry in std::fs::read_dir(dir).unwrap() {
+            let path = entry.unwrap().path();
+            let text = std::fs::read_to_string(&path).unwrap();
+            match expand(&text) {
+                Ok(g) => assert!(!g.cells.is_empty()),
+                // MuJoCo sweeps need the `mujoco` feature's environments.
+                Err(e) if e.contains("unknown environment") && !cfg!(feature = "mujoco") => {}
+                Err(e) => panic!("{}: {e}", path.display()),
+            }
+            n += 1;
+        }
+        assert!(n >= 4);
+        #[cfg(feature = "mujoco")]
+        {
+            // The ablation's `paper` variant is exactly the paper preset.
+            let g = expand(include_str!("../examples/sweeps/hopper-ablation.toml")).unwrap();
+            let cell = g
+                .cells
+                .iter()
+                .find(|c| c.name == "Hopper-v5/paper-T512-e256/seed1")
+                .unwrap();
+            let mut paper = PpoConfig::preset(Preset::Paper);
+            paper.seed = 1;
+            assert_eq!(cell.config, paper);
+        }
     }
 
     #[test]

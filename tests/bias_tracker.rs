@@ -5,7 +5,7 @@ mod common;
 
 use common::{Seq, close, naive_gae};
 use pgae::events::RolloutEvent;
-use pgae::gae::summarize;
+use pgae::gae::{BiasSummary, PositionStats, summarize};
 use pgae::gae::{Bootstrap, GaeParams};
 use pgae::trainer::BiasTracker;
 use rand::{Rng, SeedableRng};
@@ -227,9 +227,10 @@ fn bias_decays_like_gamma_lambda_towards_the_window_start() {
     assert!((d - 0.873).abs() < 1e-3, "fitted {d}");
     assert_eq!(s.mean_by_position.len(), 16);
     // The theory curve agrees with the measured one at every position.
+    assert_eq!(s.theory_anchor, Some(15));
     for p in 0..16 {
         let (m, th) = (
-            s.mean_by_position[p].unwrap(),
+            s.mean_abs_by_position[p].unwrap(),
             s.theory_by_position[p].unwrap(),
         );
         assert!(
@@ -237,4 +238,44 @@ fn bias_decays_like_gamma_lambda_towards_the_window_start() {
             "position {p}: {m} vs {th}"
         );
     }
+}
+
+#[test]
+fn eq19_is_anchored_at_the_last_well_measured_position_and_extrapolated_past_it() {
+    // ε = 8 of T = 16: only positions 0..8 are trained on, so only they are measured, with
+    // |B_p| = c·g^{15−p} exactly (Eq. 19). Position 9 has 3 samples, too few to anchor on.
+    let (t, g, c) = (16usize, 0.9f64, 2.0f64);
+    let mut stats = vec![PositionStats::default(); t];
+    for (p, st) in stats.iter_mut().enumerate().take(10) {
+        let n = if p < 8 {
+            20
+        } else if p == 9 {
+            3
+        } else {
+            0
+        };
+        for _ in 0..n {
+            let b = c * g.powi((t - 1 - p) as i32);
+            st.n += 1;
+            st.sum += b;
+            st.open_n += 1;
+            st.open_abs_sum += b;
+            st.open_sq_sum += b * b;
+        }
+    }
+    let s = BiasSummary::from_stats(&stats, g);
+    assert_eq!(s.theory_anchor, Some(7));
+    for p in 0..t {
+        // The naive formula: the curve the complete windows would have had.
+        let want = c * g.powi((t - 1 - p) as i32);
+        let got = s.theory_by_position[p].unwrap();
+        assert!(
+            (got - want).abs() < 1e-9 * want,
+            "position {p}: {got} vs {want}"
+        );
+    }
+    // No samples at all: no curve.
+    let empty = BiasSummary::from_stats(&vec![PositionStats::default(); t], g);
+    assert_eq!(empty.theory_anchor, None);
+    assert!(empty.theory_by_position.iter().all(|x| x.is_none()));
 }

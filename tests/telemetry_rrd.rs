@@ -119,7 +119,7 @@ fn in_memory_recording_encodes_a_valid_rrd() {
     assert!(rows_then > 1_000, "{rows_then} rows");
     assert_eq!(log.memory().unwrap().errors(), 0);
     let (series, paths, blueprint) = read_rrd(&bytes[..]);
-    assert!(!blueprint, "no blueprint store without the SDK");
+    assert!(blueprint, "the downloaded file carries the layout too");
     check_entities_and_biases(&series, &paths);
     // The recording's name, as `RecordingStreamBuilder::recording_name` would send it.
     assert!(paths.iter().any(|p| p == "/__properties"), "{paths:?}");
@@ -150,8 +150,14 @@ fn check_entities_and_biases(series: &HashMap<String, Series>, paths: &[String])
         "/advantage/truncated",
         "/advantage/full",
         "/bias/B_t",
-        "/bias/by_position",
-        "/bias/theory",
+        "/bias/episode_end",
+        "/bias/profile/recent/measured",
+        "/bias/profile/recent/ci95_upper",
+        "/bias/profile/recent/eq19",
+        "/bias/profile/recent/epsilon",
+        "/bias/profile/recent_log10/measured",
+        "/bias/profile/latest/measured",
+        "/bias/profile/note",
         "/bias/mean_abs",
         "/bias/fitted_decay",
         "/train/policy_loss",
@@ -320,4 +326,151 @@ fn mujoco_rollout_scene_has_geoms_with_transforms() {
         assert!(has(limb, "Transform3D"), "{limb}: {components:?}");
     }
     assert!(has("floor", "Boxes3D"), "{components:?}");
+}
+
+/// Decoded blueprint store: entity path → component identifier → the strings it holds.
+type BlueprintRows = BTreeMap<String, BTreeMap<String, Vec<String>>>;
+
+fn read_blueprint(rrd: &[u8]) -> (BlueprintRows, bool) {
+    let mut rows: BlueprintRows = BTreeMap::new();
+    let mut activated = false;
+    for msg in re_log_encoding::DecoderApp::decode_lazy(rrd) {
+        match msg.expect("the .rrd decodes") {
+            LogMsg::ArrowMsg(store, arrow) if store.kind() == StoreKind::Blueprint => {
+                let chunk = re_chunk::Chunk::from_arrow_msg(&arrow).unwrap();
+                let entity = chunk.entity_path().to_string();
+                for id in chunk.components_identifiers().collect::<Vec<_>>() {
+                    let strings: Vec<String> = chunk
+                        .iter_slices::<String>(id)
+                        .flat_map(|v| v.into_iter().map(|s| s.to_string()))
+                        .collect();
+                    rows.entry(entity.clone())
+                        .or_default()
+                        .entry(id.as_str().to_string())
+                        .or_default()
+                        .extend(strings);
+                }
+            }
+            LogMsg::BlueprintActivationCommand(c) => activated = c.make_active && c.make_default,
+            _ => {}
+        }
+    }
+    (rows, activated)
+}
+
+/// Whether a view's entity query matches `path` (`/a/**` matches `/a` and below).
+fn matches(query: &str, origin: &str, path: &str) -> bool {
+    let q = query.replace("$origin", origin.trim_end_matches('/'));
+    match q.strip_suffix("/**") {
+        Some(prefix) => path == prefix || path.starts_with(&format!("{prefix}/")),
+        None => q == path,
+    }
+}
+
+/// The layout as the viewer receives it: every view of [`layout`] is in the blueprint store
+/// with its name, class and queries; the learning curves are set to the whole run and the
+/// per-step panels to a trailing window; and every entity a run logs is shown by some view.
+#[test]
+fn the_layout_shows_every_logged_entity_over_the_right_time_range() {
+    use pgae::telemetry::blueprint::{self, Span, ViewKind};
+    let log = RerunLogger::in_memory("CartPole-v1", LogOptions::for_run(2, 512));
+    let mut log = train_into(cartpole_run(), 10, log);
+    let bytes = log.to_rrd_bytes().unwrap();
+    let (bp_rows, activated) = read_blueprint(&bytes);
+    assert!(activated, "the layout is made active and default");
+    let layout = blueprint::layout(LogOptions::for_run(2, 512).trailing_env_steps);
+    let views = layout.views();
+    // Each view arrives: a ViewBlueprint with its name and class, and its queries.
+    let names_in_store: Vec<&String> = bp_rows
+        .iter()
+        .filter(|(p, _)| p.starts_with("/view/") && p.matches('/').count() == 2)
+        .flat_map(|(_, comps)| {
+            comps
+                .iter()
+                .filter(|(id, _)| id.contains("display_name"))
+                .flat_map(|(_, v)| v)
+        })
+        .collect();
+    for v in &views {
+        assert!(
+            names_in_store.contains(&&v.name),
+            "view `{}` is not in the blueprint store; it has {names_in_store:?}",
+            v.name
+        );
+    }
+    let time_ranges = bp_rows
+        .keys()
+        .filter(|p| p.ends_with("/VisibleTimeRanges"))
+        .count();
+    let series: Vec<_> = views
+        .iter()
+        .filter(|v| v.kind == ViewKind::TimeSeries)
+        .collect();
+    assert_eq!(
+        time_ranges,
+        series.len(),
+        "every time series sets its time ranges"
+    );
+    assert!(bp_rows.contains_key("/viewport") && bp_rows.contains_key("/time_panel"));
+
+    // Learning curves over the whole run; per-step panels trail the cursor.
+    let span = |name: &str| {
+        layout
+            .view(name)
+            .unwrap()
+            .spans
+            .iter()
+            .find(|(t, _)| *t == "env_step")
+            .map(|(_, s)| *s)
+    };
+    assert_eq!(span(blueprint::RETURNS), Some(Span::WholeRun));
+    assert_eq!(
+        span(blueprint::ENV0_BIAS),
+        Some(Span::Trailing(4 * 2 * 512))
+    );
+    assert_eq!(
+        span(blueprint::ADVANTAGES),
+        Some(Span::Trailing(4 * 2 * 512))
+    );
+    for v in &series {
+        assert!(v.spans.iter().any(|(t, _)| *t == "env_step"), "{}", v.name);
+    }
+    // The bias story: measured and Eq. 19 in one chart, B_t of env 0 with its episode ends.
+    let recent = layout.view(blueprint::PROFILE_RECENT).unwrap();
+    assert_eq!(recent.kind, ViewKind::BarChart);
+    for e in ["measured", "eq19", "epsilon", "ci95_upper"] {
+        let path = format!("/bias/profile/recent/{e}");
+        assert!(
+            recent
+                .contents
+                .iter()
+                .any(|q| matches(q, &recent.origin, &path))
+        );
+    }
+    let env0 = layout.view(blueprint::ENV0_BIAS).unwrap();
+    assert_eq!(env0.contents, ["/bias/B_t", "/bias/episode_end"]);
+    // No panel mixes losses with throughput.
+    for v in &series {
+        let shows = |p: &str| v.contents.iter().any(|q| matches(q, &v.origin, p));
+        assert!(
+            !(shows("/train/sps") && shows("/train/policy_loss")),
+            "{} mixes scales",
+            v.name
+        );
+    }
+
+    // Every entity the run logged is shown somewhere (the raw samples of env 0 are there
+    // to check B_t against, and the recording's properties are not data).
+    let (_, paths, _) = read_rrd(&bytes[..]);
+    for p in paths
+        .iter()
+        .filter(|p| !p.starts_with("/samples/") && !p.starts_with("/__properties"))
+    {
+        assert!(
+            views
+                .iter()
+                .any(|v| v.contents.iter().any(|q| matches(q, &v.origin, p))),
+            "{p} is logged but no view shows it"
+        );
+    }
 }

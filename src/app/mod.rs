@@ -160,6 +160,13 @@ impl PgaeApp {
         RerunLogger::in_memory(env_id, LogOptions::default())
     }
 
+    /// The Rerun layout's per-step window fits the current T and number of envs.
+    #[cfg(all(feature = "rerun", not(target_arch = "wasm32")))]
+    fn log_options(&self) -> crate::telemetry::rerun_sink::LogOptions {
+        let run = self.settings.run_config();
+        crate::telemetry::rerun_sink::LogOptions::for_run(run.ppo.num_envs, run.ppo.horizon)
+    }
+
     fn restart(&mut self) {
         self.runner.restart(self.settings.run_config());
         self.live = LiveState::new();
@@ -197,11 +204,11 @@ impl PgaeApp {
             Request::Restart => self.restart(),
             #[cfg(all(feature = "rerun", not(target_arch = "wasm32")))]
             Request::OpenRerun => {
-                use crate::telemetry::rerun_sink::{LogOptions, RerunLogger, RerunTarget};
+                use crate::telemetry::rerun_sink::{RerunLogger, RerunTarget};
                 match RerunLogger::new(
                     &RerunTarget::Spawn,
                     &self.settings.env_id,
-                    LogOptions::default(),
+                    self.log_options(),
                 ) {
                     Ok(l) => {
                         self.viewer = Some(l);
@@ -212,7 +219,7 @@ impl PgaeApp {
             }
             #[cfg(all(feature = "rerun", not(target_arch = "wasm32")))]
             Request::ToggleRecord => {
-                use crate::telemetry::rerun_sink::{LogOptions, RerunLogger, RerunTarget};
+                use crate::telemetry::rerun_sink::{RerunLogger, RerunTarget};
                 if let Some((mut l, path)) = self.recorder.take() {
                     l.flush();
                     self.notice = Some(format!("recording saved to {}", path.display()));
@@ -227,7 +234,7 @@ impl PgaeApp {
                     match RerunLogger::new(
                         &RerunTarget::Save(path.clone()),
                         &self.settings.env_id,
-                        LogOptions::default(),
+                        self.log_options(),
                     ) {
                         Ok(l) => {
                             self.notice = Some(format!("recording to {}", path.display()));

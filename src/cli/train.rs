@@ -280,7 +280,10 @@ pub fn run(args: TrainArgs) -> Result<()> {
                     pgae::telemetry::rerun_sink::RerunLogger::new(
                         target,
                         &trainer.run_config().env_id,
-                        Default::default(),
+                        pgae::telemetry::rerun_sink::LogOptions::for_run(
+                            trainer.config().num_envs,
+                            trainer.config().horizon,
+                        ),
                     )
                     .map_err(|e| anyhow::anyhow!(e))?,
                 ));

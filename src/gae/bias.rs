@@ -57,6 +57,10 @@ impl PositionStats {
     }
 }
 
+/// Samples a position needs before its mean |B_t| counts as measured (Eq. 19's anchor, the
+/// ε rule).
+pub const MIN_SAMPLES: u64 = 16;
+
 /// Aggregate of the bias samples of windows of one length T.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct BiasSummary {
@@ -71,8 +75,12 @@ pub struct BiasSummary {
     pub count_by_position: Vec<u64>,
     /// Standard error of `mean_abs_by_position` (s/√n, from the same samples; `None` below 2).
     pub sem_abs_by_position: Vec<Option<f64>>,
-    /// (γλ)^{T−1−p} · mean B at the last position: Eq. 19's curve.
+    /// Eq. 19's curve for |B|: (γλ)^{a−p} · mean |B_a|, anchored at the last position a that
+    /// has [`MIN_SAMPLES`] samples (else the last one with any). Positions past a are
+    /// extrapolated: with ε < T they are not trained on, so they are rarely measured.
     pub theory_by_position: Vec<Option<f64>>,
+    /// The anchor a of `theory_by_position`.
+    pub theory_anchor: Option<usize>,
     /// The per-step decay of |B_t| towards the window's start fitted by least squares on
     /// log mean |B_t| (Eq. 19 predicts γλ).
     pub fitted_decay: Option<f64>,
@@ -119,12 +127,40 @@ impl BiasSummary {
                 })
             })
             .collect();
-        let last = s.mean_by_position.last().copied().flatten();
-        s.theory_by_position = (0..horizon)
-            .map(|p| last.map(|b| gamma_lambda.powi((horizon - 1 - p) as i32) * b))
-            .collect();
+        let last_with = |min: u64| {
+            (0..horizon)
+                .rev()
+                .find(|&p| stats[p].open_n >= min && s.mean_abs_by_position[p].is_some())
+        };
+        s.theory_anchor = last_with(MIN_SAMPLES).or_else(|| last_with(1));
+        s.theory_by_position = match s.theory_anchor {
+            Some(a) => {
+                let b = s.mean_abs_by_position[a].unwrap_or(0.0);
+                (0..horizon)
+                    .map(|p| Some(gamma_lambda.powi(a as i32 - p as i32) * b))
+                    .collect()
+            }
+            None => vec![None; horizon],
+        };
         s.fitted_decay = fit_decay(&s.mean_abs_by_position);
         s
+    }
+}
+
+impl BiasSummary {
+    /// Eq. 19's curve where a linear plot can show it next to the measurements: `None` where
+    /// it exceeds 1.5 × the largest measured mean |B_t| (extrapolated far past its anchor,
+    /// (γλ)^{a−p} grows without bound). Log plots show the whole `theory_by_position`.
+    pub fn theory_within_measured(&self) -> Vec<Option<f64>> {
+        let top = self
+            .mean_abs_by_position
+            .iter()
+            .flatten()
+            .fold(0.0f64, |a, &b| a.max(b));
+        self.theory_by_position
+            .iter()
+            .map(|x| x.filter(|v| top > 0.0 && v.abs() <= 1.5 * top))
+            .collect()
     }
 }
 

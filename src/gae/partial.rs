@@ -239,7 +239,7 @@ impl<'de> Deserialize<'de> for PartialRule {
 }
 
 /// Positions with fewer open samples than this are estimated from Eq. 19 instead of measured.
-pub const AUTO_MIN_SAMPLES: u64 = 16;
+pub const AUTO_MIN_SAMPLES: u64 = super::bias::MIN_SAMPLES;
 
 /// What the `auto` rule saw and chose after one update.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]

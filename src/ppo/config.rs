@@ -111,6 +111,13 @@ pub enum Preset {
     Paper,
     /// CleanRL's `ppo_continuous_action.py` defaults.
     Cleanrl,
+    /// The paper authors' MuJoCo script (`ubiquition/drl`, `ppo_mujoco_normal_share_gae.py`)
+    /// as far as pgae's knobs reach: 8 envs, T = 512, ε = 384, 10 epochs of minibatches of
+    /// ≈128 (24 per batch of 8 × 384), advantage normalization, value coefficient 4, entropy
+    /// 0.01, no gradient clipping, NoisyLinear head, no observation normalization, lr 2.5e-4.
+    /// Not reproduced: ReLU layers with a tanh mean, log-std initialised at −0.5, minibatches
+    /// taken in order, and their mixed per-dimension/product ratio loss with a ratio cap of 4.
+    Authors,
 }
 
 impl std::fmt::Display for Preset {
@@ -118,6 +125,7 @@ impl std::fmt::Display for Preset {
         f.write_str(match self {
             Preset::Paper => "paper",
             Preset::Cleanrl => "cleanrl",
+            Preset::Authors => "authors",
         })
     }
 }
@@ -128,7 +136,10 @@ impl std::str::FromStr for Preset {
         match s {
             "paper" => Ok(Preset::Paper),
             "cleanrl" => Ok(Preset::Cleanrl),
-            _ => Err(format!("unknown preset `{s}`: use `paper` or `cleanrl`")),
+            "authors" => Ok(Preset::Authors),
+            _ => Err(format!(
+                "unknown preset `{s}`: use `paper`, `authors` or `cleanrl`"
+            )),
         }
     }
 }
@@ -163,6 +174,19 @@ impl PpoConfig {
                 norm_obs: true,
                 norm_reward: true,
                 ..PpoConfig::default()
+            },
+            Preset::Authors => PpoConfig {
+                num_envs: 8,
+                horizon: 512,
+                partial: PartialRule::Fixed(384),
+                update_epochs: 10,
+                num_minibatches: 24,
+                norm_adv: true,
+                vf_coef: 4.0,
+                ent_coef: 0.01,
+                max_grad_norm: 0.0,
+                noisy: true,
+                ..PpoConfig::preset(Preset::Paper)
             },
         }
     }
@@ -335,6 +359,16 @@ mod tests {
         assert!(!p.clip_vloss && !p.norm_adv);
         p.validate().unwrap();
         PpoConfig::preset(Preset::Cleanrl).validate().unwrap();
+        let a = PpoConfig::preset(Preset::Authors);
+        assert_eq!(
+            (a.num_envs, a.horizon, a.partial, a.update_epochs),
+            (8, 512, PartialRule::Fixed(384), 10)
+        );
+        // Minibatches of ≈128 of the 8 × 384 used samples, as the authors' script.
+        assert_eq!(a.num_envs * 384 / a.num_minibatches, 128);
+        assert_eq!((a.vf_coef, a.ent_coef, a.max_grad_norm), (4.0, 0.01, 0.0));
+        assert!(a.norm_adv && a.noisy && !a.norm_obs && !a.clip_vloss);
+        a.validate().unwrap();
         for e in crate::env::registry() {
             PpoConfig::for_env(e.id).validate().unwrap();
         }

@@ -32,14 +32,29 @@ pub struct MemoryRecording {
     /// Sum of the closed chunks' heap sizes, a close upper bound of the encoded size.
     closed_bytes: u64,
     errors: u64,
+    /// Another store's messages written after this one's ([`MemoryRecording::attach`]).
+    extra: Vec<LogMsg>,
 }
 
 impl MemoryRecording {
     /// A new recording of application `app_id`, shown in the viewer as `name`.
     pub fn new(app_id: &'static str, name: &str) -> Self {
-        let store_id = StoreId::random(StoreKind::Recording, app_id);
+        let mut rec = Self::store(StoreKind::Recording, app_id);
+        // What `RecordingStreamBuilder::recording_name` sends: the recording's properties.
+        let props = re_sdk_types::archetypes::RecordingInfo::new().with_name(name);
+        rec.push(EntityPath::properties(), TimePoint::default(), &props);
+        rec
+    }
+
+    /// A new blueprint store (a viewer layout) of application `app_id`.
+    pub fn blueprint(app_id: &'static str) -> Self {
+        Self::store(StoreKind::Blueprint, app_id)
+    }
+
+    fn store(kind: StoreKind, app_id: &'static str) -> Self {
+        let store_id = StoreId::random(kind, app_id);
         let info = StoreInfo::new(store_id.clone(), StoreSource::Other("pgae".into()));
-        let mut rec = Self {
+        Self {
             store_id,
             messages: vec![LogMsg::SetStoreInfo(SetStoreInfo {
                 row_id: *RowId::new(),
@@ -50,11 +65,25 @@ impl MemoryRecording {
             rows: 0,
             closed_bytes: 0,
             errors: 0,
-        };
-        // What `RecordingStreamBuilder::recording_name` sends: the recording's properties.
-        let props = re_sdk_types::archetypes::RecordingInfo::new().with_name(name);
-        rec.push(EntityPath::properties(), TimePoint::default(), &props);
-        rec
+            extra: Vec::new(),
+        }
+    }
+
+    /// The store this recording writes.
+    pub fn store_id(&self) -> &StoreId {
+        &self.store_id
+    }
+
+    /// All messages so far (open chunks closed), e.g. a blueprint to send.
+    pub fn into_messages(mut self) -> Vec<LogMsg> {
+        self.flush();
+        self.messages
+    }
+
+    /// Messages of another store (a blueprint) written after this recording's own in
+    /// [`MemoryRecording::to_rrd_bytes`], so the file opens with that layout.
+    pub fn attach(&mut self, msgs: Vec<LogMsg>) {
+        self.extra = msgs;
     }
 
     /// Rows logged so far.
@@ -120,7 +149,7 @@ impl MemoryRecording {
     /// protobuf framing, LZ4-compressed arrow). The recording goes on afterwards.
     pub fn to_rrd_bytes(&mut self) -> Result<Vec<u8>, String> {
         self.flush();
-        re_log_encoding::Encoder::encode(self.messages.iter().map(Ok))
+        re_log_encoding::Encoder::encode(self.messages.iter().chain(&self.extra).map(Ok))
             .map_err(|e| format!("could not encode the recording as .rrd: {e}"))
     }
 }

@@ -7,14 +7,18 @@
 //! |---|---|---|
 //! | `/advantage/truncated`, `/advantage/full` | Â^T_t and Â^D_t of env 0's used steps | env_step, window_t |
 //! | `/bias/B_t` | B_t = Â^D_t − Â^T_t of env 0's used steps | env_step, window_t |
-//! | `/bias/by_position` | mean B_t by position in the window (bar chart) | iteration |
-//! | `/bias/theory` | (γλ)^{T−1−t} · B_{T−1} (bar chart, Eq. 19) | iteration |
+//! | `/bias/episode_end` | 0 where an episode of env 0 ended (markers beside `/bias/B_t`) | env_step |
+//! | `/bias/profile/{recent,latest,recent_log10}/{measured,ci95_upper,eq19,epsilon}` | mean \|B_t\| by position (bar charts, [`super::bias_profile`]) over the last 10 rollouts / the latest one | iteration, env_step |
+//! | `/bias/profile/note` | what the profile shows, measured vs extrapolated (markdown) | iteration, env_step |
 //! | `/bias/mean_abs`, `/bias/fitted_decay`, `/bias/gamma_lambda`, `/bias/used_share` | per-iteration aggregates | iteration, env_step |
 //! | `/samples/{reward,value,next_value,terminated,truncated}` | env 0's used steps as trained | env_step |
 //! | `/train/{policy_loss,value_loss,entropy,approx_kl,clip_fraction,explained_variance,sps}` | per update | iteration, env_step |
 //! | `/episode/{return,length}` | finished episodes | env_step |
 //! | `/params/{horizon,partial,gamma,lambda}` | the settings in effect (T, ε, γ, λ) | iteration, env_step |
 //! | `/rollout/...` | env 0 drawn every k-th step (2D) | env_step |
+//!
+//! The viewer layout that shows them is [`super::blueprint::layout`]; it is sent to a live
+//! viewer and written into in-memory recordings alike.
 
 use super::memory::MemoryRecording;
 use super::recorder::Recorder;
@@ -23,8 +27,6 @@ use crate::events::{Event, EventSink, IterationMetrics, RolloutEvent};
 use re_sdk_types::archetypes as ar;
 use re_sdk_types::components::{FillMode, TextLogLevel};
 use re_sdk_types::datatypes::Quaternion;
-#[cfg(feature = "rerun")]
-use rerun::blueprint::{BarChartView, Blueprint, Grid, Spatial2DView, TimeSeriesView, Vertical};
 #[cfg(feature = "rerun")]
 use rerun::{RecordingStream, RecordingStreamBuilder};
 #[cfg(feature = "rerun")]
@@ -84,11 +86,27 @@ pub const INSTALL_HINT: &str = "install the Rerun viewer 0.36.3: `pip install re
 pub struct LogOptions {
     /// Log per-step samples (advantages, B_t, rewards) of env 0 only for every k-th iteration.
     pub samples_every: u64,
+    /// Width (env steps) of the trailing window the per-step panels open with.
+    pub trailing_env_steps: i64,
 }
 
 impl Default for LogOptions {
     fn default() -> Self {
-        Self { samples_every: 1 }
+        Self {
+            samples_every: 1,
+            trailing_env_steps: 20_000,
+        }
+    }
+}
+
+impl LogOptions {
+    /// The per-step panels show the last 4 rollouts of a run with `num_envs` × `horizon`
+    /// steps per rollout.
+    pub fn for_run(num_envs: usize, horizon: usize) -> Self {
+        Self {
+            trailing_env_steps: (4 * num_envs * horizon).max(1000) as i64,
+            ..Self::default()
+        }
     }
 }
 
@@ -186,7 +204,6 @@ impl RerunLogger {
             last_iteration: 0,
             shapes_logged: false,
         };
-        #[cfg(feature = "rerun")]
         l.send_blueprint();
         l.style();
         l
@@ -230,52 +247,19 @@ impl RerunLogger {
         self.dropped_episodes
     }
 
-    #[cfg(feature = "rerun")]
-    fn send_blueprint(&self) {
-        let Sink::Stream(rec) = &self.sink else {
-            return;
-        };
-        let bp = Blueprint::new(Vertical::new([Grid::new([
-            TimeSeriesView::new("Advantages: truncated vs full GAE")
-                .with_contents(["/advantage/**"])
-                .into(),
-            BarChartView::new("B_t by position in the window")
-                .with_origin("/bias/by_position")
-                .into(),
-            BarChartView::new("Eq. 19: (γλ)^(T−1−t) · B_(T−1)")
-                .with_origin("/bias/theory")
-                .into(),
-            TimeSeriesView::new("B_t of env 0")
-                .with_contents(["/bias/B_t"])
-                .into(),
-            TimeSeriesView::new("Returns")
-                .with_contents(["/episode/**"])
-                .into(),
-            TimeSeriesView::new("Losses and diagnostics")
-                .with_contents(["/train/**"])
-                .into(),
-            TimeSeriesView::new("Bias aggregates")
-                .with_contents([
-                    "/bias/mean_abs",
-                    "/bias/fitted_decay",
-                    "/bias/gamma_lambda",
-                    "/bias/used_share",
-                ])
-                .into(),
-            TimeSeriesView::new("Parameters")
-                .with_contents(["/params/**"])
-                .into(),
-            Spatial2DView::new("Rollout").with_origin("/rollout").into(),
-        ])
-        .into()]));
-        if let Err(e) = bp.send(
-            rec,
-            rerun::blueprint::BlueprintActivation {
-                make_active: true,
-                make_default: true,
-            },
-        ) {
-            tracing::warn!("could not send the Rerun blueprint: {e}");
+    /// The viewer layout ([`super::blueprint::layout`]): sent to a live viewer, or attached
+    /// to an in-memory recording so its `.rrd` opens with it.
+    fn send_blueprint(&mut self) {
+        let layout = super::blueprint::layout(self.opts.trailing_env_steps);
+        let (msgs, activation) = super::blueprint::to_messages(&layout, "pgae");
+        match &mut self.sink {
+            #[cfg(feature = "rerun")]
+            Sink::Stream(rec) => rec.send_blueprint(msgs, activation),
+            Sink::Memory(m) => {
+                let mut msgs = msgs;
+                msgs.push(activation.into());
+                m.attach(msgs);
+            }
         }
     }
 
@@ -298,7 +282,16 @@ impl RerunLogger {
             "/bias/B_t",
             &ar::SeriesPoints::new()
                 .with_names(["B_t"])
-                .with_colors([BIAS]),
+                .with_colors([BIAS])
+                .with_marker_sizes([2.0]),
+        );
+        self.rec().log_static(
+            "/bias/episode_end",
+            &ar::SeriesPoints::new()
+                .with_names(["episode of env 0 ended"])
+                .with_colors([[40, 40, 40]])
+                .with_markers([re_sdk_types::components::MarkerShape::Cross])
+                .with_marker_sizes([5.0]),
         );
     }
 
@@ -360,20 +353,28 @@ impl RerunLogger {
         }
         let b = &m.bias;
         self.dropped_episodes = b.dropped_episodes;
-        let summary = &b.latest;
-        if summary.count > 0 {
-            self.scalar("/bias/mean_abs", summary.mean_abs_bias);
-            if let Some(d) = b.recent.fitted_decay {
-                self.scalar("/bias/fitted_decay", d);
-            }
-            let bars = |v: &[Option<f64>]| v.iter().map(|x| x.unwrap_or(0.0)).collect::<Vec<f64>>();
-            self.rec().log(
-                "/bias/by_position",
-                &ar::BarChart::new(bars(&summary.mean_by_position)),
+        if b.latest.count > 0 {
+            self.scalar("/bias/mean_abs", b.latest.mean_abs_bias);
+        }
+        if let Some(d) = b.recent.fitted_decay {
+            self.scalar("/bias/fitted_decay", d);
+        }
+        if b.recent.count > 0 {
+            use super::bias_profile::{log_profile, note};
+            let (t, eps) = (m.horizon, m.partial);
+            log_profile(self.rec(), "/bias/profile/recent", &b.recent, eps, false);
+            log_profile(
+                self.rec(),
+                "/bias/profile/recent_log10",
+                &b.recent,
+                eps,
+                true,
             );
+            log_profile(self.rec(), "/bias/profile/latest", &b.latest, eps, false);
             self.rec().log(
-                "/bias/theory",
-                &ar::BarChart::new(bars(&summary.theory_by_position)),
+                "/bias/profile/note",
+                &ar::TextDocument::new(note(b, t, eps))
+                    .with_media_type(re_sdk_types::components::MediaType::markdown()),
             );
         }
     }
@@ -399,7 +400,9 @@ impl RerunLogger {
         if !r.iteration.is_multiple_of(self.opts.samples_every.max(1)) {
             return;
         }
-        // Env 0's used steps as the update trained them, on the env_step timeline.
+        // Env 0's used steps as the update trained them, on the env_step timeline only (on
+        // the iteration timeline they would all stack at one x).
+        self.rec().reset_time();
         let n = r.num_envs;
         for t in 0..r.used.first().copied().unwrap_or(0) {
             let k = t * n;
@@ -412,6 +415,9 @@ impl RerunLogger {
             self.scalar("/samples/terminated", r.terminated[k] as u8 as f64);
             self.scalar("/samples/truncated", r.truncated[k] as u8 as f64);
             self.scalar("/advantage/truncated", r.advantage[k] as f64);
+            if r.terminated[k] || r.truncated[k] {
+                self.scalar("/bias/episode_end", 0.0);
+            }
         }
         for s in &r.env0_bias {
             self.rec().set_time_sequence("env_step", s.step as i64);

@@ -5,7 +5,7 @@ use egui_plot::{Legend, Line, Plot, PlotPoints, Points};
 
 pub struct BiasCell;
 
-const TEXT: &str = "For every step whose episode has ended, B_t = Â^D_t − Â^T_t, averaged by its position t in the window over the last 10 rollouts. Eq. 19 of the paper says B_t = (γλ)^{T−t} B_T: the bias decays geometrically away from the window's end. The theory curve scales that decay to the measured bias at the last position; the fitted decay rate is compared with γλ. With ε < T only the early, nearly unbiased positions are trained on (positions ≥ ε are measured only when an episode ends there).\n\nWith ε = auto the trainer chooses the next ε after every update: with ê_t the estimated |B_t| (measured where a position has ≥ 16 samples, else (ρ)^{q−t}·|B_q| from the nearest measured position q, ρ the fitted decay or γλ) and h = τ·std(Â) the threshold, ε = the number of leading positions whose running maximum of ê stays ≤ h, clamped to [T/8, T] and to [ε/2, 2ε] of the current one; ε = T until enough episodes have ended.";
+const TEXT: &str = "For every step whose episode has ended, B_t = Â^D_t − Â^T_t; the plot shows mean |B_t| by its position t in the window over the last 10 rollouts (samples whose episode went on past their window). Eq. 19 of the paper says B_t = (γλ)^{T−t} B_T: the bias decays geometrically away from the window's end. The theory curve (γλ)^{a−t}·|B_a| is anchored at the last position a with ≥ 16 samples; past a it is extrapolated (with ε < T, positions ≥ ε are not trained on, so they are rarely measured), and the linear plot draws it only up to 1.5 × the largest measured value (the log plot all of it). The fitted decay rate is compared with γλ. The Rerun viewer shows the same numbers.\n\nWith ε = auto the trainer chooses the next ε after every update: with ê_t the estimated |B_t| (measured where a position has ≥ 16 samples, else (ρ)^{q−t}·|B_q| from the nearest measured position q, ρ the fitted decay or γλ) and h = τ·std(Â) the threshold, ε = the number of leading positions whose running maximum of ê stays ≤ h, clamped to [T/8, T] and to [ε/2, 2ε] of the current one; ε = T until enough episodes have ended.";
 
 impl Cell for BiasCell {
     fn id(&self) -> &'static str {
@@ -34,12 +34,12 @@ impl Cell for BiasCell {
                 .filter_map(|(t, x)| x.map(|x| [t as f64, tf(if abs { x.abs() } else { x })]))
                 .collect()
         };
-        let measured = if log {
-            series(&b.mean_abs_by_position, true)
+        let measured = series(&b.mean_abs_by_position, true);
+        let theory = if log {
+            series(&b.theory_by_position, true)
         } else {
-            series(&b.mean_by_position, false)
+            series(&b.theory_within_measured(), true)
         };
-        let theory = series(&b.theory_by_position, log);
         let auto = cx.live.bias_report.as_ref().and_then(|r| r.auto.clone());
         if let Some(a) = &auto {
             ui.label(format!(
@@ -80,13 +80,23 @@ impl Cell for BiasCell {
                         if log {
                             "mean |B_t| (log₁₀)"
                         } else {
-                            "mean B_t"
+                            "mean |B_t|"
                         },
                         PlotPoints::from(measured),
                     )
                     .radius(2.0),
                 );
-                p.line(Line::new("theory (γλ)^{T−t}·B_T", PlotPoints::from(theory)));
+                let anchor = b
+                    .theory_anchor
+                    .map(|a| format!("Eq. 19: (γλ)^(a−t)·|B_a|, a = {a}"))
+                    .unwrap_or_else(|| "Eq. 19".into());
+                p.line(Line::new(anchor, PlotPoints::from(theory)));
+                if let Some(m) = &cx.live.last_metrics {
+                    p.vline(egui_plot::VLine::new(
+                        format!("ε = {}: trained on positions left of it", m.partial),
+                        m.partial as f64 - 0.5,
+                    ));
+                }
                 if let Some(a) = auto.as_ref().filter(|a| a.ready) {
                     let est: Vec<[f64; 2]> = a
                         .estimate

@@ -60,7 +60,18 @@ pub(super) fn run(args: &SweepArgs, out: &Path, grid: &Grid) -> Result<()> {
     let mut running: Vec<Job> = vec![];
     let (mut ok, mut failed) = (0usize, Vec::new());
     let mut finished_steps = 0u64;
+    let mut forwarded = false;
     loop {
+        // A Ctrl-C in a terminal reaches the children too; a signal sent to this process
+        // alone (`kill -INT PID`, a scheduler) is passed on, so each job checkpoints and exits.
+        if stop.load(Ordering::SeqCst) && !forwarded {
+            forwarded = true;
+            for j in &running {
+                let _ = Command::new("kill")
+                    .args(["-INT", &j.child.id().to_string()])
+                    .status();
+            }
+        }
         while running.len() < jobs && !stop.load(Ordering::SeqCst) {
             let Some(cell) = queue.next() else { break };
             let mut child = Command::new(&exe)

@@ -182,6 +182,19 @@ pub fn run(args: SweepArgs) -> Result<()> {
         .out
         .clone()
         .context("give the sweep folder with --out DIR")?;
+    if args.backend == Backend::Local {
+        let slurm_only = [
+            ("--partition", args.partition.is_some()),
+            ("--time", args.time.is_some()),
+            ("--max-parallel", args.max_parallel.is_some()),
+            ("--dry-run", args.dry_run),
+            ("--no-wait", args.no_wait),
+            ("--cpus-per-task", args.cpus_per_task != 1),
+        ];
+        if let Some((flag, _)) = slurm_only.iter().find(|(_, set)| *set) {
+            bail!("{flag} is a Slurm option: add `--backend slurm`, or drop {flag} to run here");
+        }
+    }
     let grid = prepare(&file, &out, args.force)?;
     if !grid.skipped.is_empty() {
         println!(
@@ -212,12 +225,68 @@ fn run_one(dir: &Path, index: usize) -> Result<()> {
         return Ok(());
     }
     let marker = rd.path.join(".running");
+    if let Some(owner) = live_owner(&marker) {
+        bail!(
+            "{} is being trained by {owner} (its heartbeat {} is fresh): wait for it or stop it; \
+             a second process on the same run would overwrite its checkpoint",
+            cell.name,
+            marker.display()
+        );
+    }
     let result = train_cell(cell, &rd, &marker);
     let _ = std::fs::remove_file(&marker);
-    if let Err(e) = &result {
-        rd.write_error(&format!("{e:#}"));
+    match &result {
+        // Interrupted is not failed: the checkpoint resumes it (status: interrupted).
+        Err(e) if e.downcast_ref::<Interrupted>().is_some() => {}
+        Err(e) => rd.write_error(&format!("{e:#}")),
+        Ok(()) => {}
     }
     result
+}
+
+/// A run stopped by Ctrl-C after writing its checkpoint.
+#[derive(Debug)]
+struct Interrupted(String);
+
+impl std::fmt::Display for Interrupted {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}: interrupted (checkpoint saved)", self.0)
+    }
+}
+
+impl std::error::Error for Interrupted {}
+
+/// What a `.running` heartbeat says: `HOST PID`.
+fn owner_tag() -> String {
+    let host = std::fs::read_to_string("/proc/sys/kernel/hostname")
+        .map(|h| h.trim().to_string())
+        .unwrap_or_else(|_| "localhost".into());
+    format!("{host} {}", std::process::id())
+}
+
+/// The process that holds a fresh heartbeat, if another one does: on this host it must still
+/// be alive (a killed run's marker does not block its resume); on another host (Slurm) the
+/// heartbeat's age decides, as in [`run_state`].
+fn live_owner(marker: &Path) -> Option<String> {
+    let fresh = std::fs::metadata(marker)
+        .and_then(|m| m.modified())
+        .ok()
+        .and_then(|m| SystemTime::now().duration_since(m).ok())
+        .is_some_and(|d| d < Duration::from_secs(600));
+    if !fresh {
+        return None;
+    }
+    let tag = std::fs::read_to_string(marker).ok()?;
+    let mine = owner_tag();
+    let (host, pid) = tag.trim().rsplit_once(' ')?;
+    let (my_host, _) = mine.rsplit_once(' ')?;
+    if tag.trim() == mine {
+        return None;
+    }
+    if host == my_host && !Path::new(&format!("/proc/{pid}")).exists() {
+        return None;
+    }
+    Some(format!("process {pid} on {host}"))
 }
 
 /// Touches `.running` every iteration (the heartbeat the status rule reads), and prints one
@@ -232,7 +301,7 @@ impl EventSink for Heartbeat {
     fn log(&mut self, e: &Event) {
         if let Event::Iteration(m) = e {
             if self.last.elapsed() > Duration::from_secs(5) {
-                let _ = std::fs::write(&self.marker, std::process::id().to_string());
+                let _ = std::fs::write(&self.marker, owner_tag());
                 self.last = std::time::Instant::now();
             }
             println!(
@@ -257,7 +326,7 @@ fn train_cell(cell: &Cell, rd: &RunDir, marker: &Path) -> Result<()> {
         // One core per run: the sweep runs several at a time.
         Trainer::new(RunConfig::new(&cell.env, cell.config.clone()))?
     };
-    std::fs::write(marker, std::process::id().to_string())?;
+    std::fs::write(marker, owner_tag())?;
     t.checkpoint_path = Some(rd.checkpoint());
     let mut sinks = FanOut::new()
         .with(rd.metrics_sink(resumed.then(|| t.iteration()))?)
@@ -276,7 +345,7 @@ fn train_cell(cell: &Cell, rd: &RunDir, marker: &Path) -> Result<()> {
             println!("{}: finished", cell.name);
             Ok(())
         }
-        Outcome::Interrupted => bail!("{}: interrupted (checkpoint saved)", cell.name),
+        Outcome::Interrupted => Err(Interrupted(cell.name.clone()).into()),
     }
 }
 
