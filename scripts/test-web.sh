@@ -13,10 +13,12 @@ if [ ! -x /usr/bin/chromium ]; then
   apt-get install -y --no-install-recommends chromium >/dev/null
 fi
 bash scripts/build-web.sh
-# The size budget: the page's wasm under 8 MB (8 000 000 bytes).
+# The size budget: the page's wasm under 7.5 MB (7 500 000 bytes; 6.9 MB measured on
+# 2026-12-15; PGAE_WASM_BUDGET overrides it for experiments).
 size=$(stat -c %s web/dist/pgae_bg.wasm)
-if [ "$size" -ge 8000000 ]; then
-  echo "web check FAILED: web/dist/pgae_bg.wasm is $size bytes, over the 8 MB budget"
+budget="${PGAE_WASM_BUDGET:-7500000}"
+if [ "$size" -ge "$budget" ]; then
+  echo "web check FAILED: web/dist/pgae_bg.wasm is $size bytes, over the budget of $budget bytes"
   exit 1
 fi
 (cd web/test && npm ci --no-audit --no-fund --silent)

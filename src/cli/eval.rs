@@ -1,8 +1,9 @@
 //! `pgae eval`: the trained policy, deterministic, on fresh environments.
 
 use super::run_dir::RunDir;
-use anyhow::Result;
+use anyhow::{Context, Result};
 use clap::Args;
+use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 
 #[derive(Debug, Args)]
@@ -26,17 +27,54 @@ pub fn mean_std(res: &[(f64, usize)]) -> (f64, f64) {
     (mean, std)
 }
 
+/// What `pgae eval` writes into the run folder (`eval.json`), and `pgae report` reads.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct EvalRecord {
+    pub episodes: usize,
+    pub seed: u64,
+    /// Env steps of the checkpoint evaluated.
+    pub global_step: u64,
+    pub mean_return: f64,
+    pub std_return: f64,
+    pub returns: Vec<f64>,
+    pub lengths: Vec<usize>,
+}
+
+/// Evaluates the run in `dir` and writes its `eval.json`.
+pub fn eval_run(dir: &RunDir, episodes: usize, seed: u64) -> Result<EvalRecord> {
+    let t = dir.load()?;
+    let res = t.evaluate(episodes, seed)?;
+    let (mean, std) = mean_std(&res);
+    let rec = EvalRecord {
+        episodes: res.len(),
+        seed,
+        global_step: t.global_step(),
+        mean_return: mean,
+        std_return: std,
+        returns: res.iter().map(|x| x.0).collect(),
+        lengths: res.iter().map(|x| x.1).collect(),
+    };
+    pgae::trainer::write_atomic(
+        &dir.path.join("eval.json"),
+        serde_json::to_string_pretty(&rec)?.as_bytes(),
+    )
+    .context("writing eval.json")?;
+    Ok(rec)
+}
+
 pub fn eval(args: EvalArgs) -> Result<()> {
-    let t = RunDir::new(&args.run).load()?;
-    let res = t.evaluate(args.episodes, args.seed)?;
-    for (k, (r, l)) in res.iter().enumerate() {
+    let dir = RunDir::new(&args.run);
+    let rec = eval_run(&dir, args.episodes, args.seed)?;
+    for (k, (r, l)) in rec.returns.iter().zip(&rec.lengths).enumerate() {
         println!("episode {k}: return {r:.2}, length {l}");
     }
-    let (mean, std) = mean_std(&res);
     println!(
-        "{}: mean return {mean:.2} ± {std:.2} over {} episodes (deterministic policy)",
-        t.run_config().env_id,
-        res.len()
+        "{}: mean return {:.2} ± {:.2} over {} episodes (deterministic policy); wrote {}",
+        dir.read_summary().map(|s| s.env).unwrap_or_default(),
+        rec.mean_return,
+        rec.std_return,
+        rec.episodes,
+        dir.path.join("eval.json").display()
     );
     Ok(())
 }

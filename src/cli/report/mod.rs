@@ -42,6 +42,8 @@ struct RunRow {
     summary: Summary,
     curve: Vec<(f64, f64)>,
     bias: Option<BiasSummary>,
+    /// Mean return of `pgae eval` (deterministic policy), if `eval.json` exists.
+    eval: Option<super::eval::EvalRecord>,
     state: RunState,
 }
 
@@ -64,6 +66,9 @@ fn read_runs(dir: &Path) -> Result<(Vec<RunRow>, Vec<String>)> {
         let bias = std::fs::read_to_string(rd.path.join("bias.json"))
             .ok()
             .and_then(|t| serde_json::from_str(&t).ok());
+        let eval = std::fs::read_to_string(rd.path.join("eval.json"))
+            .ok()
+            .and_then(|t| serde_json::from_str(&t).ok());
         let config = c.name.rsplit_once('/').map(|x| x.0).unwrap_or(&c.name);
         rows.push(RunRow {
             name: c.name.clone(),
@@ -75,6 +80,7 @@ fn read_runs(dir: &Path) -> Result<(Vec<RunRow>, Vec<String>)> {
             summary,
             curve,
             bias,
+            eval,
             state,
         });
     }
@@ -117,6 +123,8 @@ pub fn report(args: ReportArgs) -> Result<()> {
         "wall_s",
         "sps",
         "mean_abs_bias",
+        "eval_return",
+        "eval_episodes",
     ])?;
     for r in &rows {
         let f = |x: Option<f64>| x.map(|v| format!("{v:.4}")).unwrap_or_default();
@@ -133,6 +141,11 @@ pub fn report(args: ReportArgs) -> Result<()> {
             format!("{:.1}", r.summary.wall_s),
             format!("{:.0}", r.summary.sps),
             f(r.bias.as_ref().map(|b| b.mean_abs_bias)),
+            f(r.eval.as_ref().map(|e| e.mean_return)),
+            r.eval
+                .as_ref()
+                .map(|e| e.episodes.to_string())
+                .unwrap_or_default(),
         ])?;
     }
     let bytes = w.into_inner().map_err(|e| anyhow::anyhow!("{e}"))?;
@@ -146,7 +159,8 @@ pub fn report(args: ReportArgs) -> Result<()> {
         md,
         "Written by `pgae report {}`. Final return = mean return of the last 20 training episodes; \
          95 % CI of the mean is a t-interval over seeds; IQM = interquartile mean over seeds with a \
-         95 % percentile bootstrap (2000 resamples). {} runs read, {} without summary.\n",
+         95 % percentile bootstrap (2000 resamples); deterministic eval = `pgae sweep eval` \
+         (the final policy's mean action, fresh episodes). {} runs read, {} without summary.\n",
         dir.display(),
         rows.len(),
         missing.len()
@@ -163,9 +177,9 @@ pub fn report(args: ReportArgs) -> Result<()> {
         writeln!(md, "## {env}\n")?;
         writeln!(
             md,
-            "| configuration | seeds | done | steps | final return (mean ± 95 % CI) | IQM [95 % CI] | mean \\|B_t\\| |"
+            "| configuration | seeds | done | steps | final return (mean ± 95 % CI) | IQM [95 % CI] | deterministic eval (mean ± 95 % CI) | mean \\|B_t\\| |"
         )?;
-        writeln!(md, "|---|---|---|---|---|---|---|")?;
+        writeln!(md, "|---|---|---|---|---|---|---|---|")?;
         for (k, (cfg, rs)) in by_cfg.iter().enumerate() {
             let finals: Vec<f64> = rs.iter().filter_map(|r| final_return(r)).collect();
             let (m, ci) = mean_ci(&finals);
@@ -179,9 +193,25 @@ pub fn report(args: ReportArgs) -> Result<()> {
                 .filter_map(|r| r.bias.as_ref().map(|b| b.mean_abs_bias))
                 .collect();
             let steps: Vec<f64> = rs.iter().map(|r| r.summary.total_steps as f64).collect();
+            let evals: Vec<f64> = rs
+                .iter()
+                .filter_map(|r| r.eval.as_ref().map(|e| e.mean_return))
+                .collect();
+            let eval = if evals.is_empty() {
+                "–".to_string()
+            } else {
+                let (em, eci) = mean_ci(&evals);
+                let n = rs
+                    .iter()
+                    .filter_map(|r| r.eval.as_ref())
+                    .map(|e| e.episodes)
+                    .min()
+                    .unwrap_or(0);
+                format!("{em:.1} ± {eci:.1} ({} seeds × {n} ep.)", evals.len())
+            };
             writeln!(
                 md,
-                "| `{}` | {} | {} | {:.0} | {m:.1} ± {ci:.1} | {:.1} [{lo:.1}, {hi:.1}] | {} |",
+                "| `{}` | {} | {} | {:.0} | {m:.1} ± {ci:.1} | {:.1} [{lo:.1}, {hi:.1}] | {eval} | {} |",
                 cfg.strip_prefix(&format!("{env}/")).unwrap_or(cfg),
                 rs.len(),
                 rs.iter().filter(|r| r.state == RunState::Done).count(),

@@ -73,6 +73,20 @@ pub enum SweepCommand {
     },
     /// Where each run of a sweep folder stands, from its run folders alone.
     Status { dir: PathBuf },
+    /// Evaluate every finished run of a sweep folder deterministically (`pgae eval` on each:
+    /// `eval.json` in its folder, read by `pgae report`); runs evaluated already are skipped.
+    Eval {
+        dir: PathBuf,
+        /// Episodes per run.
+        #[arg(long, default_value_t = 10)]
+        episodes: usize,
+        /// Seed of the first episode.
+        #[arg(long, default_value_t = 1_000_000)]
+        seed: u64,
+        /// Evaluate again runs that have an eval.json.
+        #[arg(long)]
+        again: bool,
+    },
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -172,6 +186,12 @@ pub fn run(args: SweepArgs) -> Result<()> {
     match args.command {
         Some(SweepCommand::RunOne { dir, index }) => return run_one(&dir, index),
         Some(SweepCommand::Status { dir }) => return status(&dir).map(|_| ()),
+        Some(SweepCommand::Eval {
+            dir,
+            episodes,
+            seed,
+            again,
+        }) => return eval_all(&dir, episodes, seed, again),
         None => {}
     }
     let file = args
@@ -242,6 +262,28 @@ fn run_one(dir: &Path, index: usize) -> Result<()> {
         Ok(()) => {}
     }
     result
+}
+
+/// `pgae sweep eval DIR`.
+fn eval_all(dir: &Path, episodes: usize, seed: u64, again: bool) -> Result<()> {
+    let grid = load_grid(dir)?;
+    let (mut done, mut skipped) = (0, 0);
+    for c in &grid.cells {
+        let rd = RunDir::new(dir.join(&c.name));
+        if run_state(&rd) != RunState::Done || (!again && rd.path.join("eval.json").exists()) {
+            skipped += 1;
+            continue;
+        }
+        let r = super::eval::eval_run(&rd, episodes, seed)
+            .with_context(|| format!("evaluating {}", c.name))?;
+        println!(
+            "{}: {:.1} ± {:.1} over {} episodes",
+            c.name, r.mean_return, r.std_return, r.episodes
+        );
+        done += 1;
+    }
+    println!("evaluated {done} runs ({skipped} not finished or evaluated already)");
+    Ok(())
 }
 
 /// A run stopped by Ctrl-C after writing its checkpoint.
