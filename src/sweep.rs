@@ -260,6 +260,11 @@ pub fn expand(text_in: &str) -> Result<Grid, String> {
                         continue;
                     }
                     cfg.validate().map_err(|e| format!("{name}: {e}"))?;
+                    // `partial = [128, "T"]` at T = 128 names one run twice: run it once.
+                    if grid.cells.iter().any(|c| c.name == name && c.config == cfg) {
+                        grid.skipped.push(format!("{name} (listed twice: ε = T)"));
+                        continue;
+                    }
                     grid.cells.push(Cell {
                         index: grid.cells.len(),
                         name,
@@ -325,6 +330,10 @@ total_steps = 1000
             (16, PartialRule::Fixed(16))
         );
         assert_eq!(c.config.gamma, 0.98, "the env's tuned defaults underneath");
+        // ε = 16 and "T" at T = 16 are one run, not two.
+        let g = expand("env = \"CartPole-v1\"\nhorizon = 16\npartial = [16, \"T\"]").unwrap();
+        assert_eq!(g.cells.len(), 1);
+        assert!(g.skipped[0].contains("listed twice"), "{:?}", g.skipped);
     }
 
     #[test]
@@ -409,6 +418,7 @@ partial = 128
                 .unwrap();
             let mut paper = PpoConfig::preset(Preset::Paper);
             paper.seed = 1;
+            paper.total_steps = cell.config.total_steps;
             assert_eq!(cell.config, paper);
         }
     }
