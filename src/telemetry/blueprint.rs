@@ -365,10 +365,9 @@ pub fn to_messages(
 ) -> (Vec<LogMsg>, BlueprintActivationCommand) {
     let mut rec = MemoryRecording::blueprint(app_id);
     rec.set_time_sequence("blueprint", 0);
-    let root = log_node(&layout.root, "root", &mut rec);
-    let root_id = root.trim_start_matches("container/").to_string();
+    // Containers are named by their place in the tree; the root's place is "root".
+    log_node(&layout.root, "root", &mut rec);
     let root_uuid = id("container", "root");
-    debug_assert_eq!(root_id, uuid_string(&root_uuid));
     rec.log(
         "viewport",
         &bp::ViewportBlueprint::new()

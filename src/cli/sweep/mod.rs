@@ -120,6 +120,15 @@ impl RunState {
     }
 }
 
+/// Whether a `.running` heartbeat was touched in the last 10 minutes.
+fn heartbeat_fresh(marker: &Path) -> bool {
+    std::fs::metadata(marker)
+        .and_then(|m| m.modified())
+        .ok()
+        .and_then(|m| SystemTime::now().duration_since(m).ok())
+        .is_some_and(|d| d < Duration::from_secs(600))
+}
+
 /// The completion rule shared by both backends (see the module's documentation).
 pub fn run_state(dir: &RunDir) -> RunState {
     if dir.read_summary().is_ok_and(|s| s.complete) {
@@ -128,12 +137,7 @@ pub fn run_state(dir: &RunDir) -> RunState {
     if dir.error().exists() {
         return RunState::Failed;
     }
-    let marker = dir.path.join(".running");
-    if let Ok(m) = std::fs::metadata(&marker).and_then(|m| m.modified())
-        && SystemTime::now()
-            .duration_since(m)
-            .is_ok_and(|d| d < Duration::from_secs(600))
-    {
+    if heartbeat_fresh(&dir.path.join(".running")) {
         return RunState::Running;
     }
     if dir.has_checkpoint() {
@@ -218,7 +222,7 @@ pub fn run(args: SweepArgs) -> Result<()> {
     let grid = prepare(&file, &out, args.force)?;
     if !grid.skipped.is_empty() {
         println!(
-            "skipped {} cells with ε > T: {}",
+            "skipped {} cells (ε > T, or listed twice): {}",
             grid.skipped.len(),
             grid.skipped.join(", ")
         );
@@ -310,12 +314,7 @@ fn owner_tag() -> String {
 /// be alive (a killed run's marker does not block its resume); on another host (Slurm) the
 /// heartbeat's age decides, as in [`run_state`].
 fn live_owner(marker: &Path) -> Option<String> {
-    let fresh = std::fs::metadata(marker)
-        .and_then(|m| m.modified())
-        .ok()
-        .and_then(|m| SystemTime::now().duration_since(m).ok())
-        .is_some_and(|d| d < Duration::from_secs(600));
-    if !fresh {
+    if !heartbeat_fresh(marker) {
         return None;
     }
     let tag = std::fs::read_to_string(marker).ok()?;
