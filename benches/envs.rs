@@ -12,6 +12,7 @@ use std::time::Instant;
 fn action_for(space: &Space, t: usize) -> Vec<f32> {
     match space {
         Space::Discrete(n) => vec![(t % n) as f32],
+        Space::MultiDiscrete(nvec) => nvec.iter().map(|n| (t % n) as f32).collect(),
         Space::Box { low, high } => low
             .iter()
             .zip(high)
@@ -30,7 +31,7 @@ fn single_steps_per_s(id: &str, steps: usize) -> f64 {
     for t in 0..steps {
         let a = &acts[t % 64];
         let action = match space {
-            Space::Discrete(_) => Action::Discrete(a[0] as usize),
+            Space::Discrete(_) | Space::MultiDiscrete(_) => Action::Discrete(a[0] as usize),
             Space::Box { .. } => Action::Continuous(a),
         };
         if e.step(action, &mut obs).unwrap().done() {
@@ -67,7 +68,7 @@ fn bench(c: &mut Criterion) {
         g.bench_function(*id, |b| {
             b.iter(|| {
                 let action = match space {
-                    Space::Discrete(_) => Action::Discrete(a[0] as usize),
+                    Space::Discrete(_) | Space::MultiDiscrete(_) => Action::Discrete(a[0] as usize),
                     Space::Box { .. } => Action::Continuous(&a),
                 };
                 if e.step(action, &mut obs).unwrap().done() {

@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # The test command of the README: sets up what the tests need on a fresh machine (Debian's
-# Mesa, Xvfb and chromium; MuJoCo 3.17.0 into vendor/mujoco), then runs every test target
+# Mesa, Xvfb, chromium and OpenJDK 17; MuJoCo 3.17.0 into vendor/mujoco; the microRTS engine into
+# vendor/microrts), then runs every test target
 # with every feature (unit, integration, UI, doc, and each bench once as a smoke test), the
 # headless CI example end to end, `pgae sweep --backend slurm` on a one-node Slurm cluster
 # (scripts/test-slurm.sh), and the browser build in headless chromium, and closes with
@@ -9,8 +10,10 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup-test-deps.sh
 bash scripts/fetch-mujoco.sh
+bash scripts/fetch-microrts.sh
+export JAVA_HOME="${JAVA_HOME:-/usr/lib/jvm/java-17-openjdk-amd64}"
 export XDG_RUNTIME_DIR="${XDG_RUNTIME_DIR:-$(mktemp -d)}"
-features="${PGAE_TEST_FEATURES:-mujoco}"
+features="${PGAE_TEST_FEATURES:-mujoco,microrts}"
 export PGAE_TEST_FEATURES="$features"
 log=$(mktemp)
 trap 'rm -f "$log"' EXIT

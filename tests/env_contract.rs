@@ -13,6 +13,7 @@ use rand::{Rng, SeedableRng};
 fn random_action(space: &Space, rng: &mut rand::rngs::StdRng, buf: &mut Vec<f32>) -> usize {
     match space {
         Space::Discrete(n) => rng.random_range(0..*n),
+        Space::MultiDiscrete(_) => panic!("no registered env has MultiDiscrete actions"),
         Space::Box { low, high } => {
             buf.clear();
             for (l, h) in low.iter().zip(high) {
@@ -31,7 +32,7 @@ fn step(
     obs: &mut [f32],
 ) -> env::Transition {
     let action = match space {
-        Space::Discrete(_) => Action::Discrete(a),
+        Space::Discrete(_) | Space::MultiDiscrete(_) => Action::Discrete(a),
         Space::Box { .. } => Action::Continuous(buf),
     };
     e.step(action, obs).expect("an in-space action steps")

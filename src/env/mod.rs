@@ -9,6 +9,8 @@
 
 pub mod classic;
 mod geom;
+#[cfg(all(feature = "microrts", not(target_arch = "wasm32")))]
+pub mod microrts;
 #[cfg(all(feature = "mujoco", not(target_arch = "wasm32")))]
 pub mod mujoco;
 pub mod np_random;
@@ -32,6 +34,9 @@ pub enum Space {
     Box { low: Vec<f32>, high: Vec<f32> },
     /// `Discrete(n)`: the integers `0..n`.
     Discrete(usize),
+    /// `MultiDiscrete(nvec)`: one integer `0..nvec[i]` per component (microRTS: 7 per cell);
+    /// valid values may be restricted per step by an action mask.
+    MultiDiscrete(Vec<usize>),
 }
 
 impl Space {
@@ -40,6 +45,7 @@ impl Space {
         match self {
             Space::Box { low, .. } => low.len(),
             Space::Discrete(_) => 1,
+            Space::MultiDiscrete(nvec) => nvec.len(),
         }
     }
 }
@@ -48,6 +54,15 @@ impl std::fmt::Display for Space {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
             Space::Discrete(n) => write!(f, "Discrete({n})"),
+            Space::MultiDiscrete(nvec) if nvec.len() > 16 => {
+                write!(
+                    f,
+                    "MultiDiscrete({:?}… {} components)",
+                    &nvec[..7],
+                    nvec.len()
+                )
+            }
+            Space::MultiDiscrete(nvec) => write!(f, "MultiDiscrete({nvec:?})"),
             Space::Box { low, high } => {
                 let same = |v: &[f32]| v.iter().all(|x| *x == v[0]);
                 if !low.is_empty() && same(low) && same(high) {

@@ -21,7 +21,7 @@ impl Trainer {
                     a.clamp(low[j], high[j])
                 })
                 .collect(),
-            Space::Discrete(_) => raw.to_vec(),
+            Space::Discrete(_) | Space::MultiDiscrete(_) => raw.to_vec(),
         }
     }
 

@@ -24,7 +24,9 @@ impl Trainer {
                 let (action, _) = self.agent.act(&obs, &mut rng, true);
                 let action = self.action_for_env(&action);
                 let a = match self.envs.spec().action_space {
-                    Space::Discrete(_) => Action::Discrete(action[0] as usize),
+                    Space::Discrete(_) | Space::MultiDiscrete(_) => {
+                        Action::Discrete(action[0] as usize)
+                    }
                     Space::Box { .. } => Action::Continuous(&action),
                 };
                 let tr = env.step(a, &mut raw)?;

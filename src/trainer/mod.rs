@@ -142,10 +142,14 @@ pub struct Trainer {
     pub render_every: u64,
 }
 
-fn action_kind(space: &Space) -> ActionKind {
+fn action_kind(space: &Space) -> Result<ActionKind, TrainError> {
     match space {
-        Space::Discrete(n) => ActionKind::Discrete(*n),
-        Space::Box { low, .. } => ActionKind::Continuous(low.len()),
+        Space::Discrete(n) => Ok(ActionKind::Discrete(*n)),
+        Space::Box { low, .. } => Ok(ActionKind::Continuous(low.len())),
+        Space::MultiDiscrete(_) => Err(TrainError::Config(format!(
+            "the action space {space} needs a masked multi-discrete policy, which the MLP \
+             trainer does not have yet"
+        ))),
     }
 }
 
@@ -187,7 +191,7 @@ impl Trainer {
                 envs.num_envs()
             )));
         }
-        let kind = action_kind(&envs.spec().action_space);
+        let kind = action_kind(&envs.spec().action_space)?;
         let obs_dim = envs.obs_dim();
         let agent = Agent::new(
             obs_dim, kind, cfg.hidden, cfg.layers, cfg.noisy, cfg.seed, run.device,

@@ -220,7 +220,7 @@ pub fn report(args: ReportArgs) -> Result<()> {
                 if bias.is_empty() {
                     "–".into()
                 } else {
-                    format!("{:.4}", mean_ci(&bias).0)
+                    three_figures(mean_ci(&bias).0)
                 }
             )?;
         }
@@ -242,4 +242,32 @@ pub fn report(args: ReportArgs) -> Result<()> {
         rows.len()
     );
     Ok(())
+}
+
+/// A small positive number to three significant figures, in scientific notation below 0.01
+/// (mean |B_t| spans 1e-6 … 1e2 across tasks: a fixed `{:.4}` printed 3e-5 as 0.0000).
+fn three_figures(x: f64) -> String {
+    if x == 0.0 || !x.is_finite() {
+        format!("{x}")
+    } else if x.abs() < 0.01 || x.abs() >= 1e4 {
+        format!("{x:.2e}")
+    } else {
+        let digits = (2 - x.abs().log10().floor() as i32).max(0) as usize;
+        format!("{x:.digits$}")
+    }
+}
+
+#[cfg(test)]
+mod format_tests {
+    use super::three_figures;
+
+    #[test]
+    fn three_significant_figures_at_every_scale() {
+        assert_eq!(three_figures(2.904e-5), "2.90e-5");
+        assert_eq!(three_figures(0.06523), "0.0652");
+        assert_eq!(three_figures(0.6523), "0.652");
+        assert_eq!(three_figures(12.345), "12.3");
+        assert_eq!(three_figures(123.45), "123");
+        assert_eq!(three_figures(0.0), "0");
+    }
 }
