@@ -42,11 +42,11 @@ fn planes(obs: &[f32], e: usize, cells: usize) -> String {
     s
 }
 
-fn mask_cells(mask: &[bool], e: usize, cells: usize) -> Vec<(usize, String)> {
+fn mask_cells(mask: &[i32], e: usize, cells: usize) -> Vec<(usize, String)> {
     (0..cells)
         .filter_map(|c| {
             let m = &mask[(e * cells + c) * MASK_DIM..][..MASK_DIM];
-            if !m.iter().any(|b| *b) {
+            if !m.iter().any(|b| *b != 0) {
                 return None;
             }
             // 78 bits as one hex number, bit i = entry i (as gen_microrts.py's mask_hex).

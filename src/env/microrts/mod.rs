@@ -352,6 +352,54 @@ pub fn spaces(height: usize, width: usize) -> (Space, Space) {
     )
 }
 
+/// Uniformly random valid actions (what `tests/golden/gen_microrts.py` plays): per source cell
+/// an action type among the valid ones, then each parameter among its valid values (0 where
+/// none is); other cells get zeros. `mask`/`source`/`out` as [`MicroRtsVecEnv`] has them.
+pub fn sample_valid_actions(
+    mask: &[i32],
+    source: &[bool],
+    rng: &mut impl rand::Rng,
+    out: &mut [i32],
+) {
+    let k = ACTION_COMPONENTS.len();
+    out.fill(0);
+    let mut valid = Vec::with_capacity(49);
+    for (cell, is_source) in source.iter().enumerate() {
+        if !*is_source {
+            continue;
+        }
+        let m = &mask[cell * MASK_DIM..][..MASK_DIM];
+        let mut off = 0;
+        for (c, n) in ACTION_COMPONENTS.into_iter().enumerate() {
+            valid.clear();
+            valid.extend((0..n).filter(|i| m[off + i] != 0));
+            if !valid.is_empty() {
+                out[cell * k + c] = valid[rng.random_range(0..valid.len())] as i32;
+            }
+            off += n;
+        }
+    }
+}
+
+/// Seconds per JNI round trip of a trivial static Java call (`Math.abs`), the floor under
+/// every call [`MicroRtsVecEnv`] makes (`benches/microrts.rs` reports it).
+pub fn jni_call_seconds(iters: usize) -> Result<f64, EnvError> {
+    let vm = jvm::jvm(&default_root())?;
+    vm.attach_current_thread(|env| -> jni::errors::Result<f64> {
+        let t0 = std::time::Instant::now();
+        for i in 0..iters {
+            env.call_static_method(
+                jni_str!("java/lang/Math"),
+                jni_str!("abs"),
+                jni_sig!("(I)I"),
+                &[JValue::Int(-(i as i32))],
+            )?;
+        }
+        Ok(t0.elapsed().as_secs_f64() / iters.max(1) as f64)
+    })
+    .map_err(|e| java_err("microRTS", "JNI round trip", e))
+}
+
 /// N microRTS games against bots, stepped together by the engine.
 pub struct MicroRtsVecEnv {
     config: MicroRtsConfig,
@@ -367,7 +415,6 @@ pub struct MicroRtsVecEnv {
     mask_raw: Box<[i32]>,
     act_raw: Box<[i32]>,
     obs: Vec<f32>,
-    mask: Vec<bool>,
     source: Vec<bool>,
     reward: Vec<f64>,
     raw_reward: Vec<[f64; 6]>,
@@ -383,8 +430,8 @@ pub struct MicroRtsVecEnv {
 pub struct MicroRtsStep<'a> {
     /// `n × H × W × 27` one-hot observation.
     pub obs: &'a [f32],
-    /// `n × H·W × 78`: the valid values of each action component per cell.
-    pub mask: &'a [bool],
+    /// `n × H·W × 78`: the valid values of each action component per cell (1 valid, 0 not).
+    pub mask: &'a [i32],
     /// `n × H·W`: cells holding an own unit that can be given an action.
     pub source: &'a [bool],
     pub reward: &'a [f64],
@@ -550,7 +597,6 @@ impl MicroRtsVecEnv {
             mask_raw,
             act_raw,
             obs: vec![0.0; n * cells * OBS_CHANNELS],
-            mask: vec![false; n * cells * MASK_DIM],
             source: vec![false; n * cells],
             reward: vec![0.0; n],
             raw_reward: vec![[0.0; 6]; n],
@@ -586,9 +632,9 @@ impl MicroRtsVecEnv {
     pub fn obs(&self) -> &[f32] {
         &self.obs
     }
-    /// `n × H·W × 78` mask of the current step.
-    pub fn mask(&self) -> &[bool] {
-        &self.mask
+    /// `n × H·W × 78` mask of the current step (1 valid, 0 not; the engine's own buffer).
+    pub fn mask(&self) -> &[i32] {
+        &self.mask_raw
     }
     /// `n × H·W`: cells whose unit can be given an action now.
     pub fn source(&self) -> &[bool] {
@@ -625,6 +671,23 @@ impl MicroRtsVecEnv {
     /// Applies `actions` (`n × H·W × 7` component values; only cells with an own unit that can
     /// act are read) and returns the next step.
     pub fn step(&mut self, actions: &[i32]) -> Result<MicroRtsStep<'_>, EnvError> {
+        self.step_engine(actions)?;
+        self.decode();
+        Ok(MicroRtsStep {
+            obs: &self.obs,
+            mask: &self.mask_raw,
+            source: &self.source,
+            reward: &self.reward,
+            raw_reward: &self.raw_reward,
+            terminated: &self.terminated,
+            truncated: &self.truncated,
+        })
+    }
+
+    /// [`Self::step`] without decoding the observation and mask into pgae's encoding (the
+    /// engine's own buffers are updated): what `benches/microrts.rs` times as the engine's
+    /// share. Rewards and done flags are read.
+    pub fn step_engine(&mut self, actions: &[i32]) -> Result<(), EnvError> {
         if self.closed {
             return Err(EnvError::Backend {
                 env: self.id.clone(),
@@ -725,54 +788,47 @@ impl MicroRtsVecEnv {
                 self.episode_steps[e] = 0;
             }
         }
-        self.decode();
-        Ok(MicroRtsStep {
-            obs: &self.obs,
-            mask: &self.mask,
-            source: &self.source,
-            reward: &self.reward,
-            raw_reward: &self.raw_reward,
-            terminated: &self.terminated,
-            truncated: &self.truncated,
-        })
+        Ok(())
     }
 
     /// The engine's buffers into gym-microrts' encoding: its shared-memory client leaves a
     /// plane group all zero where the Python env one-hot encodes the value 0, and gives no
-    /// source bit (a cell is a source where any of its 78 entries is valid).
+    /// source bit (a cell is a source where any of its 78 entries is valid). The mask is the
+    /// engine's buffer itself (0/1), read in place.
     fn decode(&mut self) {
-        let mut offsets = [0usize; 5];
-        for g in 1..5 {
-            offsets[g] = offsets[g - 1] + PLANES[g - 1];
-        }
+        const OFFSETS: [usize; 5] = [0, 5, 10, 13, 21];
         for (src, dst) in self
             .obs_raw
             .chunks_exact(OBS_CHANNELS)
             .zip(self.obs.chunks_exact_mut(OBS_CHANNELS))
         {
-            for (d, s) in dst.iter_mut().zip(src) {
-                *d = (*s != 0) as i32 as f32;
-            }
-            for g in 0..5 {
-                let group = &dst[offsets[g]..offsets[g] + PLANES[g]];
-                if group.iter().all(|x| *x == 0.0) {
-                    dst[offsets[g]] = 1.0;
+            let src: &[i32; OBS_CHANNELS] = src.try_into().expect("27 channels");
+            let dst: &mut [f32; OBS_CHANNELS] = dst.try_into().expect("27 channels");
+            for (o, p) in OFFSETS.into_iter().zip(PLANES) {
+                let mut any = 0;
+                for i in o..o + p {
+                    let v = (src[i] != 0) as i32;
+                    any |= v;
+                    dst[i] = v as f32;
+                }
+                if any == 0 {
+                    dst[o] = 1.0;
                 }
             }
         }
-        for ((raw, dst), s) in self
+        for (m, s) in self
             .mask_raw
             .chunks_exact(MASK_DIM)
-            .zip(self.mask.chunks_exact_mut(MASK_DIM))
             .zip(self.source.iter_mut())
         {
-            let mut any = false;
-            for (d, v) in dst.iter_mut().zip(raw) {
-                *d = *v != 0;
-                any |= *d;
-            }
-            *s = any;
+            let m: &[i32; MASK_DIM] = m.try_into().expect("78 mask entries");
+            *s = m.iter().fold(0, |a, &x| a | x) != 0;
         }
+    }
+
+    /// Decodes the engine's buffers after [`Self::step_engine`] (what [`Self::step`] does).
+    pub fn refresh(&mut self) {
+        self.decode();
     }
 
     /// Ends the games (also done on drop).
