@@ -46,7 +46,7 @@ for _ in range(steps):
 print("python_microrts_sps_noop %.1f" % (steps * n / (time.perf_counter() - t0)))
 env.vec_client.close()
 PY
-echo "microRTS $MAP vs $BOT, $N envs, $STEPS steps, $ROUNDS rounds alternating; $(nproc) cores, $(date -u +%F)"
+echo "microRTS $MAP vs $BOT, $N envs, $STEPS steps, $ROUNDS rounds alternating; $(getconf _NPROCESSORS_ONLN) cores, $(date -u +%F)"
 pg=(); pyv=()
 for r in $(seq "$ROUNDS"); do
   out=$(cargo bench --quiet --features microrts --bench microrts 2>/dev/null)

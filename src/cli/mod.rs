@@ -56,7 +56,7 @@ pub fn main() -> ExitCode {
         )
         .with_writer(std::io::stderr)
         .init();
-    let cli = Cli::parse();
+    let cli = Cli::parse_from(expand_auto_tau(std::env::args_os()));
     let result = match cli.command {
         Some(Command::Gae(args)) => gae_cmd::run(args),
         Some(Command::Envs) => envs(),
@@ -121,4 +121,84 @@ fn envs() -> anyhow::Result<()> {
         );
     }
     Ok(())
+}
+
+/// `--partial auto:τ` is `--partial auto --auto-tau τ` (the short form the README and the app
+/// use); every other argument passes through unchanged.
+fn expand_auto_tau(args: impl IntoIterator<Item = std::ffi::OsString>) -> Vec<std::ffi::OsString> {
+    let mut out = Vec::new();
+    let mut args = args.into_iter().peekable();
+    while let Some(a) = args.next() {
+        let (flag_value, separate) = match a.to_str() {
+            Some("--partial") => match args.peek().and_then(|v| v.to_str()) {
+                Some(v) if v.to_ascii_lowercase().starts_with("auto:") => {
+                    (Some(v.to_string()), true)
+                }
+                _ => (None, false),
+            },
+            Some(s) if s.starts_with("--partial=") => {
+                (Some(s["--partial=".len()..].to_string()), false)
+            }
+            _ => (None, false),
+        };
+        match flag_value.as_deref().and_then(|v| {
+            v.split_once(':')
+                .filter(|(rule, _)| rule.eq_ignore_ascii_case("auto"))
+        }) {
+            Some((_, tau)) => {
+                if separate {
+                    args.next();
+                }
+                out.extend([
+                    "--partial".into(),
+                    "auto".into(),
+                    "--auto-tau".into(),
+                    tau.into(),
+                ]);
+            }
+            None => out.push(a),
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod auto_tau_tests {
+    use super::expand_auto_tau;
+
+    fn expand(a: &[&str]) -> Vec<String> {
+        expand_auto_tau(a.iter().map(|s| s.into()))
+            .into_iter()
+            .map(|s| s.into_string().unwrap())
+            .collect()
+    }
+
+    #[test]
+    fn auto_with_tau_expands_and_nothing_else_changes() {
+        assert_eq!(
+            expand(&["pgae", "train", "--partial", "auto:0.05", "--seed", "3"]),
+            [
+                "pgae",
+                "train",
+                "--partial",
+                "auto",
+                "--auto-tau",
+                "0.05",
+                "--seed",
+                "3"
+            ]
+        );
+        assert_eq!(
+            expand(&["pgae", "train", "--partial=AUTO:0.2"]),
+            ["pgae", "train", "--partial", "auto", "--auto-tau", "0.2"]
+        );
+        for same in [
+            &["pgae", "train", "--partial", "auto"][..],
+            &["pgae", "train", "--partial", "64"],
+            &["pgae", "train", "--partial=32"],
+            &["pgae", "train", "--env", "auto:1"],
+        ] {
+            assert_eq!(expand(same), same);
+        }
+    }
 }

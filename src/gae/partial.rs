@@ -199,6 +199,13 @@ impl std::str::FromStr for PartialRule {
         if s.eq_ignore_ascii_case("auto") {
             return Ok(PartialRule::Auto);
         }
+        if let Some((rule, tau)) = s.split_once(':')
+            && rule.eq_ignore_ascii_case("auto")
+        {
+            return Err(format!(
+                "`{s}` is the command line's short form: in TOML write partial = \"auto\" and auto_tau = {tau}"
+            ));
+        }
         s.parse::<usize>().map(PartialRule::Fixed).map_err(|_| {
             format!("partial must be a number of steps (1 ≤ ε ≤ T) or `auto`, got `{s}`")
         })

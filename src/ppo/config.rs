@@ -47,7 +47,8 @@ ppo_config! {
     horizon: usize = 128,
     /// Partial parameter ε (1 ≤ ε ≤ T): train on the first ε advantages of a window, carry the
     /// other T−ε samples into the next window (all steps up to an episode end are used). ε = T is
-    /// plain PPO. `auto`: chosen after every update from the measured bias (see --auto-tau).
+    /// plain PPO. `auto`: chosen after every update from the measured bias (see --auto-tau;
+    /// `--partial auto:0.2` sets τ as well).
     partial: PartialRule = PartialRule::Fixed(128),
     /// `--partial auto`: the next ε is the longest prefix of the window whose estimated |B_t|
     /// stays ≤ τ · std of the used advantages.
