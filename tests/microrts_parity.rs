@@ -259,3 +259,97 @@ fn every_bot_starts_and_plays() {
         env.step(&vec![0; Bot::ALL.len() * cells * 7]).unwrap();
     }
 }
+
+#[test]
+fn one_game_per_env_through_vec_env_replays_the_recording() {
+    // The same recorded games, each env its own engine client (`MicroRtsGame`, what
+    // `env::make("MicroRTS-…")` builds) stepped by pgae's VecEnv with its auto-reset.
+    use pgae::env::microrts::MicroRtsGame;
+    use pgae::env::{Env, Parallelism, VecEnv};
+    let g = golden();
+    let game = &g["games"][0];
+    let bots: Vec<Bot> = game["bots"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|b| b.as_str().unwrap().parse().unwrap())
+        .collect();
+    let n = bots.len();
+    let envs: Vec<Box<dyn Env>> = bots
+        .iter()
+        .map(|b| {
+            let mut cfg = MicroRtsConfig::new(game["map"].as_str().unwrap(), vec![*b]);
+            cfg.max_steps = game["max_steps"].as_u64().unwrap() as usize;
+            Box::new(MicroRtsGame::new(cfg).unwrap()) as Box<dyn Env>
+        })
+        .collect();
+    let mut v = VecEnv::from_envs(envs, Parallelism::Threads).unwrap();
+    assert_eq!(
+        v.spec().action_space.flat_dim(),
+        game["height"].as_u64().unwrap() as usize * game["width"].as_u64().unwrap() as usize * 7
+    );
+    let obs = v.reset(Some(0)).unwrap().to_vec();
+    let cells = obs.len() / n / OBS_CHANNELS;
+    for e in 0..n {
+        assert_eq!(planes(&obs, e, cells), game["reset_obs"][e]);
+    }
+    let mut dones = 0;
+    for (t, step) in game["steps"].as_array().unwrap().iter().enumerate() {
+        let mut actions = vec![0f32; n * cells * 7];
+        for e in 0..n {
+            let want: Vec<(usize, String)> = step["mask"][e]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|m| {
+                    (
+                        m[0].as_u64().unwrap() as usize,
+                        m[1].as_str().unwrap().to_string(),
+                    )
+                })
+                .collect();
+            let mask = v.action_mask(e).expect("microRTS games have masks");
+            assert_eq!(mask_cells(mask, 0, cells), want, "mask, env {e}, step {t}");
+            for a in step["actions"][e].as_array().unwrap() {
+                let a: Vec<f32> = a
+                    .as_array()
+                    .unwrap()
+                    .iter()
+                    .map(|x| x.as_i64().unwrap() as f32)
+                    .collect();
+                let c = a[0] as usize;
+                actions[(e * cells + c) * 7..][..7].copy_from_slice(&a[1..]);
+            }
+        }
+        let s = v.step(&actions, None).unwrap();
+        for e in 0..n {
+            assert_eq!(
+                planes(s.obs, e, cells),
+                step["obs"][e],
+                "obs, env {e}, step {t}"
+            );
+            let done = step["done"][e].as_bool().unwrap();
+            assert_eq!(
+                s.terminated[e] || s.truncated[e],
+                done,
+                "done, env {e}, step {t}"
+            );
+            dones += done as usize;
+        }
+    }
+    assert!(dones >= 2);
+    // A fractional or out-of-range component is refused with the space in the message.
+    let mut bad = vec![0f32; n * cells * 7];
+    bad[6] = 49.0;
+    let e = v.step(&bad, None).err().unwrap().to_string();
+    assert!(e.contains("component 6"), "{e}");
+    // Checkpoints cannot restore a game: the error says to start afresh.
+    let mut one = pgae::env::make("MicroRTS-basesWorkers8x8-vs-PassiveAI").unwrap();
+    let snap = one.snapshot();
+    assert!(
+        one.restore(&snap)
+            .unwrap_err()
+            .to_string()
+            .contains("afresh")
+    );
+}

@@ -120,6 +120,18 @@ fn envs() -> anyhow::Result<()> {
             }
         );
     }
+    #[cfg(feature = "microrts")]
+    println!(
+        "{:<26} {:<32} {:<14} {:>7}  microRTS (Java engine of gym-microrts 0.6.0; training needs the gridnet policy, not built yet) [native only]\n{:<26} bots: {}",
+        "MicroRTS-<map>-vs-<Bot>",
+        "Box(0, 1, H·W·27)",
+        "MultiDiscrete",
+        pgae::env::microrts::DEFAULT_MAX_STEPS,
+        "",
+        pgae::env::microrts::Bot::ALL.map(|b| b.name()).join(", ")
+    );
+    #[cfg(not(feature = "microrts"))]
+    println!("(microRTS ids MicroRTS-<map>-vs-<Bot> need the `microrts` feature)");
     Ok(())
 }
 

@@ -75,11 +75,13 @@ impl std::fmt::Display for Space {
     }
 }
 
-/// An action: an index for `Discrete`, a vector for `Box`.
+/// An action: an index for `Discrete`, a vector for `Box`, one whole number (as `f32`, the
+/// trainer's action buffer type) per component for `MultiDiscrete`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Action<'a> {
     Discrete(usize),
     Continuous(&'a [f32]),
+    MultiDiscrete(&'a [f32]),
 }
 
 /// What one step returns besides the observation.
@@ -196,6 +198,14 @@ pub trait Env: Send {
         None
     }
 
+    /// Which action values are valid in the current state (after `reset` or `step`), for
+    /// masked `MultiDiscrete` spaces (Gymnasium's `info["action_mask"]`): one 0/1 entry per
+    /// value of each component, `nvec[0]` entries for component 0, then component 1, and so
+    /// on. `None`: every action of the space is valid (all other envs).
+    fn action_mask(&self) -> Option<&[i32]> {
+        None
+    }
+
     /// Everything needed to continue bit-for-bit after [`Env::restore`].
     fn snapshot(&self) -> EnvSnapshot;
 
@@ -227,7 +237,27 @@ pub fn check_action(spec: &EnvSpec, action: &Action) -> Result<(), EnvError> {
                 });
             }
         }
+        (Space::MultiDiscrete(nvec), Action::MultiDiscrete(a)) => {
+            if a.len() != nvec.len() {
+                return Err(bad(format!("an action of {} components", a.len())));
+            }
+            if let Some((i, x)) = a
+                .iter()
+                .zip(nvec)
+                .enumerate()
+                .find(|(_, (x, n))| !(**x >= 0.0 && x.fract() == 0.0 && (**x as usize) < **n))
+                .map(|(i, (x, _))| (i, *x))
+            {
+                return Err(bad(format!("{x} at component {i} (0..{})", nvec[i])));
+            }
+        }
         (_, Action::Discrete(a)) => return Err(bad(format!("Discrete action {a}"))),
+        (_, Action::MultiDiscrete(a)) => {
+            return Err(bad(format!(
+                "a MultiDiscrete action of {} components",
+                a.len()
+            )));
+        }
         (_, Action::Continuous(a)) => {
             return Err(bad(format!("a continuous action of length {}", a.len())));
         }
@@ -254,8 +284,23 @@ pub fn registry() -> Vec<EnvEntry> {
     all
 }
 
-/// The environment `id`, wrapped in its time limit, like `gymnasium.make(id)`.
+/// The environment `id`, wrapped in its time limit, like `gymnasium.make(id)`. microRTS ids
+/// (`MicroRTS-<map>-vs-<Bot>`, feature `microrts`) are one game each, cut by the engine at
+/// its `max_steps`.
 pub fn make(id: &str) -> Result<Box<dyn Env>, EnvError> {
+    if id.starts_with("MicroRTS-") {
+        #[cfg(all(feature = "microrts", not(target_arch = "wasm32")))]
+        return Ok(Box::new(microrts::MicroRtsGame::new(
+            microrts::MicroRtsConfig::from_id(id, 1)?,
+        )?));
+        #[cfg(not(all(feature = "microrts", not(target_arch = "wasm32"))))]
+        return Err(EnvError::Backend {
+            env: id.to_string(),
+            reason: "microRTS needs a native build with the `microrts` feature \
+                     (cargo build --release --features microrts; bash scripts/fetch-microrts.sh)"
+                .into(),
+        });
+    }
     let entry = registry()
         .into_iter()
         .find(|e| e.id == id)

@@ -96,6 +96,11 @@ impl VecEnv {
     pub fn obs(&self) -> &[f32] {
         &self.obs
     }
+    /// Env `i`'s mask of valid action values now ([`Env::action_mask`]; `None` for unmasked
+    /// spaces). After an auto-reset it is the new episode's.
+    pub fn action_mask(&self, i: usize) -> Option<&[i32]> {
+        self.envs[i].action_mask()
+    }
     pub fn envs(&self) -> &[Box<dyn Env>] {
         &self.envs
     }
@@ -131,6 +136,7 @@ impl VecEnv {
         }
         let (d, a) = (self.obs_dim, self.act_dim);
         let discrete = matches!(self.spec.action_space, Space::Discrete(_));
+        let multi = matches!(self.spec.action_space, Space::MultiDiscrete(_));
         let one = |i: usize,
                    env: &mut Box<dyn Env>,
                    obs: &mut [f32],
@@ -150,6 +156,8 @@ impl VecEnv {
                     });
                 }
                 Action::Discrete(x as usize)
+            } else if multi {
+                Action::MultiDiscrete(act)
             } else {
                 Action::Continuous(act)
             };

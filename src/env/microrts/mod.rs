@@ -27,7 +27,7 @@
 
 mod jvm;
 
-use super::{EnvError, Space};
+use super::{Action, Env, EnvError, EnvSnapshot, EnvSpec, Space, Transition};
 use jni::objects::{JBooleanArray, JDoubleArray, JIntArray, JObject, JObjectArray, JValue};
 use jni::refs::Global;
 use jni::{jni_sig, jni_str};
@@ -852,5 +852,116 @@ impl Drop for MicroRtsVecEnv {
         if let Err(e) = self.close() {
             tracing::warn!("{e}");
         }
+    }
+}
+
+/// One microRTS game as an [`Env`] (what `env::make("MicroRTS-<map>-vs-<Bot>")` builds), so
+/// [`crate::env::VecEnv`] can step games one at a time, as Algorithm 1 needs when the windows
+/// of the envs drift apart. Each game has its own engine client and shared buffers.
+///
+/// Differences from the other envs, all from the engine: the seed is ignored (games are
+/// deterministic given the bots; RandomBiasedAI draws from Java's own generator); a finished
+/// game is restarted by the engine inside the step, so the observation after a done step is
+/// the next game's first and the reset that follows restarts it once more (same position);
+/// a game cannot be saved or restored ([`Env::restore`] is refused: a microRTS run cannot be
+/// resumed from a checkpoint).
+pub struct MicroRtsGame {
+    inner: MicroRtsVecEnv,
+    spec: EnvSpec,
+    actions: Vec<i32>,
+}
+
+impl MicroRtsGame {
+    /// `config` with exactly one opponent.
+    pub fn new(config: MicroRtsConfig) -> Result<Self, EnvError> {
+        if config.opponents.len() != 1 {
+            return Err(EnvError::Backend {
+                env: config.id(),
+                reason: format!(
+                    "a MicroRtsGame is one game (one opponent), got {}",
+                    config.opponents.len()
+                ),
+            });
+        }
+        let max_steps = config.max_steps;
+        let inner = MicroRtsVecEnv::new(config)?;
+        let (observation_space, action_space) = spaces(inner.height(), inner.width());
+        let spec = EnvSpec {
+            id: inner.id().to_string(),
+            observation_space,
+            action_space,
+            dt: 1.0,
+            max_episode_steps: Some(max_steps),
+            reward_threshold: None,
+        };
+        let actions = vec![0; inner.height() * inner.width() * ACTION_COMPONENTS.len()];
+        Ok(MicroRtsGame {
+            inner,
+            spec,
+            actions,
+        })
+    }
+
+    /// The engine side (raw rewards of the last step, source cells, map size).
+    pub fn game(&self) -> &MicroRtsVecEnv {
+        &self.inner
+    }
+
+    /// The 6 raw rewards of the last step ([`REWARD_NAMES`]).
+    pub fn raw_reward(&self) -> [f64; 6] {
+        self.inner.raw_reward[0]
+    }
+}
+
+impl Env for MicroRtsGame {
+    fn spec(&self) -> &EnvSpec {
+        &self.spec
+    }
+
+    fn reset(&mut self, _seed: Option<u64>, obs: &mut [f32]) -> Result<(), EnvError> {
+        obs.copy_from_slice(self.inner.reset()?);
+        Ok(())
+    }
+
+    fn step(&mut self, action: Action, obs: &mut [f32]) -> Result<Transition, EnvError> {
+        let Action::MultiDiscrete(a) = action else {
+            return Err(EnvError::BadAction {
+                env: self.spec.id.clone(),
+                expected: self.spec.action_space.to_string(),
+                got: format!("{action:?}").chars().take(60).collect(),
+            });
+        };
+        super::check_action(&self.spec, &action)?;
+        for (d, x) in self.actions.iter_mut().zip(a) {
+            *d = *x as i32;
+        }
+        let s = self.inner.step(&self.actions)?;
+        obs.copy_from_slice(s.obs);
+        Ok(Transition {
+            reward: s.reward[0],
+            terminated: s.terminated[0],
+            truncated: s.truncated[0],
+        })
+    }
+
+    fn action_mask(&self) -> Option<&[i32]> {
+        Some(self.inner.mask())
+    }
+
+    fn snapshot(&self) -> EnvSnapshot {
+        EnvSnapshot {
+            state: Vec::new(),
+            extra: Vec::new(),
+            rng: [0; 4],
+        }
+    }
+
+    fn restore(&mut self, _snapshot: &EnvSnapshot) -> Result<(), EnvError> {
+        Err(EnvError::BadSnapshot {
+            env: self.spec.id.clone(),
+            reason: "a microRTS game cannot be restored (the Java engine exports no game \
+                     state): start the run afresh instead of resuming it"
+                .into(),
+        })
     }
 }
