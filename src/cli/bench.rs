@@ -22,9 +22,9 @@ pub struct BenchArgs {
     /// Environment steps to train for.
     #[arg(long, default_value_t = 50_000)]
     pub steps: usize,
-    /// Step the environments on a thread pool.
-    #[arg(long)]
-    pub threads: bool,
+    /// Step the environments on a thread pool (`auto`: as `pgae train --threads`).
+    #[arg(long, value_enum, default_value_t = super::train::Threads::Auto, num_args = 0..=1, default_missing_value = "on")]
+    pub threads: super::train::Threads,
     /// Also train with Rerun logging to this target (e.g. `save=/tmp/bench.rrd`) and print
     /// its throughput against the run without logging.
     #[cfg(feature = "rerun")]
@@ -50,17 +50,22 @@ pub fn bench(args: BenchArgs) -> Result<()> {
     let cfg = PpoConfig::resolve(&args.env, args.preset, toml.as_deref(), &hp)
         .map_err(anyhow::Error::msg)?;
     let mut run = RunConfig::new(&args.env, cfg);
-    run.threads = args.threads;
+    run.threads = args.threads.resolve(&args.env, run.ppo.num_envs);
     let t = bench_run(run.clone(), 0, &mut FanOut::new())?;
     let wall = t.wall_s();
     let tm = t.timings();
     let other = (wall - tm.env_s - tm.inference_s - tm.gae_s - tm.update_s).max(0.0);
     println!(
-        "{}: {} steps in {:.2} s = {:.0} steps/s (one thread for the networks)",
+        "{}: {} steps in {:.2} s = {:.0} steps/s (one thread for the networks; envs {})",
         args.env,
         t.global_step(),
         wall,
-        t.global_step() as f64 / wall
+        t.global_step() as f64 / wall,
+        if run.threads {
+            "on the thread pool"
+        } else {
+            "sequential"
+        }
     );
     println!("{:<12} {:>9} {:>7}", "part", "seconds", "share");
     for (name, s) in [

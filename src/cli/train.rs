@@ -40,10 +40,12 @@ pub struct TrainArgs {
     /// burn device for the networks.
     #[arg(long, value_enum, default_value_t = DeviceKind::Flex)]
     pub device: DeviceKind,
-    /// Step the environments on a thread pool (pays off for MuJoCo, not for the classics;
-    /// results are identical). Also applies to --resume.
-    #[arg(long)]
-    pub threads: bool,
+    /// Step the environments on a thread pool: `auto` does for MuJoCo tasks with 4 or more
+    /// envs on a machine with 2+ cores (where it pays off), not for the classic envs (whose
+    /// steps take microseconds); `--threads` alone is `on`. Results are identical either way.
+    /// Also applies to --resume.
+    #[arg(long, value_enum, default_value_t = Threads::Auto, num_args = 0..=1, default_missing_value = "on")]
+    pub threads: Threads,
     /// No progress bar (log lines instead).
     #[arg(long)]
     pub quiet: bool,
@@ -210,9 +212,8 @@ fn open_run(args: &TrainArgs) -> Result<(Trainer, RunDir, bool)> {
         if let Some(total) = args.hp.total_steps {
             t.set_total_steps(total);
         }
-        if args.threads {
-            t.set_threads(true);
-        }
+        let (env, n) = (t.run_config().env_id.clone(), t.config().num_envs);
+        t.set_threads(args.threads.resolve(&env, n));
         return Ok((t, dir, true));
     }
     pgae::env::make(&args.env)?;
@@ -244,7 +245,7 @@ fn open_run(args: &TrainArgs) -> Result<(Trainer, RunDir, bool)> {
     dir.create(&toml::to_string(&cfg)?)?;
     let mut run = RunConfig::new(&args.env, cfg);
     run.device = args.device;
-    run.threads = args.threads;
+    run.threads = args.threads.resolve(&args.env, run.ppo.num_envs);
     Ok((Trainer::new(run)?, dir, false))
 }
 
@@ -333,4 +334,30 @@ pub fn run(args: TrainArgs) -> Result<()> {
         dir.path.display()
     );
     Ok(())
+}
+
+/// Whether the envs step on a thread pool (`--threads`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Threads {
+    /// On for native-only (MuJoCo) envs with ≥ 4 copies on ≥ 2 cores, else off.
+    Auto,
+    On,
+    Off,
+}
+
+impl Threads {
+    pub fn resolve(self, env_id: &str, num_envs: usize) -> bool {
+        match self {
+            Threads::On => true,
+            Threads::Off => false,
+            Threads::Auto => {
+                let cores = std::thread::available_parallelism().map_or(1, |c| c.get());
+                num_envs >= 4
+                    && cores >= 2
+                    && pgae::env::registry()
+                        .iter()
+                        .any(|e| e.id == env_id && e.native_only)
+            }
+        }
+    }
 }
