@@ -4,6 +4,8 @@
 pub mod agent;
 pub mod buffer;
 pub mod config;
+#[cfg(not(target_arch = "wasm32"))]
+pub mod gridnet;
 pub mod loss;
 pub mod model;
 pub mod normalize;

@@ -1,0 +1,399 @@
+//! The gridnet actor-critic of gym-microrts' reference agent (`ppo_gridnet`), on burn, and the
+//! masked multi-discrete policy it feeds: per map cell 7 categorical components (78 logits),
+//! invalid values masked out of the softmax and out of the entropy.
+//!
+//! Encoder: 4 × [Conv 3×3 pad 1 → MaxPool 3 stride 2 pad 1 → ReLU] over 27 → 32 → 64 → 128 →
+//! 256 channels (no ReLU after the last). Actor: 4 × ConvTranspose 3×3 stride 2 pad 1
+//! output-pad 1, 256 → 128 → 64 → 32 → 78, ReLU between. Critic: Flatten → Linear(·, 128) →
+//! ReLU → Linear(128, 1). Orthogonal initialization (gain √2, the critic's last layer 1),
+//! zero biases, from pgae's seeded generator. 838 191 parameters on 16 × 16, as the reference.
+//! Maps whose sides do not divide by 16 (8×8, 10×10, 12×12, 24×24) are zero-padded to the next
+//! multiple of 16 and the logits cropped back: the encoder/decoder round trip needs it, and an
+//! empty padded cell is all zeros (unlike an empty map cell, whose zero values are one-hot).
+//!
+//! Not wired into the trainer yet (#15): `Trainer` refuses MultiDiscrete spaces until the
+//! agent, the buffer (masks per sample) and the update use this.
+
+use super::model::orthogonal;
+use burn::module::{Module, Param};
+use burn::nn::conv::{Conv2d, Conv2dConfig, ConvTranspose2d, ConvTranspose2dConfig};
+use burn::nn::pool::{MaxPool2d, MaxPool2dConfig};
+use burn::nn::{Linear, PaddingConfig2d};
+use burn::prelude::*;
+use burn::tensor::activation::{log_softmax, relu};
+use rand::Rng;
+
+/// The 7 action components per cell and their sizes (microRTS).
+pub const COMPONENTS: [usize; 7] = [6, 4, 4, 4, 4, 7, 49];
+/// Logits (and mask entries) per cell.
+pub const CELL_LOGITS: usize = 78;
+/// Observation channels per cell.
+pub const CHANNELS: usize = 27;
+
+#[derive(Module, Debug)]
+pub struct Gridnet {
+    pub encoder: Vec<Conv2d>,
+    pub pool: MaxPool2d,
+    pub decoder: Vec<ConvTranspose2d>,
+    pub critic_hidden: Linear,
+    pub critic_out: Linear,
+    /// Map height and width, and the padded ones (multiples of 16).
+    pub size: [usize; 4],
+}
+
+fn ortho_param(
+    dims: [usize; 4],
+    gain: f32,
+    rng: &mut impl Rng,
+    device: &Device,
+) -> Param<Tensor<4>> {
+    let rest = dims[1] * dims[2] * dims[3];
+    let w = orthogonal(dims[0], rest, gain, rng);
+    Param::from_tensor(Tensor::from_data(TensorData::new(w, dims), device))
+}
+
+fn linear(d_in: usize, d_out: usize, gain: f32, rng: &mut impl Rng, device: &Device) -> Linear {
+    let w = orthogonal(d_in, d_out, gain, rng);
+    Linear {
+        weight: Param::from_tensor(Tensor::from_data(TensorData::new(w, [d_in, d_out]), device)),
+        bias: Some(Param::from_tensor(Tensor::zeros([d_out], device))),
+    }
+}
+
+impl Gridnet {
+    /// The network for an `height × width` map.
+    pub fn new(height: usize, width: usize, rng: &mut impl Rng, device: &Device) -> Self {
+        let pad16 = |x: usize| x.div_ceil(16).max(1) * 16;
+        let (hp, wp) = (pad16(height), pad16(width));
+        let gain = std::f32::consts::SQRT_2;
+        let chans = [CHANNELS, 32, 64, 128, 256];
+        let encoder = chans
+            .windows(2)
+            .map(|c| {
+                let mut conv = Conv2dConfig::new([c[0], c[1]], [3, 3])
+                    .with_padding(PaddingConfig2d::Explicit(1, 1, 1, 1))
+                    .init(device);
+                conv.weight = ortho_param([c[1], c[0], 3, 3], gain, rng, device);
+                conv.bias = Some(Param::from_tensor(Tensor::zeros([c[1]], device)));
+                conv
+            })
+            .collect();
+        let dchans = [256, 128, 64, 32, CELL_LOGITS];
+        let decoder = dchans
+            .windows(2)
+            .map(|c| {
+                let mut t = ConvTranspose2dConfig::new([c[0], c[1]], [3, 3])
+                    .with_stride([2, 2])
+                    .with_padding([1, 1])
+                    .with_padding_out([1, 1])
+                    .init(device);
+                // torch and burn both store [in, out, k, k]; torch's orthogonal_ flattens
+                // it to in × (out·k·k).
+                t.weight = ortho_param([c[0], c[1], 3, 3], gain, rng, device);
+                t.bias = Some(Param::from_tensor(Tensor::zeros([c[1]], device)));
+                t
+            })
+            .collect();
+        let flat = 256 * (hp / 16) * (wp / 16);
+        Gridnet {
+            encoder,
+            pool: MaxPool2dConfig::new([3, 3])
+                .with_strides([2, 2])
+                .with_padding(PaddingConfig2d::Explicit(1, 1, 1, 1))
+                .init(),
+            decoder,
+            critic_hidden: linear(flat, 128, gain, rng, device),
+            critic_out: linear(128, 1, 1.0, rng, device),
+            size: [height, width, hp, wp],
+        }
+    }
+
+    pub fn num_params(&self) -> usize {
+        Module::num_params(self)
+    }
+
+    /// `obs` `[B, H, W, 27]` (channels last, as the env gives it) → logits `[B, H·W, 78]`
+    /// and values `[B]`.
+    pub fn forward(&self, obs: Tensor<4>) -> (Tensor<3>, Tensor<1>) {
+        let [h, w, hp, wp] = self.size;
+        let [b, _, _, c] = obs.dims();
+        let mut x = obs.permute([0, 3, 1, 2]);
+        if (hp, wp) != (h, w) {
+            let device = x.device();
+            let padded = Tensor::zeros([b, c, hp, wp], &device);
+            x = padded.slice_assign([0..b, 0..c, 0..h, 0..w], x);
+        }
+        let last = self.encoder.len() - 1;
+        for (i, conv) in self.encoder.iter().enumerate() {
+            x = self.pool.forward(conv.forward(x));
+            if i < last {
+                x = relu(x);
+            }
+        }
+        let z = x.clone();
+        let v = relu(self.critic_hidden.forward(z.flatten::<2>(1, 3)));
+        let value = self.critic_out.forward(v).flatten::<1>(0, 1);
+        let last = self.decoder.len() - 1;
+        for (i, t) in self.decoder.iter().enumerate() {
+            x = t.forward(x);
+            if i < last {
+                x = relu(x);
+            }
+        }
+        let logits = x
+            .slice([0..b, 0..CELL_LOGITS, 0..h, 0..w])
+            .permute([0, 2, 3, 1])
+            .reshape([b, h * w, CELL_LOGITS]);
+        (logits, value)
+    }
+}
+
+/// log π(a|s) (summed over cells and components) and the masked entropy (summed likewise),
+/// both `[B]`, of the masked multi-discrete policy: `logits` and `mask` (1 valid, 0 not)
+/// `[B, C, 78]`, `actions` `[B, C, 7]` (component values). Masked logits are set to −1e8
+/// before each component's softmax (a cell with nothing valid is uniform: its log-prob is a
+/// constant that cancels in the PPO ratio); masked entries add nothing to the entropy.
+pub fn masked_log_prob_entropy(
+    logits: Tensor<3>,
+    mask: Tensor<3>,
+    actions: Tensor<3, Int>,
+) -> (Tensor<1>, Tensor<1>) {
+    let [b, c, _] = logits.dims();
+    let invalid = mask.clone().lower_equal_elem(0.5);
+    let logits = logits.mask_fill(invalid, -1e8);
+    let mut logp: Option<Tensor<3>> = None;
+    let mut ent: Option<Tensor<3>> = None;
+    let mut off = 0;
+    for (k, n) in COMPONENTS.into_iter().enumerate() {
+        let lp = log_softmax(logits.clone().slice([0..b, 0..c, off..off + n]), 2);
+        let m = mask.clone().slice([0..b, 0..c, off..off + n]);
+        let a = actions.clone().slice([0..b, 0..c, k..k + 1]);
+        let chosen = lp.clone().gather(2, a);
+        let e = (lp.clone().exp() * lp * m).sum_dim(2).neg();
+        logp = Some(match logp {
+            Some(s) => s + chosen,
+            None => chosen,
+        });
+        ent = Some(match ent {
+            Some(s) => s + e,
+            None => e,
+        });
+        off += n;
+    }
+    let sum = |t: Tensor<3>| t.sum_dim(1).flatten::<1>(0, 2);
+    (
+        sum(logp.expect("7 components")),
+        sum(ent.expect("7 components")),
+    )
+}
+
+/// Samples one action per cell from the masked policy on the host: `logits` and `mask`
+/// `[C × 78]` of one env, `out` `[C × 7]`. Returns log π(a|s) summed over cells and
+/// components (as [`masked_log_prob_entropy`] computes it). Cells or components with nothing
+/// valid sample uniformly (as the −1e8 softmax does).
+pub fn sample_masked(logits: &[f32], mask: &[i32], rng: &mut impl Rng, out: &mut [i32]) -> f64 {
+    let cells = logits.len() / CELL_LOGITS;
+    let mut total = 0.0f64;
+    let mut w = [0f64; 49];
+    for cell in 0..cells {
+        let l = &logits[cell * CELL_LOGITS..][..CELL_LOGITS];
+        let m = &mask[cell * CELL_LOGITS..][..CELL_LOGITS];
+        let mut off = 0;
+        for (k, n) in COMPONENTS.into_iter().enumerate() {
+            let any = m[off..off + n].iter().any(|x| *x != 0);
+            let max = (0..n)
+                .filter(|&i| m[off + i] != 0)
+                .map(|i| l[off + i] as f64)
+                .fold(f64::NEG_INFINITY, f64::max);
+            let mut z = 0.0;
+            for i in 0..n {
+                w[i] = if !any {
+                    1.0
+                } else if m[off + i] != 0 {
+                    (l[off + i] as f64 - max).exp()
+                } else {
+                    0.0
+                };
+                z += w[i];
+            }
+            let mut u = rng.random::<f64>() * z;
+            let mut pick = n - 1;
+            for (i, wi) in w[..n].iter().enumerate() {
+                if *wi > 0.0 && u < *wi {
+                    pick = i;
+                    break;
+                }
+                u -= wi;
+            }
+            if w[pick] == 0.0 {
+                pick = (0..n).rev().find(|&i| w[i] > 0.0).unwrap_or(0);
+            }
+            out[cell * COMPONENTS.len() + k] = pick as i32;
+            total += (w[pick] / z).ln();
+            off += n;
+        }
+    }
+    total
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
+
+    fn device() -> Device {
+        Device::flex()
+    }
+
+    #[test]
+    fn the_reference_network_has_838191_parameters_on_16x16() {
+        // gym-microrts' ppo_gridnet Agent: 838 191 parameters (counted by hand: convs
+        // 7 808 + 18 496 + 73 856 + 295 168, deconvs 295 040 + 73 792 + 18 464 + 22 542,
+        // critic 32 896 + 129).
+        let mut rng = ChaCha8Rng::seed_from_u64(0);
+        let net = Gridnet::new(16, 16, &mut rng, &device());
+        assert_eq!(net.num_params(), 838_191);
+        let (logits, v) = net.forward(Tensor::zeros([2, 16, 16, CHANNELS], &device()));
+        assert_eq!(logits.dims(), [2, 256, CELL_LOGITS]);
+        assert_eq!(v.dims(), [2]);
+    }
+
+    #[test]
+    fn maps_that_do_not_divide_by_16_are_padded_and_cropped() {
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        for (h, w) in [(8, 8), (10, 10), (12, 12), (24, 24)] {
+            let net = Gridnet::new(h, w, &mut rng, &device());
+            let (logits, v) = net.forward(Tensor::ones([3, h, w, CHANNELS], &device()));
+            assert_eq!(logits.dims(), [3, h * w, CELL_LOGITS], "{h}x{w}");
+            assert_eq!(v.dims(), [3]);
+            let data: Vec<f32> = logits
+                .into_data()
+                .convert::<f32>()
+                .try_into_vec::<f32>()
+                .unwrap();
+            assert!(data.iter().all(|x| x.is_finite()));
+        }
+    }
+
+    /// The naive per-cell formula: Σ_cells Σ_components log softmax over the valid values,
+    /// and −Σ p·log p over the valid values.
+    fn naive(logits: &[f32], mask: &[i32], actions: &[i32]) -> (f64, f64) {
+        let cells = logits.len() / CELL_LOGITS;
+        let (mut lp, mut ent) = (0.0, 0.0);
+        for c in 0..cells {
+            let mut off = 0;
+            for (k, n) in COMPONENTS.into_iter().enumerate() {
+                let idx: Vec<usize> = (0..n).filter(|i| mask[c * 78 + off + i] != 0).collect();
+                let z: f64 = idx
+                    .iter()
+                    .map(|i| (logits[c * 78 + off + i] as f64).exp())
+                    .sum();
+                let a = actions[c * 7 + k] as usize;
+                lp += if idx.is_empty() {
+                    -(n as f64).ln() // all masked: uniform
+                } else {
+                    logits[c * 78 + off + a] as f64 - z.ln()
+                };
+                for i in &idx {
+                    let p = (logits[c * 78 + off + i] as f64).exp() / z;
+                    ent -= p * p.ln();
+                }
+                off += n;
+            }
+        }
+        (lp, ent)
+    }
+
+    #[test]
+    fn masked_log_prob_and_entropy_match_the_naive_formula() {
+        let mut rng = ChaCha8Rng::seed_from_u64(2);
+        let (b, cells) = (3, 5);
+        let logits: Vec<f32> = (0..b * cells * 78)
+            .map(|_| rng.random_range(-2.0..2.0))
+            .collect();
+        let mut mask: Vec<i32> = (0..b * cells * 78)
+            .map(|_| rng.random_bool(0.6) as i32)
+            .collect();
+        // Cell 0 of env 0 has nothing valid (no unit): uniform, no entropy.
+        mask[..78].fill(0);
+        let mut actions = vec![0i32; b * cells * 7];
+        for e in 0..b {
+            let lp = sample_masked(
+                &logits[e * cells * 78..][..cells * 78],
+                &mask[e * cells * 78..][..cells * 78],
+                &mut rng,
+                &mut actions[e * cells * 7..][..cells * 7],
+            );
+            let (want, _) = naive(
+                &logits[e * cells * 78..][..cells * 78],
+                &mask[e * cells * 78..][..cells * 78],
+                &actions[e * cells * 7..][..cells * 7],
+            );
+            assert!((lp - want).abs() < 1e-6, "sampler log-prob {lp} vs {want}");
+        }
+        let d = device();
+        let t = |v: &[f32]| Tensor::<3>::from_data(TensorData::new(v.to_vec(), [b, cells, 78]), &d);
+        let maskf: Vec<f32> = mask.iter().map(|x| *x as f32).collect();
+        let acts = Tensor::<3, Int>::from_data(TensorData::new(actions.clone(), [b, cells, 7]), &d);
+        let (lp, ent) = masked_log_prob_entropy(t(&logits), t(&maskf), acts);
+        let lp: Vec<f32> = lp
+            .into_data()
+            .convert::<f32>()
+            .try_into_vec::<f32>()
+            .unwrap();
+        let ent: Vec<f32> = ent
+            .into_data()
+            .convert::<f32>()
+            .try_into_vec::<f32>()
+            .unwrap();
+        for e in 0..b {
+            let (wl, we) = naive(
+                &logits[e * cells * 78..][..cells * 78],
+                &mask[e * cells * 78..][..cells * 78],
+                &actions[e * cells * 7..][..cells * 7],
+            );
+            assert!(
+                (lp[e] as f64 - wl).abs() < 1e-3,
+                "env {e}: log-prob {} vs {wl}",
+                lp[e]
+            );
+            assert!(
+                (ent[e] as f64 - we).abs() < 1e-3,
+                "env {e}: entropy {} vs {we}",
+                ent[e]
+            );
+        }
+    }
+
+    #[test]
+    fn sampling_never_picks_a_masked_value_and_follows_the_softmax() {
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let mut logits = vec![0f32; 78];
+        let mut mask = vec![0i32; 78];
+        // Action type: values 0, 2, 5 valid with logits 0, 1, 2.
+        for (i, l) in [(0, 0.0), (2, 1.0), (5, 2.0)] {
+            mask[i] = 1;
+            logits[i] = l;
+        }
+        logits[1] = 50.0; // masked: must never be chosen despite its logit
+        let mut counts = [0usize; 6];
+        let mut out = [0i32; 7];
+        let draws = 20_000;
+        for _ in 0..draws {
+            sample_masked(&logits, &mask, &mut rng, &mut out);
+            counts[out[0] as usize] += 1;
+        }
+        assert_eq!(counts[1] + counts[3] + counts[4], 0, "{counts:?}");
+        let z = 1.0 + 1f64.exp() + 2f64.exp();
+        for (i, l) in [(0, 0.0f64), (2, 1.0), (5, 2.0)] {
+            let p = l.exp() / z;
+            let f = counts[i] as f64 / draws as f64;
+            // 5 standard errors.
+            assert!(
+                (f - p).abs() < 5.0 * (p * (1.0 - p) / draws as f64).sqrt(),
+                "{i}: {f} vs {p}"
+            );
+        }
+    }
+}
