@@ -4,6 +4,7 @@
 # 127.0.0.1), and has headless chromium (playwright-core, as the web test) take the picture.
 # Usage: bash scripts/screenshot-rerun.sh [out.png] [ENV] [extra `pgae train` flags...]
 #   default: assets/rerun.png, CartPole-v1 for 60 000 steps with T = 256, ε = 64.
+#   PGAE_RRD=FILE shows that recording instead of training one (e.g. a sweep's report.rrd).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 out="${1:-assets/rerun.png}"
@@ -23,11 +24,15 @@ if [ ! -x /usr/bin/chromium ]; then
   apt-get install -y --no-install-recommends chromium >/dev/null
 fi
 (cd web/test && npm ci --no-audit --no-fund --silent)
-cargo build --release --quiet ${PGAE_FEATURES:+--features "$PGAE_FEATURES"}
 tmp="$(mktemp -d)"
 trap 'kill ${viewer:-} 2>/dev/null || true; rm -rf "$tmp"' EXIT
-"$CARGO_TARGET_DIR/release/pgae" train --env "$env_id" --out "$tmp/run" --quiet \
-  --rerun "save=$tmp/run.rrd" "${extra[@]}"
+if [ -n "${PGAE_RRD:-}" ]; then
+  cp "$PGAE_RRD" "$tmp/run.rrd"
+else
+  cargo build --release --quiet ${PGAE_FEATURES:+--features "$PGAE_FEATURES"}
+  "$CARGO_TARGET_DIR/release/pgae" train --env "$env_id" --out "$tmp/run" --quiet \
+    --rerun "save=$tmp/run.rrd" "${extra[@]}"
+fi
 web=$((9100 + RANDOM % 800)); grpc=$((web + 1000))
 "$venv/bin/rerun" --serve-web --bind 127.0.0.1 --web-viewer-port "$web" --port "$grpc" \
   "$tmp/run.rrd" >"$tmp/viewer.log" 2>&1 &

@@ -7,6 +7,8 @@
 //! of final return (ε = T marked as the baseline), and mean |B_t| by position per configuration.
 
 mod plots;
+#[cfg(feature = "rrd")]
+mod rrd;
 mod stats;
 
 use super::run_dir::{RunDir, Summary};
@@ -169,6 +171,8 @@ pub fn report(args: ReportArgs) -> Result<()> {
     for r in &rows {
         by_env.entry(&r.env).or_default().push(r);
     }
+    #[cfg(feature = "rrd")]
+    let mut recording = rrd::ReportRecording::new(&dir.display().to_string());
     for (env, runs) in &by_env {
         let mut by_cfg: BTreeMap<&str, Vec<&RunRow>> = BTreeMap::new();
         for r in runs {
@@ -226,6 +230,8 @@ pub fn report(args: ReportArgs) -> Result<()> {
         }
         writeln!(md)?;
         let stem = env.replace(['/', ' '], "_");
+        #[cfg(feature = "rrd")]
+        recording.add_env(env, &by_cfg, args.curve_points);
         curves(&plots, &stem, env, &by_cfg, args.curve_points)?;
         writeln!(md, "![learning curves](plots/curves_{stem}.png)\n")?;
         if heatmap(&plots, &stem, env, runs)? {
@@ -235,11 +241,29 @@ pub fn report(args: ReportArgs) -> Result<()> {
             writeln!(md, "![mean |B_t| by position](plots/bias_{stem}.png)\n")?;
         }
     }
+    #[cfg(feature = "rrd")]
+    {
+        writeln!(
+            md,
+            "The learning curves of every configuration (mean, 95 % band) and every run are also in \
+             `report.rrd` (`rerun report.rrd`): `/curves/<env>/<configuration>/{{mean,ci95_lower,ci95_upper}}`, \
+             `/runs/<env>/<configuration>/seed<k>` on the `env_step` timeline.\n"
+        )?;
+        let bytes = recording
+            .finish()
+            .map_err(|e| anyhow::anyhow!("report.rrd: {e}"))?;
+        write_atomic(&dir.join("report.rrd"), &bytes).context("writing report.rrd")?;
+    }
     write_atomic(&dir.join("report.md"), md.as_bytes()).context("writing report.md")?;
     println!(
-        "wrote {0}/results.csv, {0}/report.md and {0}/plots/ ({1} runs)",
+        "wrote {0}/results.csv, {0}/report.md{2} and {0}/plots/ ({1} runs)",
         dir.display(),
-        rows.len()
+        rows.len(),
+        if cfg!(feature = "rrd") {
+            ", report.rrd"
+        } else {
+            ""
+        }
     );
     Ok(())
 }

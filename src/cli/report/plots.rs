@@ -90,7 +90,7 @@ fn legend<'a, DB: DrawingBackend + 'a, CT: CoordTranslate>(
 }
 
 /// Mean over seeds (and its 95 % band) of curves resampled on a common step grid.
-fn mean_curve(rs: &[&RunRow], points: usize) -> Vec<(f64, f64, f64)> {
+pub(super) fn mean_curve(rs: &[&RunRow], points: usize) -> Vec<(f64, f64, f64)> {
     let max_x = rs
         .iter()
         .filter_map(|r| r.curve.last().map(|p| p.0))

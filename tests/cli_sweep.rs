@@ -1,0 +1,158 @@
+//! `pgae sweep` and `pgae report` as a user runs them: a small CartPole grid run locally with
+//! two jobs, then the report's files checked against the run folders (independently
+//! recomputed means), the plots, and `report.rrd` read back with Rerun's own decoder.
+#![cfg(feature = "report")]
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::path::Path;
+use std::process::{Command, Output};
+
+fn pgae(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_pgae"))
+        .args(args)
+        .output()
+        .expect("run pgae")
+}
+
+fn text(o: &Output) -> String {
+    format!(
+        "{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    )
+}
+
+#[test]
+fn a_sweep_runs_resumes_and_reports() {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("sweep-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("grid.toml");
+    std::fs::write(
+        &file,
+        "env = \"CartPole-v1\"\nhorizon = 32\npartial = [16, \"T\"]\nseed = [1, 2]\ntotal_steps = 4000\n",
+    )
+    .unwrap();
+    let out = dir.join("out");
+    let (f, o) = (file.to_str().unwrap(), out.to_str().unwrap());
+    let r = pgae(&["sweep", f, "--out", o, "--jobs", "2"]);
+    assert!(r.status.success(), "{}", text(&r));
+    // Started again, every run is finished: nothing runs.
+    let again = pgae(&["sweep", f, "--out", o, "--jobs", "2"]);
+    assert!(again.status.success(), "{}", text(&again));
+    assert!(text(&again).contains("4 done already"), "{}", text(&again));
+
+    let rep = pgae(&["report", o]);
+    assert!(rep.status.success(), "{}", text(&rep));
+    // results.csv: one row per run, with the steps of its summary.json.
+    let csv = std::fs::read_to_string(out.join("results.csv")).unwrap();
+    let mut lines = csv.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
+    let rows: Vec<Vec<String>> = lines
+        .map(|l| l.split(',').map(String::from).collect())
+        .collect();
+    assert_eq!(rows.len(), 4);
+    let mut finals: BTreeMap<String, Vec<f64>> = BTreeMap::new();
+    for r in &rows {
+        assert_eq!(r[col("state")], "done");
+        let run = &r[col("run")];
+        let summary: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(out.join(run).join("summary.json")).unwrap(),
+        )
+        .unwrap();
+        let steps: f64 = r[col("steps")].parse().unwrap();
+        assert_eq!(steps, summary["total_steps"].as_f64().unwrap(), "{run}");
+        let cfg = run.rsplit_once('/').unwrap().0.to_string();
+        finals
+            .entry(cfg)
+            .or_default()
+            .push(r[col("final_return")].parse().unwrap());
+    }
+    assert_eq!(
+        finals.keys().cloned().collect::<Vec<_>>(),
+        ["CartPole-v1/T32-e16", "CartPole-v1/T32-e32"]
+    );
+    // report.md: the mean over seeds of each configuration, as recomputed from results.csv.
+    let md = std::fs::read_to_string(out.join("report.md")).unwrap();
+    for (cfg, v) in &finals {
+        let short = cfg.strip_prefix("CartPole-v1/").unwrap();
+        let mean = v.iter().sum::<f64>() / v.len() as f64;
+        let line = md
+            .lines()
+            .find(|l| l.starts_with(&format!("| `{short}`")))
+            .unwrap_or_else(|| panic!("{md}"));
+        assert!(
+            line.contains(&format!("| {mean:.1} ±")),
+            "{line} (mean {mean:.1})"
+        );
+    }
+    for png in [
+        "curves_CartPole-v1",
+        "heatmap_CartPole-v1",
+        "bias_CartPole-v1",
+    ] {
+        for ext in ["png", "svg"] {
+            let p = out.join("plots").join(format!("{png}.{ext}"));
+            assert!(
+                std::fs::metadata(&p)
+                    .map(|m| m.len() > 1000)
+                    .unwrap_or(false),
+                "{}",
+                p.display()
+            );
+        }
+    }
+    // report.rrd: every configuration's mean and band and every run's curve, on env_step.
+    #[cfg(feature = "rrd")]
+    {
+        assert!(md.contains("report.rrd"));
+        let bytes = std::fs::read(out.join("report.rrd")).unwrap();
+        let mut entities = BTreeSet::new();
+        let mut last_mean: BTreeMap<String, (i64, f64)> = BTreeMap::new();
+        for msg in re_log_encoding::DecoderApp::decode_lazy(&bytes[..]) {
+            let re_log_types::LogMsg::ArrowMsg(_, arrow) = msg.expect("report.rrd decodes") else {
+                continue;
+            };
+            let chunk = re_chunk::Chunk::from_arrow_msg(&arrow).unwrap();
+            let e = chunk.entity_path().to_string();
+            let Some(steps) = chunk
+                .timelines()
+                .iter()
+                .find(|(n, _)| n.as_str() == "env_step")
+                .map(|(_, c)| c.times_raw().to_vec())
+            else {
+                continue;
+            };
+            entities.insert(e.clone());
+            for id in chunk.components_identifiers().collect::<Vec<_>>() {
+                if id.as_str().to_lowercase().contains("scalars") {
+                    for (row, vals) in chunk.iter_slices::<f64>(id).enumerate() {
+                        let cur = last_mean.entry(e.clone()).or_insert((i64::MIN, 0.0));
+                        if steps[row] >= cur.0 {
+                            *cur = (steps[row], vals[0]);
+                        }
+                    }
+                }
+            }
+        }
+        for cfg in ["T32-e16", "T32-e32"] {
+            for s in ["mean", "ci95_lower", "ci95_upper"] {
+                assert!(
+                    entities.contains(&format!("/curves/CartPole-v1/{cfg}/{s}")),
+                    "{entities:?}"
+                );
+            }
+            for seed in [1, 2] {
+                assert!(
+                    entities.contains(&format!("/runs/CartPole-v1/{cfg}/seed{seed}")),
+                    "{entities:?}"
+                );
+            }
+            let (_, lo) = last_mean[&format!("/curves/CartPole-v1/{cfg}/ci95_lower")];
+            let (_, m) = last_mean[&format!("/curves/CartPole-v1/{cfg}/mean")];
+            let (_, hi) = last_mean[&format!("/curves/CartPole-v1/{cfg}/ci95_upper")];
+            assert!(lo <= m && m <= hi, "{cfg}: {lo} {m} {hi}");
+        }
+    }
+}
