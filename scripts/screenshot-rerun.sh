@@ -25,7 +25,9 @@ if [ ! -x /usr/bin/chromium ]; then
 fi
 (cd web/test && npm ci --no-audit --no-fund --silent)
 tmp="$(mktemp -d)"
-trap 'kill ${viewer:-} 2>/dev/null || true; rm -rf "$tmp"' EXIT
+# The pip `rerun` entry point runs the viewer binary as a child: the viewer gets a process
+# group of its own (setsid) and the whole group is stopped on exit.
+trap 'if [ -n "${viewer:-}" ]; then kill -- -"$viewer" 2>/dev/null || kill "$viewer" 2>/dev/null; fi; rm -rf "$tmp"' EXIT
 if [ -n "${PGAE_RRD:-}" ]; then
   cp "$PGAE_RRD" "$tmp/run.rrd"
 else
@@ -34,7 +36,7 @@ else
     --rerun "save=$tmp/run.rrd" "${extra[@]}"
 fi
 web=$((9100 + RANDOM % 800)); grpc=$((web + 1000))
-"$venv/bin/rerun" --serve-web --bind 127.0.0.1 --web-viewer-port "$web" --port "$grpc" \
+setsid "$venv/bin/rerun" --serve-web --bind 127.0.0.1 --web-viewer-port "$web" --port "$grpc" \
   "$tmp/run.rrd" >"$tmp/viewer.log" 2>&1 &
 viewer=$!
 for _ in $(seq 50); do

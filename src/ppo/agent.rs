@@ -78,15 +78,20 @@ pub struct Agent {
     train_device: Device,
 }
 
+/// Σ g² over every parameter's gradient, kept on the device until one read at the end.
 struct GradSquares<'a> {
     grads: &'a GradientsParams,
-    sum: f64,
+    sum: Option<Tensor<1>>,
 }
 
 impl ModuleVisitor for GradSquares<'_> {
     fn visit_float<const D: usize>(&mut self, p: &Param<Tensor<D>>) {
         if let Some(g) = self.grads.get::<D>(p.id) {
-            self.sum += g.powi_scalar(2).sum().into_scalar::<f32>() as f64;
+            let s = g.powi_scalar(2).sum();
+            self.sum = Some(match self.sum.take() {
+                Some(acc) => acc + s,
+                None => s,
+            });
         }
     }
 }
@@ -289,6 +294,7 @@ impl Agent {
         let new_v = self.model.value(obs);
         let LossOutput {
             loss,
+            loss_value,
             policy_loss,
             value_loss,
             entropy,
@@ -304,17 +310,18 @@ impl Agent {
             self.t1(&gather(&batch.old_values, 1)),
             coefs,
         );
-        let loss_value = loss.clone().into_scalar::<f32>();
         if !loss_value.is_finite() {
             return None;
         }
         let mut grads = GradientsParams::from_grads(loss.backward(), &self.model);
         let mut sq = GradSquares {
             grads: &grads,
-            sum: 0.0,
+            sum: None,
         };
         self.model.visit(&mut sq);
-        let grad_norm = sq.sum.sqrt() as f32;
+        let grad_norm = sq
+            .sum
+            .map_or(0.0, |s| (s.into_scalar::<f32>() as f64).sqrt()) as f32;
         if !grad_norm.is_finite() {
             return None;
         }

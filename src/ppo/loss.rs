@@ -15,6 +15,8 @@ pub struct LossCoefs {
 /// The scalar loss (differentiable) and its parts (as numbers, for logging).
 pub struct LossOutput {
     pub loss: Tensor<1>,
+    /// The loss's value (read with the statistics in one host transfer).
+    pub loss_value: f32,
     pub policy_loss: f32,
     pub value_loss: f32,
     pub entropy: f32,
@@ -39,10 +41,7 @@ pub fn ppo_loss(
     let logratio = new_logprob - old_logprob;
     let ratio = logratio.clone().exp();
     // http://joschu.net/blog/kl-approx.html: E[(r − 1) − log r]
-    let approx_kl = (ratio.clone().sub_scalar(1.0) - logratio)
-        .mean()
-        .detach()
-        .into_scalar::<f32>();
+    let approx_kl = (ratio.clone().sub_scalar(1.0) - logratio).mean().detach();
     let clip_fraction = ratio
         .clone()
         .sub_scalar(1.0)
@@ -50,8 +49,7 @@ pub fn ppo_loss(
         .greater_elem(c.clip_coef)
         .float()
         .mean()
-        .detach()
-        .into_scalar::<f32>();
+        .detach();
     let pg1 = advantages.clone().neg() * ratio.clone();
     let pg2 = advantages.neg() * ratio.clamp(1.0 - c.clip_coef, 1.0 + c.clip_coef);
     let pg_loss = pg1.max_pair(pg2).mean();
@@ -65,17 +63,32 @@ pub fn ppo_loss(
         (new_value - returns).powi_scalar(2).mean().mul_scalar(0.5)
     };
     let ent = entropy.mean();
-    let policy_loss = pg_loss.clone().detach().into_scalar::<f32>();
-    let value_loss = v_loss.clone().detach().into_scalar::<f32>();
-    let entropy_v = ent.clone().detach().into_scalar::<f32>();
-    let loss = pg_loss - ent.mul_scalar(c.ent_coef) + v_loss.mul_scalar(c.vf_coef);
+    let loss =
+        pg_loss.clone() - ent.clone().mul_scalar(c.ent_coef) + v_loss.clone().mul_scalar(c.vf_coef);
+    // Every statistic in one host transfer (a read per scalar cost a sync each).
+    let stats: Vec<f32> = Tensor::cat(
+        vec![
+            loss.clone().detach(),
+            pg_loss.detach(),
+            v_loss.detach(),
+            ent.detach(),
+            approx_kl,
+            clip_fraction,
+        ],
+        0,
+    )
+    .into_data()
+    .convert::<f32>()
+    .try_into_vec::<f32>()
+    .expect("f32 statistics");
     LossOutput {
         loss,
-        policy_loss,
-        value_loss,
-        entropy: entropy_v,
-        approx_kl,
-        clip_fraction,
+        loss_value: stats[0],
+        policy_loss: stats[1],
+        value_loss: stats[2],
+        entropy: stats[3],
+        approx_kl: stats[4],
+        clip_fraction: stats[5],
     }
 }
 
