@@ -361,3 +361,22 @@ impl Threads {
         }
     }
 }
+
+#[cfg(test)]
+mod threads_tests {
+    use super::Threads;
+
+    #[test]
+    fn auto_pools_only_native_envs_with_several_copies() {
+        assert!(!Threads::Auto.resolve("CartPole-v1", 32));
+        assert!(Threads::On.resolve("CartPole-v1", 1));
+        let cores = std::thread::available_parallelism().map_or(1, |c| c.get());
+        #[cfg(feature = "mujoco")]
+        {
+            assert_eq!(Threads::Auto.resolve("Hopper-v5", 8), cores >= 2);
+            assert!(!Threads::Auto.resolve("Hopper-v5", 1));
+            assert!(!Threads::Off.resolve("Hopper-v5", 32));
+        }
+        let _ = cores;
+    }
+}
