@@ -5,22 +5,10 @@
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
-use std::process::{Command, Output};
 
-fn pgae(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_pgae"))
-        .args(args)
-        .output()
-        .expect("run pgae")
-}
+mod common;
 
-fn text(o: &Output) -> String {
-    format!(
-        "{}{}",
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
-    )
-}
+use common::{pgae, text};
 
 #[test]
 fn a_sweep_runs_resumes_and_reports() {

@@ -1,22 +1,10 @@
 //! `pgae train`, `pgae eval`, `pgae envs` as a user runs them.
 
 use std::path::Path;
-use std::process::{Command, Output};
 
-fn pgae(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_pgae"))
-        .args(args)
-        .output()
-        .expect("run pgae")
-}
+mod common;
 
-fn text(o: &Output) -> String {
-    format!(
-        "{}{}",
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
-    )
-}
+use common::{pgae, text};
 
 #[test]
 fn train_writes_the_run_folder_and_resume_continues_it() {

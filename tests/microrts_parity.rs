@@ -20,6 +20,49 @@ fn golden() -> Value {
     serde_json::from_str(&text).unwrap()
 }
 
+/// The bots of a recorded game.
+fn golden_bots(game: &Value) -> Vec<Bot> {
+    game["bots"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|b| b.as_str().unwrap().parse().unwrap())
+        .collect()
+}
+
+/// The recorded (cell, mask as hex) pairs of env `e` at `step`.
+fn golden_mask(step: &Value, e: usize) -> Vec<(usize, String)> {
+    step["mask"][e]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|m| {
+            (
+                m[0].as_u64().unwrap() as usize,
+                m[1].as_str().unwrap().to_string(),
+            )
+        })
+        .collect()
+}
+
+/// The recorded actions of env `e` at `step`: (source cell, its 7 components).
+fn golden_actions(step: &Value, e: usize) -> Vec<(usize, [i32; 7])> {
+    step["actions"][e]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|a| {
+            let v: Vec<i32> = a
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|x| x.as_i64().unwrap() as i32)
+                .collect();
+            (v[0] as usize, v[1..].try_into().expect("7 components"))
+        })
+        .collect()
+}
+
 /// The 5 plane values of every cell of env `e` (the argmax of each one-hot group), as the
 /// golden file writes them.
 fn planes(obs: &[f32], e: usize, cells: usize) -> String {
@@ -72,12 +115,7 @@ fn games_match_gym_microrts_step_by_step() {
     let g = golden();
     for game in g["games"].as_array().unwrap() {
         let name = game["name"].as_str().unwrap();
-        let bots: Vec<Bot> = game["bots"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .map(|b| b.as_str().unwrap().parse().unwrap())
-            .collect();
+        let bots = golden_bots(game);
         let n = bots.len();
         let mut cfg = MicroRtsConfig::new(game["map"].as_str().unwrap(), bots);
         cfg.max_steps = game["max_steps"].as_u64().unwrap() as usize;
@@ -97,17 +135,7 @@ fn games_match_gym_microrts_step_by_step() {
         for (t, step) in game["steps"].as_array().unwrap().iter().enumerate() {
             let mut actions = vec![0i32; n * cells * 7];
             for e in 0..n {
-                let want: Vec<(usize, String)> = step["mask"][e]
-                    .as_array()
-                    .unwrap()
-                    .iter()
-                    .map(|m| {
-                        (
-                            m[0].as_u64().unwrap() as usize,
-                            m[1].as_str().unwrap().to_string(),
-                        )
-                    })
-                    .collect();
+                let want = golden_mask(step, e);
                 assert_eq!(
                     mask_cells(env.mask(), e, cells),
                     want,
@@ -125,15 +153,8 @@ fn games_match_gym_microrts_step_by_step() {
                     source, want_source,
                     "{name}: source cells, env {e}, step {t}"
                 );
-                for a in step["actions"][e].as_array().unwrap() {
-                    let a: Vec<i32> = a
-                        .as_array()
-                        .unwrap()
-                        .iter()
-                        .map(|x| x.as_i64().unwrap() as i32)
-                        .collect();
-                    let c = a[0] as usize;
-                    actions[(e * cells + c) * 7..][..7].copy_from_slice(&a[1..]);
+                for (c, a) in golden_actions(step, e) {
+                    actions[(e * cells + c) * 7..][..7].copy_from_slice(&a);
                 }
             }
             let out = env.step(&actions).unwrap();
@@ -268,12 +289,7 @@ fn one_game_per_env_through_vec_env_replays_the_recording() {
     use pgae::env::{Env, Parallelism, VecEnv};
     let g = golden();
     let game = &g["games"][0];
-    let bots: Vec<Bot> = game["bots"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|b| b.as_str().unwrap().parse().unwrap())
-        .collect();
+    let bots = golden_bots(game);
     let n = bots.len();
     let envs: Vec<Box<dyn Env>> = bots
         .iter()
@@ -297,28 +313,12 @@ fn one_game_per_env_through_vec_env_replays_the_recording() {
     for (t, step) in game["steps"].as_array().unwrap().iter().enumerate() {
         let mut actions = vec![0f32; n * cells * 7];
         for e in 0..n {
-            let want: Vec<(usize, String)> = step["mask"][e]
-                .as_array()
-                .unwrap()
-                .iter()
-                .map(|m| {
-                    (
-                        m[0].as_u64().unwrap() as usize,
-                        m[1].as_str().unwrap().to_string(),
-                    )
-                })
-                .collect();
+            let want = golden_mask(step, e);
             let mask = v.action_mask(e).expect("microRTS games have masks");
             assert_eq!(mask_cells(mask, 0, cells), want, "mask, env {e}, step {t}");
-            for a in step["actions"][e].as_array().unwrap() {
-                let a: Vec<f32> = a
-                    .as_array()
-                    .unwrap()
-                    .iter()
-                    .map(|x| x.as_i64().unwrap() as f32)
-                    .collect();
-                let c = a[0] as usize;
-                actions[(e * cells + c) * 7..][..7].copy_from_slice(&a[1..]);
+            for (c, a) in golden_actions(step, e) {
+                let a = a.map(|x| x as f32);
+                actions[(e * cells + c) * 7..][..7].copy_from_slice(&a);
             }
         }
         let s = v.step(&actions, None).unwrap();

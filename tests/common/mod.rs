@@ -96,3 +96,20 @@ pub fn naive_windows(s: &Seq, horizon: usize, epsilon: usize) -> Vec<(usize, usi
 pub fn close(a: f64, b: f64) -> bool {
     (a - b).abs() <= 1e-4 * (1.0 + a.abs().max(b.abs()))
 }
+
+/// Runs the `pgae` binary with `args` (the CLI tests).
+pub fn pgae(args: &[&str]) -> std::process::Output {
+    std::process::Command::new(env!("CARGO_BIN_EXE_pgae"))
+        .args(args)
+        .output()
+        .expect("run pgae")
+}
+
+/// stdout then stderr of a finished command, as one string.
+pub fn text(o: &std::process::Output) -> String {
+    format!(
+        "{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    )
+}

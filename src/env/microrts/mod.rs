@@ -482,6 +482,21 @@ fn int_buffer<'a>(env: &mut jni::Env<'a>, mem: &mut [i32]) -> jni::errors::Resul
     .l()
 }
 
+/// Has the engine write the current masks into the shared mask buffer (before every step,
+/// as the engine requires).
+fn fetch_masks(
+    env: &mut jni::Env<'_>,
+    client: &Global<JObject<'static>>,
+) -> jni::errors::Result<()> {
+    env.call_method(
+        client.as_obj(),
+        jni_str!("getMasks"),
+        jni_sig!("(I)V"),
+        &[JValue::Int(0)],
+    )?;
+    Ok(())
+}
+
 impl MicroRtsVecEnv {
     /// Starts the JVM (first use), finds the map and builds the games; [`Self::reset`] next.
     pub fn new(config: MicroRtsConfig) -> Result<Self, EnvError> {
@@ -653,12 +668,7 @@ impl MicroRtsVecEnv {
                     jni_sig!("([I)Lai/jni/Responses;"),
                     &[JValue::Object(players.as_obj())],
                 )?;
-                env.call_method(
-                    client.as_obj(),
-                    jni_str!("getMasks"),
-                    jni_sig!("(I)V"),
-                    &[JValue::Int(0)],
-                )?;
+                fetch_masks(env, client)?;
                 Ok(())
             })
             .map_err(|e| java_err(&self.id, "reset", e))?;
@@ -763,12 +773,7 @@ impl MicroRtsVecEnv {
                         de.get_region(env, 0, &mut flag)?;
                         done[e] = flag[0];
                     }
-                    env.call_method(
-                        client.as_obj(),
-                        jni_str!("getMasks"),
-                        jni_sig!("(I)V"),
-                        &[JValue::Int(0)],
-                    )?;
+                    fetch_masks(env, client)?;
                     Ok(())
                 })
             })
