@@ -119,19 +119,53 @@ pub struct IterationMetrics {
     pub inference_s: f64,
     pub gae_s: f64,
     pub update_s: f64,
+    /// Games won among the last 100 finished (ties and losses count as not won; the
+    /// paper's microRTS score); empty for envs without a `win_loss` reward term.
+    #[serde(default)]
+    pub win_rate_last100: Option<f64>,
     /// The bias measured up to this iteration (not a `metrics.csv` column).
     #[serde(skip)]
     pub bias: BiasReport,
 }
 
 /// A finished episode.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct EpisodeEvent {
     pub env: usize,
     pub episode_return: f64,
     pub length: usize,
     pub global_step: u64,
     pub truncated: bool,
+    /// The episode's sum of each raw reward term, by name (`Env::reward_terms`; empty for
+    /// envs whose reward is one number).
+    #[serde(default)]
+    pub reward_terms: Vec<(String, f64)>,
+    /// Won, lost or tied, for envs with a `win_loss` reward term (a game cut by its time
+    /// limit is a tie, as gym-microrts counts it).
+    #[serde(default)]
+    pub outcome: Option<Outcome>,
+}
+
+/// How a game ended for the agent.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Outcome {
+    Win,
+    Tie,
+    Loss,
+}
+
+impl Outcome {
+    /// From a game's summed `win_loss` term (+1 win, −1 loss, 0 neither).
+    pub fn from_win_loss(x: f64) -> Self {
+        if x > 0.0 {
+            Outcome::Win
+        } else if x < 0.0 {
+            Outcome::Loss
+        } else {
+            Outcome::Tie
+        }
+    }
 }
 
 /// What the trainer reports.

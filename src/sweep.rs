@@ -14,6 +14,10 @@
 //! [variant.base]                # no change
 //! [variant.epochs2]
 //! update_epochs = 2
+//!
+//! # Optional: the environment's keyword arguments for every run (`--env-arg KEY=VALUE`).
+//! [env_args]
+//! max_steps = 1000
 //! ```
 //!
 //! Each cell of the grid gets a stable, readable name, e.g. `Hopper-v5/T512-e256/seed3`
@@ -35,6 +39,9 @@ pub struct Cell {
     /// The values of this cell's grid keys, by key (`horizon`, `partial`, `seed`, …), as text.
     pub values: Vec<(String, String)>,
     pub config: PpoConfig,
+    /// The environment's keyword arguments (the sweep file's `[env_args]` table).
+    #[serde(default, skip_serializing_if = "crate::env::EnvArgs::is_empty")]
+    pub env_args: crate::env::EnvArgs,
 }
 
 /// A grid: its cells and the combinations left out (ε > T).
@@ -45,7 +52,7 @@ pub struct Grid {
 }
 
 /// The keys a sweep file may hold besides the PpoConfig fields.
-const OWN_KEYS: [&str; 3] = ["env", "preset", "variant"];
+const OWN_KEYS: [&str; 4] = ["env", "preset", "variant", "env_args"];
 
 fn as_list(key: &str, v: &toml::Value) -> Result<Vec<toml::Value>, String> {
     match v {
@@ -92,13 +99,23 @@ pub fn expand(text_in: &str) -> Result<Grid, String> {
         let id = e
             .as_str()
             .ok_or_else(|| format!("`env` values are strings, got {e}"))?;
-        if !registry.contains(&id) {
+        // microRTS ids name a map and a bot: any pair, checked when the run starts.
+        if !registry.contains(&id) && !id.starts_with("MicroRTS-") {
             return Err(format!(
                 "unknown environment `{id}` in the sweep file; `pgae envs` lists this build's"
             ));
         }
         env_ids.push(id.to_string());
     }
+    let env_args: crate::env::EnvArgs = match table.get("env_args") {
+        None => Default::default(),
+        Some(toml::Value::Table(t)) => t.iter().map(|(k, v)| (k.clone(), text(v))).collect(),
+        Some(_) => {
+            return Err(
+                "`env_args` is a table: write `[env_args]` and KEY = VALUE lines below".into(),
+            );
+        }
+    };
     let presets: Vec<Option<Preset>> = match table.get("preset") {
         None => vec![None],
         Some(v) => as_list("preset", v)?
@@ -272,6 +289,7 @@ pub fn expand(text_in: &str) -> Result<Grid, String> {
                         preset: *preset,
                         values,
                         config: cfg,
+                        env_args: env_args.clone(),
                     });
                 }
             }

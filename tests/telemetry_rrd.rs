@@ -131,11 +131,19 @@ fn in_memory_recording_encodes_a_valid_rrd() {
         length: 7,
         global_step: 999_999,
         truncated: false,
+        reward_terms: vec![("win_loss".into(), -1.0), ("attack".into(), 2.0)],
+        outcome: Some(pgae::events::Outcome::Loss),
     }));
     let again = log.to_rrd_bytes().unwrap();
     assert!(again.len() > bytes.len());
     let (series2, _, _) = read_rrd(&again[..]);
     assert_eq!(series2["/episode/return"].get(&999_999), Some(&12.5));
+    // A game's raw reward sums and its outcome (−1 lost), one point per episode.
+    assert_eq!(
+        series2["/episode/reward_terms/attack"].get(&999_999),
+        Some(&2.0)
+    );
+    assert_eq!(series2["/episode/outcome"].get(&999_999), Some(&-1.0));
     assert_eq!(
         series2["/bias/B_t"].len(),
         series["/bias/B_t"].len(),

@@ -17,6 +17,124 @@ pub struct EvalArgs {
     /// Seed of the first episode (the next ones use seed+1, ...).
     #[arg(long, default_value_t = 1_000_000)]
     pub seed: u64,
+    /// microRTS: play these bots (comma-separated, e.g. CoacAI,Tiamat,MixedBot,WorkerRush,
+    /// NaiveMCTS) and print and write (`eval-vs.json`) a win/tie/loss table (paper Fig. 6).
+    /// Actions are sampled from the policy, as gym-microrts' evaluation does.
+    #[arg(long, value_delimiter = ',')]
+    pub vs: Vec<String>,
+    /// Games per bot with --vs.
+    #[arg(long, default_value_t = 10)]
+    pub games: usize,
+    /// The map for --vs (default: the run's), e.g. basesWorkers8x8; it must have the run's size.
+    #[arg(long)]
+    pub map: Option<String>,
+    /// Environment arguments for --vs (KEY=VALUE, e.g. max_steps=2000); default: the run's,
+    /// without its opponents.
+    #[arg(long = "env-arg", value_name = "KEY=VALUE", value_parser = pgae::env::parse_env_arg)]
+    pub env_arg: Vec<(String, String)>,
+}
+
+/// One row of the `--vs` table.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct VsRow {
+    pub opponent: String,
+    pub env: String,
+    pub games: usize,
+    pub wins: usize,
+    pub ties: usize,
+    pub losses: usize,
+    pub win_rate: f64,
+    pub mean_return: f64,
+    pub mean_length: f64,
+}
+
+/// What `pgae eval --vs` writes (`eval-vs.json`).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct VsRecord {
+    pub run_env: String,
+    pub global_step: u64,
+    pub seed: u64,
+    pub rows: Vec<VsRow>,
+}
+
+/// Plays the run in `dir` against each bot of `bots` and writes `eval-vs.json`.
+pub fn eval_vs(
+    dir: &RunDir,
+    bots: &[String],
+    games: usize,
+    map: Option<&str>,
+    env_args: &[(String, String)],
+    seed: u64,
+) -> Result<VsRecord> {
+    use pgae::events::Outcome;
+    let bytes = std::fs::read(dir.checkpoint())
+        .with_context(|| format!("cannot read {}", dir.checkpoint().display()))?;
+    let t = pgae::trainer::Trainer::policy_from_checkpoint(&bytes)
+        .with_context(|| format!("loading {}", dir.checkpoint().display()))?;
+    let run = t.run_config().clone();
+    let Some((run_map, _)) = run
+        .env_id
+        .strip_prefix("MicroRTS-")
+        .and_then(|r| r.rsplit_once("-vs-"))
+    else {
+        anyhow::bail!(
+            "--vs plays microRTS bots; {} is not a microRTS run (evaluate it without --vs)",
+            run.env_id
+        );
+    };
+    let map = map.unwrap_or(run_map);
+    let mut args: pgae::env::EnvArgs = run.env_args.clone();
+    args.remove("opponents");
+    if !env_args.is_empty() {
+        args = env_args.iter().cloned().collect();
+    }
+    // Every opponent is checked before the first game (a typo fails now, not after an hour).
+    for bot in bots {
+        pgae::env::make_with(&format!("MicroRTS-{map}-vs-{bot}"), &args, 0)?;
+    }
+    let mut rows = Vec::new();
+    for bot in bots {
+        let env = format!("MicroRTS-{map}-vs-{bot}");
+        let res = t
+            .evaluate_on(&env, &args, games, seed, false)
+            .with_context(|| format!("playing {bot}"))?;
+        let count = |o: Outcome| res.iter().filter(|e| e.outcome == Some(o)).count();
+        let n = res.len().max(1) as f64;
+        let row = VsRow {
+            opponent: bot.clone(),
+            env,
+            games: res.len(),
+            wins: count(Outcome::Win),
+            ties: count(Outcome::Tie),
+            losses: count(Outcome::Loss),
+            win_rate: count(Outcome::Win) as f64 / n,
+            mean_return: res.iter().map(|e| e.episode_return).sum::<f64>() / n,
+            mean_length: res.iter().map(|e| e.length as f64).sum::<f64>() / n,
+        };
+        println!(
+            "{:<16} {:>5} games: {:>3} won, {:>3} tied, {:>3} lost (win rate {:.0} %), mean length {:.0}",
+            row.opponent,
+            row.games,
+            row.wins,
+            row.ties,
+            row.losses,
+            100.0 * row.win_rate,
+            row.mean_length
+        );
+        rows.push(row);
+    }
+    let rec = VsRecord {
+        run_env: run.env_id.clone(),
+        global_step: t.global_step(),
+        seed,
+        rows,
+    };
+    pgae::trainer::write_atomic(
+        &dir.path.join("eval-vs.json"),
+        serde_json::to_string_pretty(&rec)?.as_bytes(),
+    )
+    .context("writing eval-vs.json")?;
+    Ok(rec)
 }
 
 /// Mean and (population) standard deviation of the returns.
@@ -64,6 +182,23 @@ pub fn eval_run(dir: &RunDir, episodes: usize, seed: u64) -> Result<EvalRecord> 
 
 pub fn eval(args: EvalArgs) -> Result<()> {
     let dir = RunDir::new(&args.run);
+    if !args.vs.is_empty() {
+        let rec = eval_vs(
+            &dir,
+            &args.vs,
+            args.games,
+            args.map.as_deref(),
+            &args.env_arg,
+            args.seed,
+        )?;
+        println!(
+            "{} after {} steps; wrote {}",
+            rec.run_env,
+            rec.global_step,
+            dir.path.join("eval-vs.json").display()
+        );
+        return Ok(());
+    }
     let rec = eval_run(&dir, args.episodes, args.seed)?;
     for (k, (r, l)) in rec.returns.iter().zip(&rec.lengths).enumerate() {
         println!("episode {k}: return {r:.2}, length {l}");

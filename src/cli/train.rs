@@ -18,6 +18,11 @@ pub struct TrainArgs {
     /// Environment id (`pgae envs` lists them).
     #[arg(long, default_value = "CartPole-v1")]
     pub env: String,
+    /// An environment argument KEY=VALUE (repeatable), as `gymnasium.make(id, KEY=VALUE)`:
+    /// microRTS takes `opponents=CoacAI:18,RandomBiasedAI:2,LightRush:2,WorkerRush:2` (env i
+    /// plays the (i mod length)-th), `max_steps=2000`, `reward_weights=10,1,1,0.2,1,4`.
+    #[arg(long = "env-arg", value_name = "KEY=VALUE", value_parser = pgae::env::parse_env_arg)]
+    pub env_arg: Vec<(String, String)>,
     /// Start from a named hyperparameter set instead of the environment's tuned defaults
     /// (configs/<env>.toml).
     #[arg(long)]
@@ -32,7 +37,7 @@ pub struct TrainArgs {
     /// Continue the run in this folder from its last checkpoint. With --total-steps N the
     /// run's budget becomes N steps in all (not N more); other hyperparameter flags are
     /// refused (the run keeps its own).
-    #[arg(long, conflicts_with_all = ["preset", "config", "out"])]
+    #[arg(long, conflicts_with_all = ["preset", "config", "out", "env_arg"])]
     pub resume: Option<PathBuf>,
     /// Write a checkpoint every this many iterations (0: only at the end and on Ctrl-C).
     #[arg(long, default_value_t = 20)]
@@ -120,8 +125,12 @@ impl EventSink for ProgressSink {
         match e {
             Event::Iteration(m) => {
                 self.bar.set_position(m.global_step);
+                let wins = m
+                    .win_rate_last100
+                    .map(|w| format!("  won(last 100) {:.0} %", 100.0 * w))
+                    .unwrap_or_default();
                 self.bar.set_message(format!(
-                    "{:.0} sps  ε {}  return(last 20) {}",
+                    "{:.0} sps  ε {}  return(last 20) {}{wins}",
                     m.sps,
                     m.next_partial,
                     m.mean_return_last20
@@ -129,7 +138,7 @@ impl EventSink for ProgressSink {
                         .unwrap_or_else(|| "-".into())
                 ));
                 if self.quiet && m.iteration.is_multiple_of(10) {
-                    tracing::info!(iteration = m.iteration, step = m.global_step, sps = m.sps as u64, ret = ?m.mean_return_last20, partial = m.next_partial, "progress");
+                    tracing::info!(iteration = m.iteration, step = m.global_step, sps = m.sps as u64, ret = ?m.mean_return_last20, won = ?m.win_rate_last100, partial = m.next_partial, "progress");
                 }
             }
             Event::Warning(w) => self.bar.println(format!("warning: {w}")),
@@ -216,7 +225,8 @@ fn open_run(args: &TrainArgs) -> Result<(Trainer, RunDir, bool)> {
         t.set_threads(args.threads.resolve(&env, n));
         return Ok((t, dir, true));
     }
-    pgae::env::make(&args.env)?;
+    let env_args: pgae::env::EnvArgs = args.env_arg.iter().cloned().collect();
+    pgae::env::make_with(&args.env, &env_args, 0)?;
     let toml = match &args.config {
         Some(p) => {
             Some(std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?)
@@ -244,6 +254,7 @@ fn open_run(args: &TrainArgs) -> Result<(Trainer, RunDir, bool)> {
     }
     dir.create(&toml::to_string(&cfg)?)?;
     let mut run = RunConfig::new(&args.env, cfg);
+    run.env_args = env_args;
     run.device = args.device;
     run.threads = args.threads.resolve(&args.env, run.ppo.num_envs);
     Ok((Trainer::new(run)?, dir, false))

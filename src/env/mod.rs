@@ -111,6 +111,10 @@ pub struct EnvSpec {
     pub max_episode_steps: Option<usize>,
     /// Gymnasium's `reward_threshold` (the return at which the task counts as solved).
     pub reward_threshold: Option<f64>,
+    /// The observation's layout `[height, width, channels]` (channels last) when it is a grid
+    /// of cells (microRTS), so a convolutional policy knows its shape; `None`: a flat vector.
+    #[serde(default)]
+    pub grid: Option<[usize; 3]>,
 }
 
 /// What a renderer needs to draw the current state.
@@ -131,6 +135,15 @@ pub enum RenderState {
     Chain { position: usize, len: usize },
     /// MuJoCo bodies: every geom's world pose, type and size.
     Bodies(Vec<GeomPose>),
+    /// A microRTS board of `width × height` cells, row-major from the top row: per cell
+    /// `[owner, kind, hit points, resources]` with owner 0 none, 1 the agent, 2 the
+    /// opponent; kind 0 empty, 1 resource, 2 base, 3 barracks, 4 worker, 5 light, 6 heavy,
+    /// 7 ranged; hit points and resources as the observation clips them (0–4, 4 = 4 or more).
+    Board {
+        width: usize,
+        height: usize,
+        cells: Vec<[u8; 4]>,
+    },
 }
 
 impl RenderState {
@@ -204,6 +217,18 @@ pub trait Env: Send {
     /// on. `None`: every action of the space is valid (all other envs).
     fn action_mask(&self) -> Option<&[i32]> {
         None
+    }
+
+    /// The raw terms of the last step's reward, named by [`Env::reward_term_names`] (microRTS:
+    /// its 6 reward functions, of which the reward is a weighted sum); `None` for envs whose
+    /// reward is one number. A term named `win_loss` is the game's outcome (+1 win, −1 loss).
+    fn reward_terms(&self) -> Option<&[f64]> {
+        None
+    }
+
+    /// The names of [`Env::reward_terms`] (empty: none).
+    fn reward_term_names(&self) -> &'static [&'static str] {
+        &[]
     }
 
     /// Everything needed to continue bit-for-bit after [`Env::restore`].
@@ -284,14 +309,35 @@ pub fn registry() -> Vec<EnvEntry> {
     all
 }
 
+/// Keyword arguments of an environment, as `gymnasium.make(id, **kwargs)` takes them
+/// (`--env-arg KEY=VALUE`). microRTS takes `opponents`, `max_steps` and `reward_weights`
+/// ([`microrts::MicroRtsConfig::from_args`]); the other environments take none.
+pub type EnvArgs = std::collections::BTreeMap<String, String>;
+
+/// Parses `KEY=VALUE` (one `--env-arg`).
+pub fn parse_env_arg(s: &str) -> Result<(String, String), String> {
+    match s.split_once('=') {
+        Some((k, v)) if !k.trim().is_empty() => Ok((k.trim().to_string(), v.trim().to_string())),
+        _ => Err(format!(
+            "`{s}`: an environment argument is KEY=VALUE, e.g. max_steps=1000"
+        )),
+    }
+}
+
 /// The environment `id`, wrapped in its time limit, like `gymnasium.make(id)`. microRTS ids
 /// (`MicroRTS-<map>-vs-<Bot>`, feature `microrts`) are one game each, cut by the engine at
 /// its `max_steps`.
 pub fn make(id: &str) -> Result<Box<dyn Env>, EnvError> {
+    make_with(id, &EnvArgs::new(), 0)
+}
+
+/// [`make`] with keyword arguments, for copy `index` of a vectorized set (an argument may
+/// differ per copy: microRTS' opponent mix).
+pub fn make_with(id: &str, args: &EnvArgs, index: usize) -> Result<Box<dyn Env>, EnvError> {
     if id.starts_with("MicroRTS-") {
         #[cfg(all(feature = "microrts", not(target_arch = "wasm32")))]
         return Ok(Box::new(microrts::MicroRtsGame::new(
-            microrts::MicroRtsConfig::from_id(id, 1)?,
+            microrts::MicroRtsConfig::from_args(id, args, index)?,
         )?));
         #[cfg(not(all(feature = "microrts", not(target_arch = "wasm32"))))]
         return Err(EnvError::Backend {
@@ -301,10 +347,17 @@ pub fn make(id: &str) -> Result<Box<dyn Env>, EnvError> {
                 .into(),
         });
     }
+    let _ = index;
     let entry = registry()
         .into_iter()
         .find(|e| e.id == id)
         .ok_or_else(|| EnvError::Unknown(id.to_string()))?;
+    if let Some(k) = args.keys().next() {
+        return Err(EnvError::Backend {
+            env: id.to_string(),
+            reason: format!("unknown argument `{k}`: {id} takes no environment arguments"),
+        });
+    }
     let env = (entry.build)()?;
     Ok(match env.spec().max_episode_steps {
         Some(limit) => Box::new(TimeLimit::new(env, limit)),

@@ -68,6 +68,126 @@ fn points(name: &str, points: Vec<[f64; 2]>, radius: f64, colors: Vec<Rgb>) -> S
     }
 }
 
+/// The agent's units (blue), the opponent's (red), resources (green).
+pub const PLAYER: [Rgb; 3] = [[150, 150, 150], [60, 110, 220], [220, 60, 60]];
+pub const RESOURCE: Rgb = [60, 170, 80];
+const UNIT_NAMES: [&str; 8] = [
+    "empty", "resource", "base", "barracks", "worker", "light", "heavy", "ranged",
+];
+
+/// A microRTS board: cell (column c, row r from the top) centred at (c + ½, H − r − ½).
+/// Buildings are squares, units discs sized by type, each hit point a ring step; entities
+/// `board/<owner>/<kind>` so a viewer can hide one side.
+fn board_scene(width: usize, height: usize, cells: &[[u8; 4]]) -> Scene2D {
+    let (w, h) = (width as f64, height as f64);
+    let mut shapes = Vec::new();
+    for c in 0..=width {
+        let x = c as f64;
+        shapes.push(line(
+            &format!("board/grid/v{c}"),
+            vec![[x, 0.0], [x, h]],
+            0.0,
+            Some(CELL),
+        ));
+    }
+    for r in 0..=height {
+        let y = r as f64;
+        shapes.push(line(
+            &format!("board/grid/h{r}"),
+            vec![[0.0, y], [w, y]],
+            0.0,
+            Some(CELL),
+        ));
+    }
+    let center = |i: usize| [(i % width) as f64 + 0.5, h - (i / width) as f64 - 0.5];
+    let mut counts = [[0usize; 8]; 3];
+    // Discs per (owner, kind), so each group is one entity.
+    let mut groups: std::collections::BTreeMap<(u8, u8), Vec<[f64; 2]>> = Default::default();
+    let mut pips = Vec::new();
+    for (i, &[owner, kind, hp, res]) in cells.iter().enumerate() {
+        let (o, k) = (owner.min(2), kind.min(7));
+        counts[o as usize][k as usize] += 1;
+        if k >= 2 {
+            // Hit points: one pip each along the cell's bottom edge (4 = 4 or more).
+            let [x, y] = center(i);
+            pips.extend((0..hp.min(4)).map(|j| [x - 0.3 + 0.2 * j as f64, y - 0.4]));
+        }
+        match k {
+            0 => {}
+            1..=3 => {
+                let side = match k {
+                    1 => 0.3 + 0.12 * res as f64,
+                    2 => 0.9,
+                    _ => 0.7,
+                };
+                let name = if k == 1 {
+                    format!("board/resource/{i}")
+                } else {
+                    format!(
+                        "board/{}/{}/{i}",
+                        ["none", "agent", "opponent"][o as usize],
+                        UNIT_NAMES[k as usize]
+                    )
+                };
+                shapes.push(Shape2D::Box {
+                    name,
+                    center: center(i),
+                    size: [side, side],
+                    color: Some(if k == 1 { RESOURCE } else { PLAYER[o as usize] }),
+                });
+            }
+            _ => groups.entry((o, k)).or_default().push(center(i)),
+        }
+    }
+    for ((o, k), pts) in groups {
+        let radius = match k {
+            4 => 0.22,
+            5 => 0.3,
+            6 => 0.4,
+            _ => 0.3,
+        };
+        let n = pts.len();
+        shapes.push(Shape2D::Points {
+            name: format!(
+                "board/{}/{}",
+                ["none", "agent", "opponent"][o as usize],
+                UNIT_NAMES[k as usize]
+            ),
+            points: pts,
+            radius,
+            colors: vec![PLAYER[o as usize]; n],
+            ring: k == 7,
+        });
+    }
+    if !pips.is_empty() {
+        let n = pips.len();
+        shapes.push(Shape2D::Points {
+            name: "board/hit_points".into(),
+            points: pips,
+            radius: 0.06,
+            colors: vec![[240, 240, 240]; n],
+            ring: false,
+        });
+    }
+    let side = |o: usize| {
+        let c = &counts[o];
+        format!(
+            "{} base, {} barracks, {} workers, {} light, {} heavy, {} ranged",
+            c[2], c[3], c[4], c[5], c[6], c[7]
+        )
+    };
+    Scene2D {
+        shapes,
+        bounds: [[-0.5, -0.5], [w + 0.5, h + 0.5]],
+        caption: Some(format!(
+            "agent (blue): {}\nopponent (red): {}\nresources (green): {} piles",
+            side(1),
+            side(2),
+            counts[0][1]
+        )),
+    }
+}
+
 impl RenderState {
     /// The state as a 2-D scene in world units.
     pub fn shapes(&self) -> Scene2D {
@@ -144,6 +264,11 @@ impl RenderState {
                     caption: None,
                 }
             }
+            RenderState::Board {
+                width,
+                height,
+                cells,
+            } => board_scene(*width, *height, cells),
             RenderState::Bodies(geoms) => {
                 // Side view (x right, z up), following the first body's x.
                 let follow = geoms
@@ -230,6 +355,7 @@ mod tests {
                 position: 3,
                 len: 40,
             },
+            board_3x2(),
         ];
         for s in states {
             let sc = s.shapes();
@@ -260,5 +386,73 @@ mod tests {
         .shapes();
         assert!(sc.shapes.iter().any(|s| matches!(s,
             Shape2D::Line { name, points, .. } if name == "pole" && points[1] == [1.0, 1.0])));
+    }
+
+    /// A 3×2 board: agent base (4 hp) top left, a resource pile, an opponent worker (1 hp)
+    /// bottom right, two agent workers.
+    fn board_3x2() -> RenderState {
+        RenderState::Board {
+            width: 3,
+            height: 2,
+            cells: vec![
+                [1, 2, 4, 0],
+                [0, 1, 0, 3],
+                [1, 4, 1, 0],
+                [1, 4, 1, 0],
+                [0, 0, 0, 0],
+                [2, 4, 1, 0],
+            ],
+        }
+    }
+
+    #[test]
+    fn a_board_puts_each_unit_in_its_cell_by_owner() {
+        let sc = board_3x2().shapes();
+        let boxes: Vec<(&str, [f64; 2])> = sc
+            .shapes
+            .iter()
+            .filter_map(|s| match s {
+                Shape2D::Box { name, center, .. } => Some((name.as_str(), *center)),
+                _ => None,
+            })
+            .collect();
+        // Row 0 is the top row: y = H − ½.
+        assert_eq!(
+            boxes,
+            [
+                ("board/agent/base/0", [0.5, 1.5]),
+                ("board/resource/1", [1.5, 1.5])
+            ]
+        );
+        let points = |n: &str| {
+            sc.shapes.iter().find_map(|s| match s {
+                Shape2D::Points {
+                    name,
+                    points,
+                    colors,
+                    ..
+                } if name == n => Some((points.clone(), colors[0])),
+                _ => None,
+            })
+        };
+        assert_eq!(
+            points("board/agent/worker"),
+            Some((vec![[2.5, 1.5], [0.5, 0.5]], PLAYER[1]))
+        );
+        assert_eq!(
+            points("board/opponent/worker"),
+            Some((vec![[2.5, 0.5]], PLAYER[2]))
+        );
+        // 4 + 1 + 1 + 1 hit points.
+        assert_eq!(points("board/hit_points").map(|p| p.0.len()), Some(7));
+        let cap = sc.caption.unwrap();
+        assert!(
+            cap.contains("agent (blue): 1 base, 0 barracks, 2 workers"),
+            "{cap}"
+        );
+        assert!(
+            cap.contains("opponent (red): 0 base, 0 barracks, 1 workers"),
+            "{cap}"
+        );
     }
 }

@@ -47,6 +47,18 @@ impl Env for TimeLimit {
         self.inner.render_state()
     }
 
+    fn action_mask(&self) -> Option<&[i32]> {
+        self.inner.action_mask()
+    }
+
+    fn reward_terms(&self) -> Option<&[f64]> {
+        self.inner.reward_terms()
+    }
+
+    fn reward_term_names(&self) -> &'static [&'static str] {
+        self.inner.reward_term_names()
+    }
+
     fn snapshot(&self) -> EnvSnapshot {
         let mut s = self.inner.snapshot();
         s.extra.push(self.elapsed as i64);

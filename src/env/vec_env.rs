@@ -22,6 +22,9 @@ pub struct VecStep<'a> {
     pub reward: &'a [f64],
     pub terminated: &'a [bool],
     pub truncated: &'a [bool],
+    /// The raw reward terms of each env's step ([`Env::reward_terms`]): `terms` numbers per
+    /// env, read before an auto-reset; empty for envs without terms.
+    pub reward_terms: &'a [f64],
 }
 
 pub struct VecEnv {
@@ -35,13 +38,26 @@ pub struct VecEnv {
     reward: Vec<f64>,
     terminated: Vec<bool>,
     truncated: Vec<bool>,
+    /// Reward terms per env (`max(terms, 1)` slots each, so the chunks are never empty).
+    terms: Vec<f64>,
+    term_names: &'static [&'static str],
 }
 
 impl VecEnv {
     /// `n` copies of `gymnasium.make(id)`.
     pub fn make(id: &str, n: usize, parallelism: Parallelism) -> Result<Self, EnvError> {
+        Self::make_with(id, n, parallelism, &super::EnvArgs::new())
+    }
+
+    /// `n` copies of `gymnasium.make(id, **args)` (copy i built with index i).
+    pub fn make_with(
+        id: &str,
+        n: usize,
+        parallelism: Parallelism,
+        args: &super::EnvArgs,
+    ) -> Result<Self, EnvError> {
         let envs = (0..n)
-            .map(|_| super::make(id))
+            .map(|i| super::make_with(id, args, i))
             .collect::<Result<Vec<_>, _>>()?;
         Self::from_envs(envs, parallelism)
     }
@@ -58,6 +74,7 @@ impl VecEnv {
         let n = envs.len();
         let obs_dim = spec.observation_space.flat_dim();
         let act_dim = spec.action_space.flat_dim();
+        let term_names = envs[0].reward_term_names();
         Ok(Self {
             envs,
             spec,
@@ -69,7 +86,14 @@ impl VecEnv {
             reward: vec![0.0; n],
             terminated: vec![false; n],
             truncated: vec![false; n],
+            terms: vec![0.0; n * term_names.len().max(1)],
+            term_names,
         })
+    }
+
+    /// The names of the reward terms each step reports ([`Env::reward_term_names`]).
+    pub fn reward_term_names(&self) -> &'static [&'static str] {
+        self.term_names
     }
 
     /// Changes how the copies are stepped (results do not depend on it).
@@ -137,10 +161,12 @@ impl VecEnv {
         let (d, a) = (self.obs_dim, self.act_dim);
         let discrete = matches!(self.spec.action_space, Space::Discrete(_));
         let multi = matches!(self.spec.action_space, Space::MultiDiscrete(_));
+        let k = self.term_names.len();
         let one = |i: usize,
                    env: &mut Box<dyn Env>,
                    obs: &mut [f32],
-                   fin: &mut [f32]|
+                   fin: &mut [f32],
+                   terms: &mut [f64]|
          -> Result<Option<Transition>, EnvError> {
             if active.is_some_and(|m| !m[i]) {
                 return Ok(None);
@@ -162,6 +188,11 @@ impl VecEnv {
                 Action::Continuous(act)
             };
             let t = env.step(action, obs)?;
+            if k > 0
+                && let Some(x) = env.reward_terms()
+            {
+                terms[..k].copy_from_slice(&x[..k]);
+            }
             if t.done() {
                 fin.copy_from_slice(obs);
                 env.reset(None, obs)?;
@@ -176,8 +207,9 @@ impl VecEnv {
                     .par_iter_mut()
                     .zip(self.obs.par_chunks_mut(d))
                     .zip(self.final_obs.par_chunks_mut(d))
+                    .zip(self.terms.par_chunks_mut(k.max(1)))
                     .enumerate()
-                    .map(|(i, ((env, obs), fin))| one(i, env, obs, fin))
+                    .map(|(i, (((env, obs), fin), terms))| one(i, env, obs, fin, terms))
                     .collect()
             }
             _ => self
@@ -185,8 +217,9 @@ impl VecEnv {
                 .iter_mut()
                 .zip(self.obs.chunks_mut(d))
                 .zip(self.final_obs.chunks_mut(d))
+                .zip(self.terms.chunks_mut(k.max(1)))
                 .enumerate()
-                .map(|(i, ((env, obs), fin))| one(i, env, obs, fin))
+                .map(|(i, (((env, obs), fin), terms))| one(i, env, obs, fin, terms))
                 .collect(),
         };
         for (i, r) in results.into_iter().enumerate() {
@@ -202,6 +235,7 @@ impl VecEnv {
             reward: &self.reward,
             terminated: &self.terminated,
             truncated: &self.truncated,
+            reward_terms: if k > 0 { &self.terms } else { &[] },
         })
     }
 }

@@ -1,6 +1,8 @@
 //! The learner: the actor-critic on burn's autodiff device, Adam, acting on the validation
 //! copy of the model (no autodiff graph), and one minibatch step of PPO.
 
+#[cfg(not(target_arch = "wasm32"))]
+use super::gridnet::{CELL_LOGITS, Gridnet, masked_log_prob_entropy, sample_masked};
 use super::loss::{LossCoefs, LossOutput, ppo_loss};
 use super::model::{ActionKind, ActorCritic, LayerNoise, PolicyHead, log_prob_entropy, normal};
 use burn::module::{Module, ModuleVisitor, Param};
@@ -45,6 +47,8 @@ pub struct TrainBatch {
     pub advantages: Vec<f32>,
     pub returns: Vec<f32>,
     pub old_values: Vec<f32>,
+    /// Action masks (1 valid, 0 not), `mask_dim` bytes per sample; empty without masks.
+    pub masks: Vec<u8>,
 }
 
 impl TrainBatch {
@@ -67,10 +71,80 @@ pub struct StepStats {
     pub grad_norm: f32,
 }
 
+/// The network an agent trains: the MLP actor-critic, or the gridnet of a masked grid policy.
+/// (Two of them live in an agent, so the size difference is no concern.)
+#[derive(Clone, Debug)]
+#[allow(clippy::large_enum_variant)]
+enum Net {
+    Mlp(ActorCritic),
+    #[cfg(not(target_arch = "wasm32"))]
+    Grid(Gridnet),
+}
+
+impl Net {
+    fn valid(&self) -> Net {
+        match self {
+            Net::Mlp(m) => Net::Mlp(m.valid()),
+            #[cfg(not(target_arch = "wasm32"))]
+            Net::Grid(g) => Net::Grid(g.valid()),
+        }
+    }
+
+    fn visit<V: ModuleVisitor>(&self, v: &mut V) {
+        match self {
+            Net::Mlp(m) => m.visit(v),
+            #[cfg(not(target_arch = "wasm32"))]
+            Net::Grid(g) => g.visit(v),
+        }
+    }
+
+    fn grads(&self, loss: Tensor<1>) -> GradientsParams {
+        match self {
+            Net::Mlp(m) => GradientsParams::from_grads(loss.backward(), m),
+            #[cfg(not(target_arch = "wasm32"))]
+            Net::Grid(g) => GradientsParams::from_grads(loss.backward(), g),
+        }
+    }
+
+    fn step(self, optim: &mut burn::optim::ModuleOptimizer, lr: f64, g: GradientsParams) -> Net {
+        match self {
+            Net::Mlp(m) => Net::Mlp(optim.step(lr, m, g)),
+            #[cfg(not(target_arch = "wasm32"))]
+            Net::Grid(n) => Net::Grid(optim.step(lr, n, g)),
+        }
+    }
+
+    fn to_bytes(&self) -> Result<Vec<u8>, String> {
+        let b = match self {
+            Net::Mlp(m) => m.clone().into_record().into_bytes(),
+            #[cfg(not(target_arch = "wasm32"))]
+            Net::Grid(g) => g.clone().into_record().into_bytes(),
+        };
+        b.map(|b| b.to_vec()).map_err(|e| e.to_string())
+    }
+
+    fn load(&self, rec: burn::store::ModuleRecord) -> Result<Net, String> {
+        let e = |e: burn::store::RecordError| format!("model weights: {e}");
+        Ok(match self {
+            Net::Mlp(m) => Net::Mlp(m.clone().try_load_record(rec).map_err(e)?),
+            #[cfg(not(target_arch = "wasm32"))]
+            Net::Grid(g) => Net::Grid(g.clone().try_load_record(rec).map_err(e)?),
+        })
+    }
+
+    fn mlp(&self) -> &ActorCritic {
+        match self {
+            Net::Mlp(m) => m,
+            #[cfg(not(target_arch = "wasm32"))]
+            Net::Grid(_) => unreachable!("the MLP paths are only taken for MLP action kinds"),
+        }
+    }
+}
+
 pub struct Agent {
-    pub model: ActorCritic,
+    model: Net,
     optim: burn::optim::ModuleOptimizer,
-    valid: ActorCritic,
+    valid: Net,
     pub kind: ActionKind,
     pub obs_dim: usize,
     pub noise: Vec<LayerNoise>,
@@ -121,7 +195,41 @@ impl Agent {
     ) -> Result<Self, String> {
         let device = device.device()?;
         let train_device = device.clone().autodiff();
-        let model = ActorCritic::new(obs_dim, kind, hidden, layers, noisy, seed, &train_device);
+        let model = match kind {
+            #[cfg(not(target_arch = "wasm32"))]
+            ActionKind::Gridnet { height, width } => {
+                if noisy {
+                    return Err(
+                        "noisy = true: the gridnet policy has no NoisyLinear layers; \
+                                set noisy = false"
+                            .into(),
+                    );
+                }
+                if obs_dim != height * width * super::gridnet::CHANNELS {
+                    return Err(format!(
+                        "the gridnet policy needs {height}×{width}×{} observations, got {obs_dim} \
+                         numbers",
+                        super::gridnet::CHANNELS
+                    ));
+                }
+                use rand::SeedableRng;
+                let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed ^ 0x05EE_D6A1_D0E7);
+                Net::Grid(Gridnet::new(height, width, &mut rng, &train_device))
+            }
+            #[cfg(target_arch = "wasm32")]
+            ActionKind::Gridnet { .. } => {
+                return Err("the gridnet policy (microRTS) is not in the browser build".into());
+            }
+            _ => Net::Mlp(ActorCritic::new(
+                obs_dim,
+                kind,
+                hidden,
+                layers,
+                noisy,
+                seed,
+                &train_device,
+            )),
+        };
         let optim = AdamConfig::new().with_epsilon(1e-5).init();
         let valid = model.valid();
         Ok(Self {
@@ -150,15 +258,64 @@ impl Agent {
     }
 
     pub fn act_dim(&self) -> usize {
-        match self.kind {
-            ActionKind::Discrete(_) => 1,
-            ActionKind::Continuous(a) => a,
+        self.kind.act_dim()
+    }
+
+    /// Action-mask bytes per sample (0: this policy takes no masks).
+    pub fn mask_dim(&self) -> usize {
+        self.kind.mask_dim()
+    }
+
+    /// Draws new NoisyLinear noise (once per rollout; the gridnet has none).
+    #[cfg_attr(target_arch = "wasm32", allow(irrefutable_let_patterns))]
+    pub fn resample_noise(&mut self, rng: &mut impl Rng) {
+        if let Net::Mlp(m) = &self.model {
+            self.noise = m.sample_noise(rng);
         }
     }
 
-    /// Draws new NoisyLinear noise (once per rollout).
-    pub fn resample_noise(&mut self, rng: &mut impl Rng) {
-        self.noise = self.model.sample_noise(rng);
+    /// Rows per forward pass of the gridnet outside training (bounds the activations' memory).
+    #[cfg(not(target_arch = "wasm32"))]
+    const GRID_CHUNK: usize = 256;
+
+    #[cfg(not(target_arch = "wasm32"))]
+    fn t4(&self, v: &[f32], train: bool) -> Tensor<4> {
+        let ActionKind::Gridnet { height, width } = self.kind else {
+            unreachable!()
+        };
+        let d = if train {
+            &self.train_device
+        } else {
+            &self.device
+        };
+        let rows = v.len() / self.obs_dim;
+        Tensor::from_data(
+            TensorData::new(v.to_vec(), [rows, height, width, super::gridnet::CHANNELS]),
+            d,
+        )
+    }
+
+    /// Masks as the 0/1 floats and actions as the integers the gridnet loss takes.
+    #[cfg(not(target_arch = "wasm32"))]
+    fn grid_targets(
+        &self,
+        masks: &[u8],
+        actions: &[f32],
+        train: bool,
+    ) -> (Tensor<3>, Tensor<3, Int>) {
+        let d = if train {
+            &self.train_device
+        } else {
+            &self.device
+        };
+        let cells = self.mask_dim() / CELL_LOGITS;
+        let rows = actions.len() / self.act_dim();
+        let m: Vec<f32> = masks.iter().map(|x| *x as f32).collect();
+        let a: Vec<i32> = actions.iter().map(|x| *x as i32).collect();
+        (
+            Tensor::from_data(TensorData::new(m, [rows, cells, CELL_LOGITS]), d),
+            Tensor::from_data(TensorData::new(a, [rows, cells, 7]), d),
+        )
     }
 
     fn vec(t: Tensor<2>) -> Vec<f32> {
@@ -176,17 +333,57 @@ impl Agent {
     }
 
     /// Samples actions for a batch of observations (`rows × obs_dim`): returns the actions
-    /// (`rows × act_dim`, indices as floats for Discrete) and their log-probabilities.
-    /// `deterministic` takes the mode (argmax / mean) instead.
+    /// (`rows × act_dim`, indices as floats for Discrete and grids) and their
+    /// log-probabilities. `deterministic` takes the mode (argmax / mean) instead. `masks`
+    /// (`rows × mask_dim`, 1 valid) restricts a gridnet policy; without them every value is
+    /// valid. Other policies ignore them.
     pub fn act(
         &self,
         obs: &[f32],
+        masks: Option<&[u8]>,
         rng: &mut impl Rng,
         deterministic: bool,
     ) -> (Vec<f32>, Vec<f32>) {
-        let x = self.t2(obs, self.obs_dim, false);
         let rows = obs.len() / self.obs_dim;
-        match self.valid.policy(x, &self.noise, self.kind) {
+        #[cfg(not(target_arch = "wasm32"))]
+        if let Net::Grid(g) = &self.valid {
+            let md = self.mask_dim();
+            let all;
+            let masks = match masks {
+                Some(m) => m,
+                None => {
+                    all = vec![1u8; rows * md];
+                    &all
+                }
+            };
+            let a = self.act_dim();
+            let mut actions = vec![0f32; rows * a];
+            let mut lps = Vec::with_capacity(rows);
+            for r0 in (0..rows).step_by(Self::GRID_CHUNK) {
+                let r1 = (r0 + Self::GRID_CHUNK).min(rows);
+                let (logits, _) =
+                    g.forward(self.t4(&obs[r0 * self.obs_dim..r1 * self.obs_dim], false));
+                let logits: Vec<f32> = logits
+                    .into_data()
+                    .convert::<f32>()
+                    .try_into_vec::<f32>()
+                    .expect("f32 tensor");
+                for r in r0..r1 {
+                    let lp = sample_masked(
+                        &logits[(r - r0) * md..][..md],
+                        &masks[r * md..][..md],
+                        rng,
+                        deterministic,
+                        &mut actions[r * a..][..a],
+                    );
+                    lps.push(lp as f32);
+                }
+            }
+            return (actions, lps);
+        }
+        let _ = masks;
+        let x = self.t2(obs, self.obs_dim, false);
+        match self.valid.mlp().policy(x, &self.noise, self.kind) {
             PolicyHead::Categorical(logp) => {
                 let n = logp.dims()[1];
                 let logp = Self::vec(logp);
@@ -243,19 +440,48 @@ impl Agent {
         if obs.is_empty() {
             return vec![];
         }
-        Self::vec1(self.valid.value(self.t2(obs, self.obs_dim, false)))
+        match &self.valid {
+            Net::Mlp(m) => Self::vec1(m.value(self.t2(obs, self.obs_dim, false))),
+            #[cfg(not(target_arch = "wasm32"))]
+            Net::Grid(g) => obs
+                .chunks(Self::GRID_CHUNK * self.obs_dim)
+                .flat_map(|c| Self::vec1(g.value(self.t4(c, false))))
+                .collect(),
+        }
     }
 
-    /// log π(a|s) under the current policy (for `recompute_logprob`).
-    pub fn log_probs(&self, obs: &[f32], actions: &[f32]) -> Vec<f32> {
+    /// log π(a|s) under the current policy (for `recompute_logprob`); `masks` as in
+    /// [`Agent::act`] (`rows × mask_dim`, empty for policies without masks).
+    #[cfg_attr(target_arch = "wasm32", allow(unused_variables))]
+    pub fn log_probs(&self, obs: &[f32], actions: &[f32], masks: &[u8]) -> Vec<f32> {
         if obs.is_empty() {
             return vec![];
         }
-        let head = self
-            .valid
-            .policy(self.t2(obs, self.obs_dim, false), &self.noise, self.kind);
-        let (lp, _) = log_prob_entropy(head, self.t2(actions, self.act_dim(), false));
-        Self::vec1(lp)
+        match &self.valid {
+            Net::Mlp(m) => {
+                let head = m.policy(self.t2(obs, self.obs_dim, false), &self.noise, self.kind);
+                let (lp, _) = log_prob_entropy(head, self.t2(actions, self.act_dim(), false));
+                Self::vec1(lp)
+            }
+            #[cfg(not(target_arch = "wasm32"))]
+            Net::Grid(g) => {
+                let (d, a, md) = (self.obs_dim, self.act_dim(), self.mask_dim());
+                let rows = obs.len() / d;
+                let mut out = Vec::with_capacity(rows);
+                for r0 in (0..rows).step_by(Self::GRID_CHUNK) {
+                    let r1 = (r0 + Self::GRID_CHUNK).min(rows);
+                    let (logits, _) = g.forward(self.t4(&obs[r0 * d..r1 * d], false));
+                    let (m, acts) = self.grid_targets(
+                        &masks[r0 * md..r1 * md],
+                        &actions[r0 * a..r1 * a],
+                        false,
+                    );
+                    let (lp, _) = masked_log_prob_entropy(logits, m, acts);
+                    out.extend(Self::vec1(lp));
+                }
+                out
+            }
+        }
     }
 
     /// One PPO step on the samples `idx` of `batch`. Returns `None` (and leaves the model
@@ -287,11 +513,27 @@ impl Agent {
             let std = (adv.iter().map(|x| (x - mean).powi(2)).sum::<f32>() / (n - 1.0)).sqrt();
             adv.iter_mut().for_each(|x| *x = (*x - mean) / (std + 1e-8));
         }
-        let obs = self.t2(&gather(&batch.obs, d), d, true);
-        let actions = self.t2(&gather(&batch.actions, a), a, true);
-        let head = self.model.policy(obs.clone(), &self.noise, self.kind);
-        let (new_lp, entropy) = log_prob_entropy(head, actions);
-        let new_v = self.model.value(obs);
+        let (new_lp, entropy, new_v) = match &self.model {
+            Net::Mlp(m) => {
+                let obs = self.t2(&gather(&batch.obs, d), d, true);
+                let actions = self.t2(&gather(&batch.actions, a), a, true);
+                let head = m.policy(obs.clone(), &self.noise, self.kind);
+                let (lp, ent) = log_prob_entropy(head, actions);
+                (lp, ent, m.value(obs))
+            }
+            #[cfg(not(target_arch = "wasm32"))]
+            Net::Grid(g) => {
+                let md = self.mask_dim();
+                let mut masks = Vec::with_capacity(idx.len() * md);
+                for &i in idx {
+                    masks.extend_from_slice(&batch.masks[i * md..(i + 1) * md]);
+                }
+                let (logits, v) = g.forward(self.t4(&gather(&batch.obs, d), true));
+                let (m, acts) = self.grid_targets(&masks, &gather(&batch.actions, a), true);
+                let (lp, ent) = masked_log_prob_entropy(logits, m, acts);
+                (lp, ent, v)
+            }
+        };
         let LossOutput {
             loss,
             loss_value,
@@ -313,7 +555,7 @@ impl Agent {
         if !loss_value.is_finite() {
             return None;
         }
-        let mut grads = GradientsParams::from_grads(loss.backward(), &self.model);
+        let mut grads = self.model.grads(loss);
         let mut sq = GradSquares {
             grads: &grads,
             sum: None,
@@ -332,7 +574,7 @@ impl Agent {
             };
             self.model.visit(&mut scale);
         }
-        self.model = self.optim.step(lr as f64, self.model.clone(), grads);
+        self.model = self.model.clone().step(&mut self.optim, lr as f64, grads);
         Some(StepStats {
             policy_loss,
             value_loss,
@@ -364,14 +606,9 @@ impl Agent {
 
     /// Model and optimizer state as burnpack bytes.
     pub fn to_bytes(&self) -> Result<(Vec<u8>, Vec<u8>), String> {
-        let m = self
-            .model
-            .clone()
-            .into_record()
-            .into_bytes()
-            .map_err(|e| e.to_string())?;
+        let m = self.model.to_bytes()?;
         let o = self.optim.into_bytes().map_err(|e| e.to_string())?;
-        Ok((m.to_vec(), o.to_vec()))
+        Ok((m, o.to_vec()))
     }
 
     /// Loads what [`Agent::to_bytes`] wrote into an agent built with the same shapes.
@@ -380,11 +617,7 @@ impl Agent {
             model.to_vec(),
         ))
         .map_err(|e| format!("model weights: {e}"))?;
-        let m = self
-            .model
-            .clone()
-            .try_load_record(rec)
-            .map_err(|e| format!("model weights: {e}"))?;
+        let m = self.model.load(rec)?;
         let fresh = AdamConfig::new().with_epsilon(1e-5).init();
         let o = fresh
             .from_bytes(burn::tensor::Bytes::from_bytes_vec(optim.to_vec()))

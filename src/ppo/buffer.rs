@@ -57,6 +57,12 @@ pub struct RolloutBuffer {
     pub step_index: Vec<u64>,
     pub head: Vec<usize>,
     pub len: Vec<usize>,
+    /// Action-mask bytes per sample (0: the policy takes no masks) and the masks the actions
+    /// were sampled under (the update's log-probabilities need them again).
+    #[serde(default)]
+    pub mask_dim: usize,
+    #[serde(default)]
+    pub masks: Vec<u8>,
 }
 
 /// One step of one env, as pushed into the buffer.
@@ -70,6 +76,8 @@ pub struct Sample<'a> {
     pub truncated: bool,
     pub final_obs: &'a [f32],
     pub step_index: u64,
+    /// `mask_dim` bytes (empty when the buffer keeps no masks).
+    pub mask: &'a [u8],
 }
 
 impl RolloutBuffer {
@@ -91,7 +99,16 @@ impl RolloutBuffer {
             step_index: vec![0; cells],
             head: vec![0; num_envs],
             len: vec![0; num_envs],
+            mask_dim: 0,
+            masks: vec![],
         }
+    }
+
+    /// The same buffer keeping `mask_dim` action-mask bytes per sample.
+    pub fn with_masks(mut self, mask_dim: usize) -> Self {
+        self.mask_dim = mask_dim;
+        self.masks = vec![0; self.horizon * self.num_envs * mask_dim];
+        self
     }
 
     /// Flat index `[slot][env]` of env `env`'s logical step `t`.
@@ -128,6 +145,10 @@ impl RolloutBuffer {
             self.final_obs[c * d..(c + 1) * d].copy_from_slice(s.final_obs);
         }
         self.step_index[c] = s.step_index;
+        let m = self.mask_dim;
+        if m > 0 {
+            self.masks[c * m..(c + 1) * m].copy_from_slice(s.mask);
+        }
         self.len[env] += 1;
     }
 
@@ -205,7 +226,9 @@ impl RolloutBuffer {
             advantages: Vec::with_capacity(total),
             returns: Vec::with_capacity(total),
             old_values: Vec::with_capacity(total),
+            masks: Vec::with_capacity(total * self.mask_dim),
         };
+        let m = self.mask_dim;
         for (e, &u) in used.iter().enumerate() {
             for t in 0..u {
                 let c = self.cell(e, t);
@@ -217,6 +240,7 @@ impl RolloutBuffer {
                 b.advantages.push(adv[k]);
                 b.returns.push(adv[k] + value[k]);
                 b.old_values.push(value[k]);
+                b.masks.extend_from_slice(&self.masks[c * m..(c + 1) * m]);
             }
         }
         b
@@ -225,14 +249,15 @@ impl RolloutBuffer {
     /// A buffer of another horizon holding the newest `min(len, new_horizon)` steps of each
     /// env in the same order. Returns it and the number of carried steps that did not fit.
     pub fn resized(&self, new_horizon: usize) -> (Self, usize) {
-        let mut out = Self::new(new_horizon, self.num_envs, self.obs_dim, self.act_dim);
+        let mut out = Self::new(new_horizon, self.num_envs, self.obs_dim, self.act_dim)
+            .with_masks(self.mask_dim);
         let mut dropped = 0;
         for e in 0..self.num_envs {
             let keep = self.len[e].min(new_horizon);
             dropped += self.len[e] - keep;
             for t in self.len[e] - keep..self.len[e] {
                 let c = self.cell(e, t);
-                let (d, a) = (self.obs_dim, self.act_dim);
+                let (d, a, m) = (self.obs_dim, self.act_dim, self.mask_dim);
                 out.push(
                     e,
                     Sample {
@@ -245,6 +270,7 @@ impl RolloutBuffer {
                         truncated: self.truncated[c],
                         final_obs: &self.final_obs[c * d..(c + 1) * d],
                         step_index: self.step_index[c],
+                        mask: &self.masks[c * m..(c + 1) * m],
                     },
                 );
             }
@@ -273,6 +299,7 @@ mod tests {
                     truncated: false,
                     final_obs: &x,
                     step_index: i,
+                    mask: &[],
                 },
             );
         }

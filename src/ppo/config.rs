@@ -119,6 +119,12 @@ pub enum Preset {
     /// Not reproduced: ReLU layers with a tanh mean, log-std initialised at −0.5, minibatches
     /// taken in order, and their mixed per-dimension/product ratio loss with a ratio cap of 4.
     Authors,
+    /// gym-microrts' reference gridnet agent (`ppo_gridnet.py`): 24 envs, T = 256, ε = T,
+    /// 4 minibatches, 4 epochs, lr 2.5e-4 annealed, clip 0.1 (value loss clipped too),
+    /// entropy 0.01, value 0.5, gradient norm 0.5, advantage normalization, no observation
+    /// or reward normalization, 100M steps. The policy is the gridnet (the MLP fields
+    /// `hidden`, `layers`, `noisy` do not apply).
+    Microrts,
 }
 
 impl std::fmt::Display for Preset {
@@ -127,6 +133,7 @@ impl std::fmt::Display for Preset {
             Preset::Paper => "paper",
             Preset::Cleanrl => "cleanrl",
             Preset::Authors => "authors",
+            Preset::Microrts => "microrts",
         })
     }
 }
@@ -138,8 +145,9 @@ impl std::str::FromStr for Preset {
             "paper" => Ok(Preset::Paper),
             "cleanrl" => Ok(Preset::Cleanrl),
             "authors" => Ok(Preset::Authors),
+            "microrts" => Ok(Preset::Microrts),
             _ => Err(format!(
-                "unknown preset `{s}`: use `paper`, `authors` or `cleanrl`"
+                "unknown preset `{s}`: use `paper`, `authors`, `cleanrl` or `microrts`"
             )),
         }
     }
@@ -148,7 +156,7 @@ impl std::str::FromStr for Preset {
 /// Tuned hyperparameters per environment, as RL Baselines3 Zoo keeps them: `configs/<id>.toml`
 /// (any subset of the fields, over [`PpoConfig::default`]), compiled in (build.rs turns the
 /// files into one JSON object: `{"<id>": {field: value, …}, …}`). Environments without a file
-/// use the `cleanrl` preset.
+/// use the `cleanrl` preset, microRTS ids (`MicroRTS-…`) the `microrts` one.
 pub const ENV_CONFIGS_JSON: &str = include_str!(concat!(env!("OUT_DIR"), "/env_configs.json"));
 
 impl PpoConfig {
@@ -189,6 +197,26 @@ impl PpoConfig {
                 noisy: true,
                 ..PpoConfig::preset(Preset::Paper)
             },
+            Preset::Microrts => PpoConfig {
+                num_envs: 24,
+                horizon: 256,
+                partial: PartialRule::Fixed(256),
+                learning_rate: 2.5e-4,
+                anneal_lr: true,
+                update_epochs: 4,
+                num_minibatches: 4,
+                clip_coef: 0.1,
+                clip_vloss: true,
+                vf_coef: 0.5,
+                ent_coef: 0.01,
+                max_grad_norm: 0.5,
+                norm_adv: true,
+                norm_obs: false,
+                norm_reward: false,
+                noisy: false,
+                total_steps: 100_000_000,
+                ..PpoConfig::default()
+            },
         }
     }
 
@@ -201,6 +229,7 @@ impl PpoConfig {
             Some(fields) => PpoConfig::default()
                 .merge_json(fields)
                 .unwrap_or_else(|e| panic!("configs/{id}.toml: {e}")),
+            None if id.starts_with("MicroRTS-") => PpoConfig::preset(Preset::Microrts),
             None => PpoConfig::preset(Preset::Cleanrl),
         }
     }

@@ -11,8 +11,8 @@
 //! multiple of 16 and the logits cropped back: the encoder/decoder round trip needs it, and an
 //! empty padded cell is all zeros (unlike an empty map cell, whose zero values are one-hot).
 //!
-//! Not wired into the trainer yet (#15): `Trainer` refuses MultiDiscrete spaces until the
-//! agent, the buffer (masks per sample) and the update use this.
+//! The agent (`ppo::agent`) builds this for [`super::model::ActionKind::Gridnet`]; the rollout
+//! buffer keeps each sample's mask (one byte per entry) for the update.
 
 use super::model::orthogonal;
 use burn::module::{Module, Param};
@@ -24,7 +24,7 @@ use burn::tensor::activation::{log_softmax, relu};
 use rand::Rng;
 
 /// The 7 action components per cell and their sizes (microRTS).
-pub const COMPONENTS: [usize; 7] = [6, 4, 4, 4, 4, 7, 49];
+pub const COMPONENTS: [usize; 7] = super::model::GRID_COMPONENTS;
 /// Logits (and mask entries) per cell.
 pub const CELL_LOGITS: usize = 78;
 /// Observation channels per cell.
@@ -112,9 +112,9 @@ impl Gridnet {
         Module::num_params(self)
     }
 
-    /// `obs` `[B, H, W, 27]` (channels last, as the env gives it) → logits `[B, H·W, 78]`
-    /// and values `[B]`.
-    pub fn forward(&self, obs: Tensor<4>) -> (Tensor<3>, Tensor<1>) {
+    /// The encoder's output `[B, 256, H'/16, W'/16]` for `obs` `[B, H, W, 27]` (channels
+    /// last, as the env gives it).
+    fn encode(&self, obs: Tensor<4>) -> Tensor<4> {
         let [h, w, hp, wp] = self.size;
         let [b, _, _, c] = obs.dims();
         let mut x = obs.permute([0, 3, 1, 2]);
@@ -130,9 +130,26 @@ impl Gridnet {
                 x = relu(x);
             }
         }
-        let z = x.clone();
+        x
+    }
+
+    fn critic(&self, z: Tensor<4>) -> Tensor<1> {
         let v = relu(self.critic_hidden.forward(z.flatten::<2>(1, 3)));
-        let value = self.critic_out.forward(v).flatten::<1>(0, 1);
+        self.critic_out.forward(v).flatten::<1>(0, 1)
+    }
+
+    /// V(s) `[B]` alone (the decoder is skipped).
+    pub fn value(&self, obs: Tensor<4>) -> Tensor<1> {
+        self.critic(self.encode(obs))
+    }
+
+    /// `obs` `[B, H, W, 27]` (channels last, as the env gives it) → logits `[B, H·W, 78]`
+    /// and values `[B]`.
+    pub fn forward(&self, obs: Tensor<4>) -> (Tensor<3>, Tensor<1>) {
+        let [h, w, _, _] = self.size;
+        let b = obs.dims()[0];
+        let mut x = self.encode(obs);
+        let value = self.critic(x.clone());
         let last = self.decoder.len() - 1;
         for (i, t) in self.decoder.iter().enumerate() {
             x = t.forward(x);
@@ -190,8 +207,15 @@ pub fn masked_log_prob_entropy(
 /// Samples one action per cell from the masked policy on the host: `logits` and `mask`
 /// `[C × 78]` of one env, `out` `[C × 7]`. Returns log π(a|s) summed over cells and
 /// components (as [`masked_log_prob_entropy`] computes it). Cells or components with nothing
-/// valid sample uniformly (as the −1e8 softmax does).
-pub fn sample_masked(logits: &[f32], mask: &[i32], rng: &mut impl Rng, out: &mut [i32]) -> f64 {
+/// valid sample uniformly (as the −1e8 softmax does). `deterministic` takes each component's
+/// most likely valid value instead (no random numbers drawn).
+pub fn sample_masked(
+    logits: &[f32],
+    mask: &[u8],
+    rng: &mut impl Rng,
+    deterministic: bool,
+    out: &mut [f32],
+) -> f64 {
     let cells = logits.len() / CELL_LOGITS;
     let mut total = 0.0f64;
     let mut w = [0f64; 49];
@@ -216,19 +240,23 @@ pub fn sample_masked(logits: &[f32], mask: &[i32], rng: &mut impl Rng, out: &mut
                 };
                 z += w[i];
             }
-            let mut u = rng.random::<f64>() * z;
             let mut pick = n - 1;
-            for (i, wi) in w[..n].iter().enumerate() {
-                if *wi > 0.0 && u < *wi {
-                    pick = i;
-                    break;
+            if deterministic {
+                pick = (0..n).fold(0, |best, i| if w[i] > w[best] { i } else { best });
+            } else {
+                let mut u = rng.random::<f64>() * z;
+                for (i, wi) in w[..n].iter().enumerate() {
+                    if *wi > 0.0 && u < *wi {
+                        pick = i;
+                        break;
+                    }
+                    u -= wi;
                 }
-                u -= wi;
+                if w[pick] == 0.0 {
+                    pick = (0..n).rev().find(|&i| w[i] > 0.0).unwrap_or(0);
+                }
             }
-            if w[pick] == 0.0 {
-                pick = (0..n).rev().find(|&i| w[i] > 0.0).unwrap_or(0);
-            }
-            out[cell * COMPONENTS.len() + k] = pick as i32;
+            out[cell * COMPONENTS.len() + k] = pick as f32;
             total += (w[pick] / z).ln();
             off += n;
         }
@@ -278,7 +306,7 @@ mod tests {
 
     /// The naive per-cell formula: Σ_cells Σ_components log softmax over the valid values,
     /// and −Σ p·log p over the valid values.
-    fn naive(logits: &[f32], mask: &[i32], actions: &[i32]) -> (f64, f64) {
+    fn naive(logits: &[f32], mask: &[u8], actions: &[f32]) -> (f64, f64) {
         let cells = logits.len() / CELL_LOGITS;
         let (mut lp, mut ent) = (0.0, 0.0);
         for c in 0..cells {
@@ -312,17 +340,18 @@ mod tests {
         let logits: Vec<f32> = (0..b * cells * 78)
             .map(|_| rng.random_range(-2.0..2.0))
             .collect();
-        let mut mask: Vec<i32> = (0..b * cells * 78)
-            .map(|_| rng.random_bool(0.6) as i32)
+        let mut mask: Vec<u8> = (0..b * cells * 78)
+            .map(|_| rng.random_bool(0.6) as u8)
             .collect();
         // Cell 0 of env 0 has nothing valid (no unit): uniform, no entropy.
         mask[..78].fill(0);
-        let mut actions = vec![0i32; b * cells * 7];
+        let mut actions = vec![0f32; b * cells * 7];
         for e in 0..b {
             let lp = sample_masked(
                 &logits[e * cells * 78..][..cells * 78],
                 &mask[e * cells * 78..][..cells * 78],
                 &mut rng,
+                false,
                 &mut actions[e * cells * 7..][..cells * 7],
             );
             let (want, _) = naive(
@@ -335,7 +364,8 @@ mod tests {
         let d = device();
         let t = |v: &[f32]| Tensor::<3>::from_data(TensorData::new(v.to_vec(), [b, cells, 78]), &d);
         let maskf: Vec<f32> = mask.iter().map(|x| *x as f32).collect();
-        let acts = Tensor::<3, Int>::from_data(TensorData::new(actions.clone(), [b, cells, 7]), &d);
+        let acts_i: Vec<i32> = actions.iter().map(|a| *a as i32).collect();
+        let acts = Tensor::<3, Int>::from_data(TensorData::new(acts_i, [b, cells, 7]), &d);
         let (lp, ent) = masked_log_prob_entropy(t(&logits), t(&maskf), acts);
         let lp: Vec<f32> = lp
             .into_data()
@@ -370,7 +400,7 @@ mod tests {
     fn sampling_never_picks_a_masked_value_and_follows_the_softmax() {
         let mut rng = ChaCha8Rng::seed_from_u64(3);
         let mut logits = vec![0f32; 78];
-        let mut mask = vec![0i32; 78];
+        let mut mask = vec![0u8; 78];
         // Action type: values 0, 2, 5 valid with logits 0, 1, 2.
         for (i, l) in [(0, 0.0), (2, 1.0), (5, 2.0)] {
             mask[i] = 1;
@@ -378,13 +408,16 @@ mod tests {
         }
         logits[1] = 50.0; // masked: must never be chosen despite its logit
         let mut counts = [0usize; 6];
-        let mut out = [0i32; 7];
+        let mut out = [0f32; 7];
         let draws = 20_000;
         for _ in 0..draws {
-            sample_masked(&logits, &mask, &mut rng, &mut out);
+            sample_masked(&logits, &mask, &mut rng, false, &mut out);
             counts[out[0] as usize] += 1;
         }
         assert_eq!(counts[1] + counts[3] + counts[4], 0, "{counts:?}");
+        // The mode is the most likely valid value, not the masked one with logit 50.
+        sample_masked(&logits, &mask, &mut rng, true, &mut out);
+        assert_eq!(out[0], 5.0);
         let z = 1.0 + 1f64.exp() + 2f64.exp();
         for (i, l) in [(0, 0.0f64), (2, 1.0), (5, 2.0)] {
             let p = l.exp() / z;

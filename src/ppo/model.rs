@@ -131,11 +131,42 @@ pub enum PolicyHead {
     Gaussian { mean: Tensor<2>, log_std: Tensor<1> },
 }
 
+/// The components of one cell of a grid action (microRTS: action type, move, harvest, return,
+/// produce direction, produce type, attack target).
+pub const GRID_COMPONENTS: [usize; 7] = [6, 4, 4, 4, 4, 7, 49];
+
 /// The action-space kind a model was built for.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub enum ActionKind {
     Discrete(usize),
     Continuous(usize),
+    /// One masked categorical per component of every cell of a `height × width` map
+    /// (microRTS, 7 components per cell): the gridnet policy (`ppo::gridnet`), not this MLP.
+    Gridnet {
+        height: usize,
+        width: usize,
+    },
+}
+
+impl ActionKind {
+    /// Numbers per action as the buffer stores them.
+    pub fn act_dim(&self) -> usize {
+        match *self {
+            ActionKind::Discrete(_) => 1,
+            ActionKind::Continuous(a) => a,
+            ActionKind::Gridnet { height, width } => height * width * GRID_COMPONENTS.len(),
+        }
+    }
+
+    /// Action-mask entries per sample (0: the policy takes no mask).
+    pub fn mask_dim(&self) -> usize {
+        match *self {
+            ActionKind::Gridnet { height, width } => {
+                height * width * GRID_COMPONENTS.iter().sum::<usize>()
+            }
+            _ => 0,
+        }
+    }
 }
 
 #[derive(Module, Debug)]
@@ -163,6 +194,7 @@ impl ActorCritic {
         let out = match action {
             ActionKind::Discrete(n) => n,
             ActionKind::Continuous(a) => a,
+            ActionKind::Gridnet { .. } => unreachable!("the gridnet policy is not an MLP"),
         };
         let sqrt2 = std::f32::consts::SQRT_2;
         let mlp = |out_dim: usize, out_gain: f32, with_out: bool, rng: &mut ChaCha8Rng| {
@@ -191,7 +223,7 @@ impl ActorCritic {
         };
         let log_std = match action {
             ActionKind::Continuous(a) => Some(Param::from_tensor(Tensor::zeros([a], device))),
-            ActionKind::Discrete(_) => None,
+            ActionKind::Discrete(_) | ActionKind::Gridnet { .. } => None,
         };
         Self {
             actor,
@@ -229,7 +261,9 @@ impl ActorCritic {
             }
         }
         match action {
-            ActionKind::Discrete(_) => PolicyHead::Categorical(log_softmax(h, 1)),
+            ActionKind::Discrete(_) | ActionKind::Gridnet { .. } => {
+                PolicyHead::Categorical(log_softmax(h, 1))
+            }
             ActionKind::Continuous(_) => PolicyHead::Gaussian {
                 mean: h,
                 log_std: self

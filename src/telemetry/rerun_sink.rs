@@ -23,7 +23,7 @@
 use super::memory::MemoryRecording;
 use super::recorder::Recorder;
 use crate::env::{RenderState, Scene2D, Shape2D};
-use crate::events::{Event, EventSink, IterationMetrics, RolloutEvent};
+use crate::events::{Event, EventSink, IterationMetrics, Outcome, RolloutEvent};
 use re_sdk_types::archetypes as ar;
 use re_sdk_types::components::{FillMode, TextLogLevel};
 use re_sdk_types::datatypes::Quaternion;
@@ -311,6 +311,18 @@ impl RerunLogger {
                     .set_time_sequence("env_step", ep.global_step as i64);
                 self.scalar("/episode/return", ep.episode_return);
                 self.scalar("/episode/length", ep.length as f64);
+                for (name, v) in &ep.reward_terms {
+                    self.scalar(&format!("/episode/reward_terms/{name}"), *v);
+                }
+                if let Some(o) = ep.outcome {
+                    // +1 won, 0 tied, −1 lost: one point per game.
+                    let v = match o {
+                        Outcome::Win => 1.0,
+                        Outcome::Tie => 0.0,
+                        Outcome::Loss => -1.0,
+                    };
+                    self.scalar("/episode/outcome", v);
+                }
             }
             Event::Frame { global_step, state } => {
                 self.rec()
@@ -350,6 +362,9 @@ impl RerunLogger {
             ("sps", m.sps),
         ] {
             self.scalar(&format!("/train/{name}"), v);
+        }
+        if let Some(w) = m.win_rate_last100 {
+            self.scalar("/episode/win_rate_last100", w);
         }
         let b = &m.bias;
         self.dropped_episodes = b.dropped_episodes;

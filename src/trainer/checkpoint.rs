@@ -37,6 +37,12 @@ pub struct TrainState {
     /// Return and length of each env's episode so far.
     pub ep_return: Vec<f64>,
     pub ep_len: Vec<usize>,
+    /// Each env's sums of the raw reward terms so far in its episode (`terms` per env).
+    #[serde(default)]
+    pub ep_terms: Vec<f64>,
+    /// Outcomes of the last 100 games (envs with a `win_loss` reward term).
+    #[serde(default)]
+    pub outcomes: VecDeque<crate::events::Outcome>,
     pub best_mean_return_last20: Option<f64>,
     /// Action sampling, minibatch shuffling and NoisyLinear noise.
     pub rng: ChaCha8Rng,
@@ -129,6 +135,22 @@ impl Trainer {
         commands: CommandSender,
         events: EventQueue,
     ) -> Result<Self, TrainError> {
+        Self::load_checkpoint(bytes, commands, events, true)
+    }
+
+    /// The trained policy of a checkpoint (networks, noise, observation statistics) over
+    /// freshly reset environments: what evaluation needs, also for environments that cannot
+    /// restore their state (microRTS). Training on from it would not continue the run.
+    pub fn policy_from_checkpoint(bytes: &[u8]) -> Result<Self, TrainError> {
+        Self::load_checkpoint(bytes, CommandSender::default(), EventQueue::new(64), false)
+    }
+
+    fn load_checkpoint(
+        bytes: &[u8],
+        commands: CommandSender,
+        events: EventQueue,
+        restore_envs: bool,
+    ) -> Result<Self, TrainError> {
         let bad = |m: &str| TrainError::Checkpoint(m.to_string());
         if bytes.len() < 20 || &bytes[..8] != CHECKPOINT_MAGIC {
             return Err(bad("not a pgae checkpoint (wrong magic bytes)"));
@@ -163,21 +185,34 @@ impl Trainer {
         }
         let saved: Saved = serde_json::from_slice(parts[0])
             .map_err(|e| TrainError::Checkpoint(format!("state: {e}")))?;
-        let mut t = Trainer::with_queues(saved.state.run.clone(), commands, events)?;
+        let mut run = saved.state.run.clone();
+        if !restore_envs {
+            // One env is enough to build the networks (their shapes do not depend on N).
+            run.ppo.num_envs = 1;
+            run.ppo.num_minibatches = 1;
+        }
+        let mut t = Trainer::with_queues(run, commands, events)?;
         let b = &saved.state.buffer;
         if b.obs_dim != t.state.buffer.obs_dim
-            || b.num_envs != t.state.buffer.num_envs
-            || saved.envs.len() != t.config().num_envs
+            || (restore_envs
+                && (b.num_envs != t.state.buffer.num_envs
+                    || saved.envs.len() != t.config().num_envs))
         {
             return Err(bad("the saved buffer does not fit the environment"));
         }
         t.agent
             .load_bytes(parts[1], parts[2])
             .map_err(TrainError::Checkpoint)?;
+        t.agent.noise = saved.noise;
+        if !restore_envs {
+            t.state.obs_norm = saved.state.obs_norm;
+            t.state.iteration = saved.state.iteration;
+            t.state.global_step = saved.state.global_step;
+            return Ok(t);
+        }
         for (env, snap) in t.envs.envs_mut().iter_mut().zip(&saved.envs) {
             env.restore(snap)?;
         }
-        t.agent.noise = saved.noise;
         t.state = saved.state;
         t.started = web_time::Instant::now();
         let buf = &t.state.buffer;

@@ -3,7 +3,7 @@
 
 use super::{TrainError, Trainer};
 use crate::env::Space;
-use crate::events::{EpisodeEvent, Event};
+use crate::events::{EpisodeEvent, Event, Outcome};
 use crate::gae::GaeError;
 use crate::ppo::buffer::Sample;
 use web_time::Instant;
@@ -25,6 +25,32 @@ impl Trainer {
         }
     }
 
+    /// Every env's action mask for its current observation (`num_envs × mask_dim` bytes, 1
+    /// valid); empty when the policy takes no masks.
+    pub(super) fn current_masks(&self) -> Result<Vec<u8>, TrainError> {
+        let md = self.agent.mask_dim();
+        let n = self.config().num_envs;
+        let mut out = Vec::with_capacity(n * md);
+        if md == 0 {
+            return Ok(out);
+        }
+        for i in 0..n {
+            let m = self
+                .envs
+                .action_mask(i)
+                .filter(|m| m.len() == md)
+                .ok_or_else(|| {
+                    TrainError::Config(format!(
+                        "{} gives no action mask of {md} entries per step, which its masked \
+                     policy needs",
+                        self.envs.spec().id
+                    ))
+                })?;
+            out.extend(m.iter().map(|x| (*x != 0) as u8));
+        }
+        Ok(out)
+    }
+
     /// One step of every env whose window still needs steps.
     pub(super) fn collect_step(&mut self) -> Result<(), TrainError> {
         self.boundary = false;
@@ -32,8 +58,15 @@ impl Trainer {
         let d = self.envs.obs_dim();
         let a = self.agent.act_dim();
         let active = self.state.buffer.needs_steps();
+        let md = self.agent.mask_dim();
+        let masks = self.current_masks()?;
         let t0 = Instant::now();
-        let (actions, logprobs) = self.agent.act(&self.state.obs, &mut self.state.rng, false);
+        let (actions, logprobs) = self.agent.act(
+            &self.state.obs,
+            (md > 0).then_some(&masks[..]),
+            &mut self.state.rng,
+            false,
+        );
         let t1 = Instant::now();
         let env_actions = self.action_for_env(&actions);
         let step = self.envs.step(&env_actions, Some(&active))?;
@@ -42,7 +75,11 @@ impl Trainer {
         let reward = step.reward.to_vec();
         let terminated = step.terminated.to_vec();
         let truncated = step.truncated.to_vec();
+        let terms = step.reward_terms.to_vec();
         let t2 = Instant::now();
+        let names = self.envs.reward_term_names();
+        let k = names.len();
+        let win_loss = names.iter().position(|n| *n == "win_loss");
         let s = &mut self.state;
         if let Some(i) = (0..n).find(|&i| active[i] && !reward[i].is_finite()) {
             return Err(TrainError::NonFinite(GaeError::NonFinite {
@@ -75,12 +112,30 @@ impl Trainer {
                     truncated: truncated[i],
                     final_obs: &final_obs[i * d..(i + 1) * d],
                     step_index: s.global_step,
+                    mask: &masks[i * md..(i + 1) * md],
                 },
             );
             s.global_step += 1;
             s.ep_return[i] += reward[i];
             s.ep_len[i] += 1;
+            for j in 0..k {
+                s.ep_terms[i * k + j] += terms[i * k + j];
+            }
             if done[i] {
+                let sums = &mut s.ep_terms[i * k..(i + 1) * k];
+                let outcome = win_loss.map(|j| Outcome::from_win_loss(sums[j]));
+                let ep_terms: Vec<(String, f64)> = names
+                    .iter()
+                    .zip(sums.iter())
+                    .map(|(n, v)| (n.to_string(), *v))
+                    .collect();
+                sums.fill(0.0);
+                if let Some(o) = outcome {
+                    s.outcomes.push_back(o);
+                    if s.outcomes.len() > 100 {
+                        s.outcomes.pop_front();
+                    }
+                }
                 s.episodes += 1;
                 s.returns.push_back(s.ep_return[i]);
                 if s.returns.len() > 100 {
@@ -92,6 +147,8 @@ impl Trainer {
                     length: s.ep_len[i],
                     global_step: s.global_step,
                     truncated: truncated[i] && !terminated[i],
+                    reward_terms: ep_terms,
+                    outcome,
                 });
                 s.ep_return[i] = 0.0;
                 s.ep_len[i] = 0;

@@ -44,7 +44,9 @@ impl Trainer {
         let used: Vec<usize> = (0..n).map(|e| rule.used_len(w.done(e))).collect();
         let mut batch = b.train_batch(&used, &adv, &w.cols.value);
         if cfg.recompute_logprob {
-            batch.old_logprob = self.agent.log_probs(&batch.obs, &batch.actions);
+            batch.old_logprob = self
+                .agent
+                .log_probs(&batch.obs, &batch.actions, &batch.masks);
         }
         let explained_variance = explained_variance(&batch.old_values, &batch.returns);
 

@@ -29,6 +29,7 @@ pub use bias::{BiasTracker, RECENT_ROLLOUTS};
 #[cfg(not(target_arch = "wasm32"))]
 pub use checkpoint::write_atomic;
 pub use checkpoint::{CHECKPOINT_VERSION, TrainState};
+pub use evaluate::EvalEpisode;
 
 use crate::env::{EnvError, Parallelism, Space, VecEnv};
 use crate::gae::{EpsilonRule, GaeError};
@@ -55,6 +56,10 @@ pub struct RunConfig {
     /// The longest episode (in steps) whose bias is measured.
     #[serde(default = "default_bias_cap")]
     pub bias_episode_cap: usize,
+    /// The environment's keyword arguments (`--env-arg KEY=VALUE`; microRTS: opponents,
+    /// max_steps, reward_weights).
+    #[serde(default, skip_serializing_if = "crate::env::EnvArgs::is_empty")]
+    pub env_args: crate::env::EnvArgs,
 }
 
 fn default_bias_cap() -> usize {
@@ -69,6 +74,7 @@ impl RunConfig {
             device: DeviceKind::Flex,
             threads: false,
             bias_episode_cap: default_bias_cap(),
+            env_args: Default::default(),
         }
     }
 }
@@ -142,14 +148,25 @@ pub struct Trainer {
     pub render_every: u64,
 }
 
-fn action_kind(space: &Space) -> Result<ActionKind, TrainError> {
+fn action_kind(spec: &crate::env::EnvSpec) -> Result<ActionKind, TrainError> {
+    let space = &spec.action_space;
     match space {
         Space::Discrete(n) => Ok(ActionKind::Discrete(*n)),
         Space::Box { low, .. } => Ok(ActionKind::Continuous(low.len())),
-        Space::MultiDiscrete(_) => Err(TrainError::Config(format!(
-            "the action space {space} needs a masked multi-discrete policy, which the MLP \
-             trainer does not have yet"
-        ))),
+        Space::MultiDiscrete(nvec) => match spec.grid {
+            Some([height, width, _])
+                if nvec.len() == height * width * 7
+                    && nvec
+                        .chunks(7)
+                        .all(|c| c == crate::ppo::model::GRID_COMPONENTS) =>
+            {
+                Ok(ActionKind::Gridnet { height, width })
+            }
+            _ => Err(TrainError::Config(format!(
+                "the action space {space} has no policy here: pgae trains MultiDiscrete actions \
+                 only as microRTS grids (7 components per cell of a grid observation)"
+            ))),
+        },
     }
 }
 
@@ -170,7 +187,7 @@ impl Trainer {
         } else {
             Parallelism::Sequential
         };
-        let envs = VecEnv::make(&run.env_id, run.ppo.num_envs, par)?;
+        let envs = VecEnv::make_with(&run.env_id, run.ppo.num_envs, par, &run.env_args)?;
         Self::with_vec_env(run, envs, commands, events)
     }
 
@@ -191,7 +208,7 @@ impl Trainer {
                 envs.num_envs()
             )));
         }
-        let kind = action_kind(&envs.spec().action_space)?;
+        let kind = action_kind(envs.spec())?;
         let obs_dim = envs.obs_dim();
         let agent = Agent::new(
             obs_dim, kind, cfg.hidden, cfg.layers, cfg.noisy, cfg.seed, run.device,
@@ -210,12 +227,15 @@ impl Trainer {
             returns: VecDeque::new(),
             ep_return: vec![0.0; cfg.num_envs],
             ep_len: vec![0; cfg.num_envs],
+            ep_terms: vec![0.0; cfg.num_envs * envs.reward_term_names().len()],
+            outcomes: VecDeque::new(),
             best_mean_return_last20: None,
             rng: ChaCha8Rng::seed_from_u64(cfg.seed),
             obs,
             obs_norm,
             rew_norm: RewardNormalizer::new(cfg.num_envs, cfg.gamma as f64, cfg.norm_reward),
-            buffer: RolloutBuffer::new(cfg.horizon, cfg.num_envs, obs_dim, act_dim),
+            buffer: RolloutBuffer::new(cfg.horizon, cfg.num_envs, obs_dim, act_dim)
+                .with_masks(agent.mask_dim()),
             epsilon: epsilon_rule(&cfg),
             bias: BiasTracker::new(run.bias_episode_cap),
             wall_s: 0.0,

@@ -4,7 +4,7 @@
 //! next window, and the iteration's metrics.
 
 use super::{Phase, TrainError, Trainer};
-use crate::events::{BiasReport, Event, IterationMetrics};
+use crate::events::{BiasReport, Event, IterationMetrics, Outcome};
 use crate::gae::BiasSummary;
 use crate::ppo::loss::LossCoefs;
 use crate::ppo::{StepStats, TrainBatch};
@@ -143,6 +143,10 @@ impl Trainer {
             inference_s: s.timings.inference_s,
             gae_s: s.timings.gae_s,
             update_s: s.timings.update_s,
+            win_rate_last100: (!s.outcomes.is_empty()).then(|| {
+                let wins = s.outcomes.iter().filter(|o| **o == Outcome::Win).count();
+                wins as f64 / s.outcomes.len() as f64
+            }),
             bias: BiasReport {
                 latest: u.latest,
                 recent: u.recent,

@@ -79,6 +79,15 @@ pub(super) fn run(args: &SweepArgs, out: &Path, grid: &Grid) -> Result<()> {
                 .arg(out)
                 .args(["--index", &cell.index.to_string()])
                 .env("RUST_LOG", "warn")
+                // One core per job: burn's CPU backend spreads a big op over rayon's pool, and
+                // `jobs` pools of `cores` threads each on `cores` cores spin against each other
+                // (seen: 4 gridnet runs on 2 cores had not finished a first iteration after 17 min). A caller's
+                // own RAYON_NUM_THREADS wins.
+                .env(
+                    "RAYON_NUM_THREADS",
+                    std::env::var("RAYON_NUM_THREADS")
+                        .unwrap_or_else(|_| (cores() / jobs).max(1).to_string()),
+                )
                 .stdout(Stdio::piped())
                 .stderr(Stdio::null())
                 .spawn()

@@ -358,14 +358,27 @@ impl EventSink for Heartbeat {
 }
 
 fn train_cell(cell: &Cell, rd: &RunDir, marker: &Path) -> Result<()> {
-    let resumed = rd.has_checkpoint();
+    let mut resumed = rd.has_checkpoint();
+    if resumed && cell.env.starts_with("MicroRTS-") {
+        // The Java engine exports no game state: an unfinished microRTS run starts afresh.
+        println!(
+            "{}: a microRTS run cannot resume; starting it again",
+            cell.name
+        );
+        for f in [rd.checkpoint(), rd.path.join("metrics.csv")] {
+            let _ = std::fs::remove_file(f);
+        }
+        resumed = false;
+    }
     let mut t = if resumed {
         let _ = std::fs::remove_file(rd.error());
         rd.load()?
     } else {
         rd.create(&toml::to_string(&cell.config)?)?;
         // One core per run: the sweep runs several at a time.
-        Trainer::new(RunConfig::new(&cell.env, cell.config.clone()))?
+        let mut run = RunConfig::new(&cell.env, cell.config.clone());
+        run.env_args = cell.env_args.clone();
+        Trainer::new(run)?
     };
     std::fs::write(marker, owner_tag())?;
     t.checkpoint_path = Some(rd.checkpoint());

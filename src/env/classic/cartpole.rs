@@ -50,6 +50,7 @@ impl CartPole {
                 dt: TAU,
                 max_episode_steps: Some(500),
                 reward_threshold: Some(475.0),
+                grid: None,
             },
             state: None,
             steps_beyond_terminated: None,

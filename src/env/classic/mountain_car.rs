@@ -113,6 +113,7 @@ impl MountainCarContinuous {
                 dt: 1.0,
                 max_episode_steps: Some(999),
                 reward_threshold: Some(90.0),
+                grid: None,
             },
             state: None,
             seeding: Seeding::default(),

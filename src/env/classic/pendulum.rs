@@ -59,6 +59,7 @@ impl Pendulum {
                 dt: DT,
                 max_episode_steps: Some(200),
                 reward_threshold: None,
+                grid: None,
             },
             state: None,
             last_u: None,

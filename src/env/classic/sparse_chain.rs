@@ -46,6 +46,7 @@ impl SparseChain {
                 dt: 1.0,
                 max_episode_steps: Some(10_000),
                 reward_threshold: Some(1.0),
+                grid: None,
             },
             position: None,
             seeding: Seeding::default(),

@@ -27,7 +27,7 @@
 
 mod jvm;
 
-use super::{Action, Env, EnvError, EnvSnapshot, EnvSpec, Space, Transition};
+use super::{Action, Env, EnvError, EnvSnapshot, EnvSpec, RenderState, Space, Transition};
 use jni::objects::{JBooleanArray, JDoubleArray, JIntArray, JObject, JObjectArray, JValue};
 use jni::refs::Global;
 use jni::{jni_sig, jni_str};
@@ -217,6 +217,55 @@ impl MicroRtsConfig {
         Ok(Self::new(&map, vec![bot; n]))
     }
 
+    /// Game `index` of `id` with keyword arguments (`--env-arg KEY=VALUE`): `opponents`
+    /// (a mix as [`parse_opponents`] reads it; game i plays the (i mod length)-th bot of the
+    /// list, so `CoacAI:18,RandomBiasedAI:2,LightRush:2,WorkerRush:2` over 24 envs is the
+    /// reference mix), `max_steps` (the engine's time limit, default 2000) and
+    /// `reward_weights` (6 numbers, default `10,1,1,0.2,1,4`).
+    pub fn from_args(id: &str, args: &super::EnvArgs, index: usize) -> Result<Self, EnvError> {
+        let mut c = Self::from_id(id, 1)?;
+        let bad = |why: String| EnvError::Backend {
+            env: id.to_string(),
+            reason: why,
+        };
+        for (k, v) in args {
+            match k.as_str() {
+                "opponents" => {
+                    let mix = parse_opponents(v).map_err(bad)?;
+                    c.opponents = vec![mix[index % mix.len()]];
+                }
+                "max_steps" => {
+                    c.max_steps = v.parse::<usize>().ok().filter(|x| *x > 0).ok_or_else(|| {
+                        bad(format!(
+                            "max_steps = `{v}`: give a whole number of steps ≥ 1"
+                        ))
+                    })?;
+                }
+                "reward_weights" => {
+                    let w: Vec<f64> = v
+                        .split(',')
+                        .map(|x| x.trim().parse::<f64>())
+                        .collect::<Result<_, _>>()
+                        .map_err(|_| bad(format!("reward_weights = `{v}`: give 6 numbers")))?;
+                    c.reward_weights = w.try_into().map_err(|w: Vec<f64>| {
+                        bad(format!(
+                            "reward_weights: give 6 numbers ({}), got {}",
+                            REWARD_NAMES.join(", "),
+                            w.len()
+                        ))
+                    })?;
+                }
+                _ => {
+                    return Err(bad(format!(
+                        "unknown argument `{k}`: microRTS takes opponents, max_steps, \
+                         reward_weights"
+                    )));
+                }
+            }
+        }
+        Ok(c)
+    }
+
     /// The environment id of these games (the first opponent names it).
     pub fn id(&self) -> String {
         let map = Path::new(&self.map)
@@ -350,6 +399,29 @@ pub fn spaces(height: usize, width: usize) -> (Space, Space) {
                 .collect::<Vec<usize>>(),
         ),
     )
+}
+
+/// The board drawn from one env's observation (`H × W × 27` one-hot planes: hit points 0–4,
+/// resources 0–4, owner 0–2, unit type + 1 (0 empty) 0–7, current action 0–5).
+pub fn board(obs: &[f32], width: usize, height: usize) -> RenderState {
+    let hot = |c: &[f32], from: usize, n: usize| -> u8 {
+        (0..n).find(|&i| c[from + i] > 0.5).unwrap_or(0) as u8
+    };
+    let cells = obs
+        .chunks_exact(OBS_CHANNELS)
+        .take(width * height)
+        .map(|c| {
+            let kind = hot(c, 13, 8);
+            // The engine reports resources as owned by player 1; they belong to nobody.
+            let owner = if kind <= 1 { 0 } else { hot(c, 10, 3) };
+            [owner, kind, hot(c, 0, 5), hot(c, 5, 5)]
+        })
+        .collect();
+    RenderState::Board {
+        width,
+        height,
+        cells,
+    }
 }
 
 /// Uniformly random valid actions (what `tests/golden/gen_microrts.py` plays): per source cell
@@ -898,6 +970,7 @@ impl MicroRtsGame {
             dt: 1.0,
             max_episode_steps: Some(max_steps),
             reward_threshold: None,
+            grid: Some([inner.height(), inner.width(), OBS_CHANNELS]),
         };
         let actions = vec![0; inner.height() * inner.width() * ACTION_COMPONENTS.len()];
         Ok(MicroRtsGame {
@@ -951,6 +1024,22 @@ impl Env for MicroRtsGame {
 
     fn action_mask(&self) -> Option<&[i32]> {
         Some(self.inner.mask())
+    }
+
+    fn reward_terms(&self) -> Option<&[f64]> {
+        Some(&self.inner.raw_reward[0])
+    }
+
+    fn render_state(&self) -> Option<RenderState> {
+        Some(board(
+            self.inner.obs(),
+            self.inner.width(),
+            self.inner.height(),
+        ))
+    }
+
+    fn reward_term_names(&self) -> &'static [&'static str] {
+        &REWARD_NAMES
     }
 
     fn snapshot(&self) -> EnvSnapshot {

@@ -197,6 +197,7 @@ impl MujocoEnv {
                 dt,
                 max_episode_steps: Some(1000),
                 reward_threshold: rules.reward_threshold(),
+                grid: None,
             },
             data,
             init_qpos,

@@ -1,0 +1,304 @@
+//! Training on microRTS: the gridnet policy against the engine's own action masks, a short
+//! run of Algorithm 1 with its per-game telemetry, and `pgae eval --vs`. Needs the engine
+//! (`bash scripts/fetch-microrts.sh`) and a JVM (`scripts/setup-test-deps.sh`).
+#![cfg(feature = "microrts")]
+
+mod common;
+
+use common::{pgae, text};
+use pgae::env::microrts::{ACTION_COMPONENTS, MASK_DIM, MicroRtsConfig, MicroRtsGame};
+use pgae::env::{Action, Env, EnvArgs, RenderState};
+use pgae::events::{Event, Outcome};
+use pgae::ppo::model::ActionKind;
+use pgae::ppo::{Agent, DeviceKind, PpoConfig, Preset};
+use pgae::trainer::{RunConfig, Status, Trainer};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use std::time::Duration;
+
+const ID: &str = "MicroRTS-basesWorkers8x8-vs-WorkerRush";
+
+fn grid_agent(seed: u64) -> Agent {
+    Agent::new(
+        8 * 8 * 27,
+        ActionKind::Gridnet {
+            height: 8,
+            width: 8,
+        },
+        64,
+        2,
+        false,
+        seed,
+        DeviceKind::Flex,
+    )
+    .unwrap()
+}
+
+fn mask_u8(env: &dyn Env) -> Vec<u8> {
+    env.action_mask()
+        .expect("microRTS has masks")
+        .iter()
+        .map(|x| (*x != 0) as u8)
+        .collect()
+}
+
+/// Every component the engine allows something for gets an allowed value, on every cell,
+/// at every step of a game played by the untrained policy: checked against the engine's
+/// mask directly (not through the sampler's own bookkeeping).
+#[test]
+fn sampled_actions_are_valid_under_the_engine_mask() {
+    let mut game = MicroRtsGame::new(MicroRtsConfig::from_id(ID, 1).unwrap()).unwrap();
+    let agent = grid_agent(3);
+    let mut obs = vec![0f32; 8 * 8 * 27];
+    game.reset(None, &mut obs).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(4);
+    let (mut checked, mut sources) = (0usize, 0usize);
+    for _ in 0..120 {
+        let mask = mask_u8(&game);
+        let (actions, _) = agent.act(&obs, Some(&mask), &mut rng, false);
+        assert_eq!(actions.len(), 64 * 7);
+        for cell in 0..64 {
+            let m = &mask[cell * MASK_DIM..][..MASK_DIM];
+            let mut off = 0;
+            sources += game.game().source()[cell] as usize;
+            for (k, n) in ACTION_COMPONENTS.into_iter().enumerate() {
+                let a = actions[cell * 7 + k];
+                assert!(a >= 0.0 && (a as usize) < n && a.fract() == 0.0, "{a}");
+                if m[off..off + n].iter().any(|x| *x != 0) {
+                    assert_eq!(m[off + a as usize], 1, "cell {cell} component {k}: {a}");
+                    checked += 1;
+                }
+                off += n;
+            }
+        }
+        game.step(Action::MultiDiscrete(&actions), &mut obs)
+            .unwrap();
+    }
+    assert!(
+        sources > 20 && checked > 60,
+        "{sources} sources, {checked} checked"
+    );
+}
+
+/// log π(a|s) of the host sampler (f64, per cell) and of the batched tensor loss (the
+/// update's) agree on the actions the sampler drew.
+#[test]
+fn the_samplers_log_probs_are_the_updates() {
+    let mut game = MicroRtsGame::new(MicroRtsConfig::from_id(ID, 1).unwrap()).unwrap();
+    let agent = grid_agent(5);
+    let mut rng = ChaCha8Rng::seed_from_u64(6);
+    let (mut obs, mut masks, mut acts, mut lps) = (vec![], vec![], vec![], vec![]);
+    let mut o = vec![0f32; 8 * 8 * 27];
+    game.reset(None, &mut o).unwrap();
+    for _ in 0..40 {
+        let m = mask_u8(&game);
+        let (a, lp) = agent.act(&o, Some(&m), &mut rng, false);
+        obs.extend_from_slice(&o);
+        masks.extend_from_slice(&m);
+        acts.extend_from_slice(&a);
+        lps.extend(lp);
+        game.step(Action::MultiDiscrete(&a), &mut o).unwrap();
+    }
+    let again = agent.log_probs(&obs, &acts, &masks);
+    for (i, (a, b)) in lps.iter().zip(&again).enumerate() {
+        // Sums over 64 cells × 7 components of log-probabilities (≈ −240 each).
+        assert!(
+            (a - b).abs() < 2e-3 * a.abs().max(1.0),
+            "step {i}: {a} vs {b}"
+        );
+    }
+}
+
+fn small_run() -> RunConfig {
+    let ppo = PpoConfig {
+        num_envs: 2,
+        horizon: 32,
+        partial: pgae::gae::PartialRule::Fixed(16),
+        num_minibatches: 2,
+        update_epochs: 1,
+        total_steps: 256,
+        ..PpoConfig::preset(Preset::Microrts)
+    };
+    let mut run = RunConfig::new(ID, ppo);
+    run.env_args = EnvArgs::from([("max_steps".to_string(), "48".to_string())]);
+    run
+}
+
+/// A short run of Algorithm 1: games end (cut at 48 steps: ties), each episode reports its
+/// 6 raw reward sums and outcome, the win rate is a metric, env 0's board is drawn, ε < T
+/// carries samples, and a checkpoint cannot resume (the engine has no state to restore) but
+/// its policy evaluates.
+#[test]
+fn a_short_training_run_reports_games_and_the_board() {
+    let mut t = Trainer::new(small_run()).unwrap();
+    t.render_every = 10;
+    let events = t.events();
+    let mut got = vec![];
+    loop {
+        let s = t.step_for(Duration::from_millis(200)).unwrap();
+        got.extend(events.drain());
+        if s == Status::Finished {
+            break;
+        }
+    }
+    let episodes: Vec<_> = got
+        .iter()
+        .filter_map(|e| match e {
+            Event::Episode(ep) => Some(ep.clone()),
+            _ => None,
+        })
+        .collect();
+    assert!(episodes.len() >= 4, "{} episodes", episodes.len());
+    for ep in &episodes {
+        let names: Vec<&str> = ep.reward_terms.iter().map(|(n, _)| n.as_str()).collect();
+        assert_eq!(names[0], "win_loss");
+        assert_eq!(names.len(), 6);
+        // Cut at max_steps with nobody destroyed: a tie, and a truncation.
+        assert_eq!(
+            (ep.length, ep.outcome, ep.truncated),
+            (48, Some(Outcome::Tie), true)
+        );
+    }
+    let iters: Vec<_> = got
+        .iter()
+        .filter_map(|e| match e {
+            Event::Iteration(m) => Some(m.clone()),
+            _ => None,
+        })
+        .collect();
+    assert!(iters.len() >= 4, "{} iterations", iters.len());
+    let last = iters.last().unwrap();
+    assert_eq!(last.win_rate_last100, Some(0.0));
+    assert!(last.value_loss.is_finite() && last.entropy > 0.0);
+    assert!(
+        iters.iter().any(|m| m.carried_samples > 0),
+        "ε < T carries samples"
+    );
+    let boards = got
+        .iter()
+        .filter(|e| {
+            matches!(e, Event::Frame { state: RenderState::Board { width: 8, height: 8, cells }, .. }
+                if cells.iter().any(|c| c[0] == 1 && c[1] == 2) && cells.iter().any(|c| c[0] == 2))
+        })
+        .count();
+    assert!(boards > 0, "env 0's board with both players' units");
+
+    let bytes = t.checkpoint_bytes().unwrap();
+    let err = Trainer::from_checkpoint(
+        &bytes,
+        Default::default(),
+        pgae::trainer::EventQueue::new(16),
+    )
+    .err()
+    .expect("a microRTS run cannot resume")
+    .to_string();
+    assert!(err.contains("start the run afresh"), "{err}");
+    let p = Trainer::policy_from_checkpoint(&bytes).unwrap();
+    let args = EnvArgs::from([("max_steps".to_string(), "30".to_string())]);
+    let res = p
+        .evaluate_on("MicroRTS-basesWorkers8x8-vs-PassiveAI", &args, 2, 1, false)
+        .unwrap();
+    assert_eq!(res.len(), 2);
+    assert!(
+        res.iter()
+            .all(|e| e.length == 30 && e.outcome == Some(Outcome::Tie))
+    );
+    // Another map size is refused with the reason.
+    let err = p
+        .evaluate_on(
+            "MicroRTS-basesWorkers16x16-vs-PassiveAI",
+            &args,
+            1,
+            1,
+            false,
+        )
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("other spaces"), "{err}");
+}
+
+/// The command line: train with environment arguments, then the win/tie/loss table.
+#[test]
+fn train_then_eval_vs_bots_writes_the_table() {
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR"))
+        .join(format!("microrts-eval-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let out = dir.join("run");
+    let o = pgae(&[
+        "train",
+        "--env",
+        ID,
+        "--env-arg",
+        "max_steps=40",
+        "--num-envs",
+        "2",
+        "--horizon",
+        "32",
+        "--num-minibatches",
+        "2",
+        "--update-epochs",
+        "1",
+        "--total-steps",
+        "128",
+        "--quiet",
+        "--sink",
+        "csv",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let csv = std::fs::read_to_string(out.join("metrics.csv")).unwrap();
+    assert!(csv.lines().next().unwrap().contains("win_rate_last100"));
+    let o = pgae(&[
+        "eval",
+        "--run",
+        out.to_str().unwrap(),
+        "--vs",
+        "PassiveAI,WorkerRush",
+        "--games",
+        "2",
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let s = text(&o);
+    assert!(s.contains("PassiveAI") && s.contains("2 games"), "{s}");
+    let rec: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("eval-vs.json")).unwrap()).unwrap();
+    let rows = rec["rows"].as_array().unwrap();
+    assert_eq!(rows.len(), 2);
+    for r in rows {
+        let n = |k: &str| r[k].as_u64().unwrap();
+        assert_eq!(n("wins") + n("ties") + n("losses"), 2, "{r}");
+        // The run's max_steps (40) carries over to the evaluation games.
+        assert!(r["mean_length"].as_f64().unwrap() <= 40.0, "{r}");
+    }
+    // A typo in a bot fails before any game, naming the bots.
+    let o = pgae(&[
+        "eval",
+        "--run",
+        out.to_str().unwrap(),
+        "--vs",
+        "PassiveAI,CoacIA",
+    ]);
+    assert!(!o.status.success());
+    assert!(
+        text(&o).contains("unknown microRTS bot `CoacIA`"),
+        "{}",
+        text(&o)
+    );
+    // An unknown environment argument names the ones microRTS takes.
+    let o = pgae(&[
+        "train",
+        "--env",
+        ID,
+        "--env-arg",
+        "maxsteps=40",
+        "--out",
+        dir.join("bad").to_str().unwrap(),
+    ]);
+    assert!(!o.status.success());
+    assert!(
+        text(&o).contains("microRTS takes opponents, max_steps, reward_weights"),
+        "{}",
+        text(&o)
+    );
+}
