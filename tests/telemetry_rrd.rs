@@ -386,8 +386,16 @@ fn the_layout_shows_every_logged_entity_over_the_right_time_range() {
     let bytes = log.to_rrd_bytes().unwrap();
     let (bp_rows, activated) = read_blueprint(&bytes);
     assert!(activated, "the layout is made active and default");
-    let layout = blueprint::layout(LogOptions::for_run(2, 512).trailing_env_steps);
+    let layout = blueprint::layout(LogOptions::for_run(2, 512).trailing_env_steps, false);
     let views = layout.views();
+    // The games panel only for envs that play games (it would be empty otherwise).
+    let has = |games: bool| {
+        blueprint::layout(1000, games)
+            .views()
+            .iter()
+            .any(|v| v.name == blueprint::GAMES)
+    };
+    assert!(!has(false) && has(true));
     // Each view arrives: a ViewBlueprint with its name and class, and its queries.
     let names_in_store: Vec<&String> = bp_rows
         .iter()

@@ -149,7 +149,7 @@ impl PgaeApp {
         let settings = hash
             .and_then(Settings::from_hash)
             .or(stored)
-            .filter(|s| crate::env::registry().iter().any(|e| e.id == s.env_id))
+            .filter(|s| crate::env::is_choice(&s.env_id))
             .unwrap_or_default();
         Self::new(settings)
     }
@@ -324,10 +324,17 @@ impl PgaeApp {
                 ui.set_max_width(900.0);
                 self.error_cell(ui);
                 let mut requests = Vec::new();
+                #[cfg(not(target_arch = "wasm32"))]
+                let open_only = self.screenshot.as_ref().and_then(|s| s.cells.clone());
+                #[cfg(target_arch = "wasm32")]
+                let open_only: Option<Vec<String>> = None;
                 for cell in self.cells.iter_mut() {
+                    // A screenshot's choice overrides the stored open/closed state.
+                    let forced = open_only.as_ref().map(|c| c.iter().any(|c| c == cell.id()));
                     egui::CollapsingHeader::new(egui::RichText::new(cell.title()).heading())
                         .id_salt(cell.id())
                         .default_open(true)
+                        .open(forced)
                         .show(ui, |ui| {
                             egui_commonmark::CommonMarkViewer::new().show(
                                 ui,
@@ -451,6 +458,8 @@ struct Screenshot {
     path: std::path::PathBuf,
     at: Instant,
     requested: bool,
+    /// `PGAE_SCREENSHOT_CELLS=controls,rollout`: open only these cells (by id).
+    cells: Option<Vec<String>>,
 }
 
 #[cfg(not(target_arch = "wasm32"))]
@@ -465,6 +474,9 @@ impl Screenshot {
             path: path.into(),
             at: Instant::now() + std::time::Duration::from_secs_f64(after),
             requested: false,
+            cells: std::env::var("PGAE_SCREENSHOT_CELLS")
+                .ok()
+                .map(|c| c.split(',').map(str::to_string).collect()),
         })
     }
 
@@ -503,7 +515,8 @@ impl Screenshot {
 
 /// Opens the notebook window.
 #[cfg(not(target_arch = "wasm32"))]
-pub fn run_native() -> Result<(), String> {
+pub fn run_native(hash: Option<&str>) -> Result<(), String> {
+    let hash = hash.map(|h| h.trim_start_matches('#').to_string());
     let options = eframe::NativeOptions {
         viewport: egui::ViewportBuilder::default()
             .with_title("pgae: partial GAE lab")
@@ -513,7 +526,12 @@ pub fn run_native() -> Result<(), String> {
     eframe::run_native(
         "pgae",
         options,
-        Box::new(|cc| Ok(Box::new(PgaeApp::from_creation_context(cc, None)))),
+        Box::new(move |cc| {
+            Ok(Box::new(PgaeApp::from_creation_context(
+                cc,
+                hash.as_deref(),
+            )))
+        }),
     )
     .map_err(|e| {
         format!(

@@ -80,6 +80,9 @@ impl Settings {
             total_steps: Some(1_000_000_000),
             // Annealing towards a billion steps would freeze the learning rate: keep it constant.
             anneal_lr: Some(false),
+            // microRTS in the notebook: 4 games (the preset's 24 make an update of minutes on a
+            // CPU; the notebook has no N control).
+            num_envs: self.env_id.starts_with("MicroRTS-").then_some(4),
             ..Default::default()
         };
         let c = PpoConfig::assemble(&self.env_id, self.preset, None, &overrides)
@@ -123,7 +126,7 @@ impl Settings {
             .get("env")
             .cloned()
             .unwrap_or_else(|| "CartPole-v1".into());
-        if !crate::env::registry().iter().any(|e| e.id == env) {
+        if !crate::env::is_choice(&env) {
             return None;
         }
         let preset = kv.get("preset").and_then(|p| p.parse().ok());

@@ -40,7 +40,16 @@ pub enum Command {
     #[cfg(feature = "report")]
     Report(report::ReportArgs),
     /// Open the notebook app: live T and ε, advantages vs full GAE, bias by position.
-    App,
+    App(AppArgs),
+}
+
+#[derive(Debug, clap::Args, Default)]
+pub struct AppArgs {
+    /// Start with these settings, written as the page's URL hash, e.g.
+    /// `env=MicroRTS-basesWorkers8x8-vs-WorkerRush&horizon=128&partial=64` (default: the
+    /// settings of the last session).
+    #[arg(long)]
+    pub settings: Option<String>,
 }
 
 /// An error that maps to a specific exit code (2: bad input).
@@ -66,7 +75,8 @@ pub fn main() -> ExitCode {
         Some(Command::Sweep(args)) => sweep::run(*args),
         #[cfg(feature = "report")]
         Some(Command::Report(args)) => report::report(args),
-        Some(Command::App) | None => app(),
+        Some(Command::App(args)) => app(args),
+        None => app(AppArgs::default()),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -84,12 +94,12 @@ pub fn main() -> ExitCode {
 }
 
 #[cfg(feature = "app")]
-fn app() -> anyhow::Result<()> {
-    pgae::app::run_native().map_err(anyhow::Error::msg)
+fn app(args: AppArgs) -> anyhow::Result<()> {
+    pgae::app::run_native(args.settings.as_deref()).map_err(anyhow::Error::msg)
 }
 
 #[cfg(not(feature = "app"))]
-fn app() -> anyhow::Result<()> {
+fn app(_args: AppArgs) -> anyhow::Result<()> {
     Err(InputError(
         "this build has no app (built without the `app` feature); see `pgae --help`".into(),
     )

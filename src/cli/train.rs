@@ -292,10 +292,13 @@ pub fn run(args: TrainArgs) -> Result<()> {
                     pgae::telemetry::rerun_sink::RerunLogger::new(
                         target,
                         &trainer.run_config().env_id,
-                        pgae::telemetry::rerun_sink::LogOptions::for_run(
-                            trainer.config().num_envs,
-                            trainer.config().horizon,
-                        ),
+                        pgae::telemetry::rerun_sink::LogOptions {
+                            games: trainer.has_games(),
+                            ..pgae::telemetry::rerun_sink::LogOptions::for_run(
+                                trainer.config().num_envs,
+                                trainer.config().horizon,
+                            )
+                        },
                     )
                     .map_err(|e| anyhow::anyhow!(e))?,
                 ));

@@ -309,6 +309,30 @@ pub fn registry() -> Vec<EnvEntry> {
     all
 }
 
+/// The environments a UI offers, with a one-line summary: the registry, and in native builds
+/// with the `microrts` feature microRTS on 8×8 against three bots (any other id still trains
+/// from the command line).
+pub fn choices() -> Vec<(String, String)> {
+    #[allow(unused_mut)]
+    let mut out: Vec<(String, String)> = registry()
+        .into_iter()
+        .map(|e| (e.id.to_string(), e.summary.to_string()))
+        .collect();
+    #[cfg(all(feature = "microrts", not(target_arch = "wasm32")))]
+    for bot in ["PassiveAI", "RandomBiasedAI", "WorkerRush"] {
+        out.push((
+            format!("MicroRTS-basesWorkers8x8-vs-{bot}"),
+            format!("microRTS 8×8 against {bot} (gridnet policy; needs the engine and a JVM)"),
+        ));
+    }
+    out
+}
+
+/// Whether a UI offers `id` ([`choices`]).
+pub fn is_choice(id: &str) -> bool {
+    choices().iter().any(|(c, _)| c == id)
+}
+
 /// Keyword arguments of an environment, as `gymnasium.make(id, **kwargs)` takes them
 /// (`--env-arg KEY=VALUE`). microRTS takes `opponents`, `max_steps` and `reward_weights`
 /// ([`microrts::MicroRtsConfig::from_args`]); the other environments take none.

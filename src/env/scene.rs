@@ -169,16 +169,23 @@ fn board_scene(width: usize, height: usize, cells: &[[u8; 4]]) -> Scene2D {
             ring: false,
         });
     }
+    // Only what a side has, so the caption stays short enough to sit above the board.
     let side = |o: usize| {
         let c = &counts[o];
-        format!(
-            "{} base, {} barracks, {} workers, {} light, {} heavy, {} ranged",
-            c[2], c[3], c[4], c[5], c[6], c[7]
-        )
+        let parts: Vec<String> = (2..8)
+            .filter(|&k| c[k] > 0)
+            .map(|k| format!("{} {}", c[k], UNIT_NAMES[k]))
+            .collect();
+        if parts.is_empty() {
+            "nothing".to_string()
+        } else {
+            parts.join(", ")
+        }
     };
     Scene2D {
         shapes,
-        bounds: [[-0.5, -0.5], [w + 0.5, h + 0.5]],
+        // Room above the board for the caption's three lines.
+        bounds: [[-0.5, -0.5], [w + 0.5, h + 0.4 + 0.2 * h.max(8.0)]],
         caption: Some(format!(
             "agent (blue): {}\nopponent (red): {}\nresources (green): {} piles",
             side(1),
@@ -446,13 +453,8 @@ mod tests {
         // 4 + 1 + 1 + 1 hit points.
         assert_eq!(points("board/hit_points").map(|p| p.0.len()), Some(7));
         let cap = sc.caption.unwrap();
-        assert!(
-            cap.contains("agent (blue): 1 base, 0 barracks, 2 workers"),
-            "{cap}"
-        );
-        assert!(
-            cap.contains("opponent (red): 0 base, 0 barracks, 1 workers"),
-            "{cap}"
-        );
+        assert!(cap.contains("agent (blue): 1 base, 2 worker\n"), "{cap}");
+        assert!(cap.contains("opponent (red): 1 worker\n"), "{cap}");
+        assert!(cap.contains("resources (green): 1 piles"), "{cap}");
     }
 }

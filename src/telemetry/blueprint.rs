@@ -141,8 +141,11 @@ pub const ADVANTAGES: &str = "Advantages of env 0: truncated Â^T vs full-episod
 pub const RETURNS: &str = "Episode return (whole run)";
 pub const ROLLOUT: &str = "Rollout of env 0";
 
-/// pgae's layout. `trailing_env_steps` is the width of the per-step panels' window.
-pub fn layout(trailing_env_steps: i64) -> Layout {
+pub const GAMES: &str = "Games: won in the last 100 (share), each game +1 won, 0 tied, −1 lost";
+
+/// pgae's layout. `trailing_env_steps` is the width of the per-step panels' window; `games`
+/// adds the panel of game outcomes (envs with a `win_loss` reward term: microRTS).
+pub fn layout(trailing_env_steps: i64, games: bool) -> Layout {
     let whole = [("env_step", Span::WholeRun), ("iteration", Span::WholeRun)];
     let trailing = [
         ("env_step", Span::Trailing(trailing_env_steps.max(1))),
@@ -217,7 +220,16 @@ pub fn layout(trailing_env_steps: i64) -> Layout {
                 &["/bias/used_share"],
                 &whole,
             ),
-        ],
+        ]
+        .into_iter()
+        .chain(games.then(|| {
+            series(
+                GAMES,
+                &["/episode/win_rate_last100", "/episode/outcome"],
+                &whole,
+            )
+        }))
+        .collect(),
         4,
     );
     Layout {
@@ -416,7 +428,7 @@ mod tests {
 
     #[test]
     fn view_names_are_unique() {
-        let l = layout(1000);
+        let l = layout(1000, false);
         let mut names: Vec<&str> = l.views().iter().map(|v| v.name.as_str()).collect();
         let n = names.len();
         names.sort();

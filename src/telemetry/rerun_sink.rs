@@ -88,6 +88,8 @@ pub struct LogOptions {
     pub samples_every: u64,
     /// Width (env steps) of the trailing window the per-step panels open with.
     pub trailing_env_steps: i64,
+    /// The env plays games (microRTS): the layout adds the outcomes panel.
+    pub games: bool,
 }
 
 impl Default for LogOptions {
@@ -95,6 +97,7 @@ impl Default for LogOptions {
         Self {
             samples_every: 1,
             trailing_env_steps: 20_000,
+            games: false,
         }
     }
 }
@@ -250,7 +253,7 @@ impl RerunLogger {
     /// The viewer layout ([`super::blueprint::layout`]): sent to a live viewer, or attached
     /// to an in-memory recording so its `.rrd` opens with it.
     fn send_blueprint(&mut self) {
-        let layout = super::blueprint::layout(self.opts.trailing_env_steps);
+        let layout = super::blueprint::layout(self.opts.trailing_env_steps, self.opts.games);
         let (msgs, activation) = super::blueprint::to_messages(&layout, "pgae");
         match &mut self.sink {
             #[cfg(feature = "rerun")]

@@ -274,6 +274,11 @@ impl Trainer {
     pub fn config(&self) -> &PpoConfig {
         &self.state.run.ppo
     }
+    /// Whether the environment reports games (a `win_loss` reward term: microRTS), so
+    /// telemetry can show outcomes and win rates.
+    pub fn has_games(&self) -> bool {
+        self.envs.reward_term_names().contains(&"win_loss")
+    }
     pub fn run_config(&self) -> &RunConfig {
         &self.state.run
     }

@@ -63,9 +63,9 @@ impl Cell for ControlsCell {
             egui::ComboBox::from_id_salt("env")
                 .selected_text(env.clone())
                 .show_ui(ui, |ui| {
-                    for e in crate::env::registry() {
-                        ui.selectable_value(&mut env, e.id.to_string(), e.id)
-                            .on_hover_text(e.summary);
+                    for (id, summary) in crate::env::choices() {
+                        ui.selectable_value(&mut env, id.clone(), id)
+                            .on_hover_text(summary);
                     }
                 });
             ui.label("preset");
