@@ -1,6 +1,7 @@
 //! `metrics.csv`: one row per iteration, appended as the run goes (so the trainer keeps no
-//! history), flushed at every checkpoint. A resumed run first drops the rows written after
-//! its checkpoint ([`MetricsCsv::truncate_after`]), so the file always matches the run.
+//! history), written out at least every 10 s and synced at every checkpoint. A resumed run
+//! first drops the rows written after its checkpoint ([`MetricsCsv::truncate_after`]), so the
+//! file always matches the run.
 
 use crate::events::{Event, EventSink, IterationMetrics};
 use std::fs::{File, OpenOptions};
@@ -11,6 +12,9 @@ pub struct MetricsCsv {
     path: PathBuf,
     writer: Option<csv::Writer<File>>,
     error: Option<String>,
+    /// Rows reach the file at least every [`MetricsCsv::FLUSH_EVERY`] (so `tail -f` follows
+    /// a long run between checkpoints); a checkpoint also syncs them to disk.
+    last_flush: std::time::Instant,
 }
 
 impl MetricsCsv {
@@ -31,6 +35,7 @@ impl MetricsCsv {
             path: path.to_path_buf(),
             writer: Some(writer),
             error: None,
+            last_flush: std::time::Instant::now(),
         })
     }
 
@@ -64,6 +69,8 @@ impl MetricsCsv {
     pub fn path(&self) -> &Path {
         &self.path
     }
+
+    pub const FLUSH_EVERY: std::time::Duration = std::time::Duration::from_secs(10);
 }
 
 impl EventSink for MetricsCsv {
@@ -73,6 +80,16 @@ impl EventSink for MetricsCsv {
             && self.error.is_none()
         {
             self.error = Some(format!("writing {}: {err}", self.path.display()));
+        }
+        if let Some(w) = &mut self.writer
+            && self.last_flush.elapsed() >= Self::FLUSH_EVERY
+        {
+            self.last_flush = std::time::Instant::now();
+            if let Err(err) = w.flush()
+                && self.error.is_none()
+            {
+                self.error = Some(format!("writing {}: {err}", self.path.display()));
+            }
         }
     }
 
