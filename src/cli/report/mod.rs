@@ -18,7 +18,7 @@ use clap::Args;
 use pgae::gae::BiasSummary;
 use pgae::telemetry::MetricsCsv;
 use pgae::trainer::write_atomic;
-use plots::{bias_plot, curves, heatmap};
+use plots::{CurveKind, bias_plot, curves, heatmap};
 use stats::{iqm, iqm_bootstrap, mean_ci};
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -43,6 +43,8 @@ struct RunRow {
     seed: u64,
     summary: Summary,
     curve: Vec<(f64, f64)>,
+    /// Games won of the last 100 by env step (envs with games: microRTS); empty otherwise.
+    win_curve: Vec<(f64, f64)>,
     bias: Option<BiasSummary>,
     /// Mean return of `pgae eval` (deterministic policy), if `eval.json` exists.
     eval: Option<super::eval::EvalRecord>,
@@ -60,10 +62,14 @@ fn read_runs(dir: &Path) -> Result<(Vec<RunRow>, Vec<String>)> {
             missing.push(c.name.clone());
             continue;
         };
-        let curve = MetricsCsv::read(&rd.metrics())
-            .unwrap_or_default()
+        let metrics = MetricsCsv::read(&rd.metrics()).unwrap_or_default();
+        let curve = metrics
             .iter()
             .filter_map(|m| m.mean_return_last20.map(|r| (m.global_step as f64, r)))
+            .collect();
+        let win_curve = metrics
+            .iter()
+            .filter_map(|m| m.win_rate_last100.map(|w| (m.global_step as f64, w)))
             .collect();
         let bias = std::fs::read_to_string(rd.path.join("bias.json"))
             .ok()
@@ -81,6 +87,7 @@ fn read_runs(dir: &Path) -> Result<(Vec<RunRow>, Vec<String>)> {
             seed: c.config.seed,
             summary,
             curve,
+            win_curve,
             bias,
             eval,
             state,
@@ -91,6 +98,11 @@ fn read_runs(dir: &Path) -> Result<(Vec<RunRow>, Vec<String>)> {
 
 fn final_return(r: &RunRow) -> Option<f64> {
     r.summary.mean_return_last20
+}
+
+/// Games won of the last 100 at the run's last iteration (envs with games).
+fn final_win_rate(r: &RunRow) -> Option<f64> {
+    r.win_curve.last().map(|p| p.1)
 }
 
 pub fn report(args: ReportArgs) -> Result<()> {
@@ -127,6 +139,7 @@ pub fn report(args: ReportArgs) -> Result<()> {
         "mean_abs_bias",
         "eval_return",
         "eval_episodes",
+        "final_win_rate",
     ])?;
     for r in &rows {
         let f = |x: Option<f64>| x.map(|v| format!("{v:.4}")).unwrap_or_default();
@@ -148,6 +161,7 @@ pub fn report(args: ReportArgs) -> Result<()> {
                 .as_ref()
                 .map(|e| e.episodes.to_string())
                 .unwrap_or_default(),
+            f(final_win_rate(r)),
         ])?;
     }
     let bytes = w.into_inner().map_err(|e| anyhow::anyhow!("{e}"))?;
@@ -229,11 +243,52 @@ pub fn report(args: ReportArgs) -> Result<()> {
             )?;
         }
         writeln!(md)?;
+        let games = runs.iter().any(|r| !r.win_curve.is_empty());
+        if games {
+            writeln!(
+                md,
+                "Games won of the last 100 at the end of each run (the paper's microRTS score; ties \
+                 and losses count as not won), mean ± 95 % t-interval over seeds:\n"
+            )?;
+            writeln!(md, "| configuration | seeds | final win rate | per seed |")?;
+            writeln!(md, "|---|---|---|---|")?;
+            for (cfg, rs) in &by_cfg {
+                let w: Vec<f64> = rs.iter().filter_map(|r| final_win_rate(r)).collect();
+                let (m, ci) = mean_ci(&w);
+                let per: Vec<String> = w.iter().map(|x| format!("{x:.2}")).collect();
+                writeln!(
+                    md,
+                    "| `{}` | {} | {m:.2} ± {ci:.2} | {} |",
+                    cfg.strip_prefix(&format!("{env}/")).unwrap_or(cfg),
+                    w.len(),
+                    per.join(", ")
+                )?;
+            }
+            writeln!(md)?;
+        }
         let stem = env.replace(['/', ' '], "_");
         #[cfg(feature = "rrd")]
         recording.add_env(env, &by_cfg, args.curve_points);
-        curves(&plots, &stem, env, &by_cfg, args.curve_points)?;
+        curves(
+            &plots,
+            &stem,
+            env,
+            &by_cfg,
+            args.curve_points,
+            CurveKind::Return,
+        )?;
         writeln!(md, "![learning curves](plots/curves_{stem}.png)\n")?;
+        if games {
+            curves(
+                &plots,
+                &stem,
+                env,
+                &by_cfg,
+                args.curve_points,
+                CurveKind::WinRate,
+            )?;
+            writeln!(md, "![win rate](plots/winrate_{stem}.png)\n")?;
+        }
         if heatmap(&plots, &stem, env, runs)? {
             writeln!(md, "![T × ε heat map](plots/heatmap_{stem}.png)\n")?;
         }

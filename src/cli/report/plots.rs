@@ -90,10 +90,34 @@ fn legend<'a, DB: DrawingBackend + 'a, CT: CoordTranslate>(
 }
 
 /// Mean over seeds (and its 95 % band) of curves resampled on a common step grid.
+/// Which learning curve of a run: the return, or (envs with games) the win rate.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(super) enum CurveKind {
+    Return,
+    WinRate,
+}
+
+impl CurveKind {
+    pub(super) fn of(self, r: &RunRow) -> &[(f64, f64)] {
+        match self {
+            CurveKind::Return => &r.curve,
+            CurveKind::WinRate => &r.win_curve,
+        }
+    }
+}
+
 pub(super) fn mean_curve(rs: &[&RunRow], points: usize) -> Vec<(f64, f64, f64)> {
+    mean_curve_of(rs, points, CurveKind::Return)
+}
+
+pub(super) fn mean_curve_of(
+    rs: &[&RunRow],
+    points: usize,
+    kind: CurveKind,
+) -> Vec<(f64, f64, f64)> {
     let max_x = rs
         .iter()
-        .filter_map(|r| r.curve.last().map(|p| p.0))
+        .filter_map(|r| kind.of(r).last().map(|p| p.0))
         .fold(0.0f64, f64::max);
     if max_x <= 0.0 {
         return vec![];
@@ -105,7 +129,11 @@ pub(super) fn mean_curve(rs: &[&RunRow], points: usize) -> Vec<(f64, f64, f64)> 
                 .iter()
                 .filter_map(|r| {
                     // The last logged value at or before x.
-                    r.curve.iter().take_while(|p| p.0 <= x).last().map(|p| p.1)
+                    kind.of(r)
+                        .iter()
+                        .take_while(|p| p.0 <= x)
+                        .last()
+                        .map(|p| p.1)
                 })
                 .collect();
             (!ys.is_empty()).then(|| {
@@ -122,6 +150,7 @@ pub(super) fn curves(
     env: &str,
     by_cfg: &BTreeMap<&str, Vec<&RunRow>>,
     points: usize,
+    kind: CurveKind,
 ) -> Result<()> {
     type Band = Vec<(f64, f64, f64)>;
     let series: Vec<(String, Band)> = by_cfg
@@ -131,7 +160,7 @@ pub(super) fn curves(
                 cfg.strip_prefix(&format!("{env}/"))
                     .unwrap_or(cfg)
                     .to_string(),
-                mean_curve(rs, points),
+                mean_curve_of(rs, points, kind),
             )
         })
         .collect();
@@ -146,17 +175,37 @@ pub(super) fn curves(
         .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), y| {
             (a.min(*y), b.max(*y))
         });
-    let (lo, hi) = if lo.is_finite() && hi > lo {
+    let (lo, hi) = if kind == CurveKind::WinRate {
+        // A share: its axis is [0, 1] and the band (a t-interval over few seeds can reach
+        // far beyond) is clipped to it.
+        (-0.02, 1.02)
+    } else if lo.is_finite() && hi > lo {
         (lo - 0.05 * (hi - lo), hi + 0.05 * (hi - lo))
     } else {
         (0.0, 1.0)
     };
-    figure!(plots, format!("curves_{stem}"), (900, 560), |root| {
+    let clip = |y: f64| {
+        if kind == CurveKind::WinRate {
+            y.clamp(0.0, 1.0)
+        } else {
+            y
+        }
+    };
+    let (file, title, y_desc) = match kind {
+        CurveKind::Return => (
+            format!("curves_{stem}"),
+            format!("{env}: mean return of the last 20 episodes (mean over seeds, 95 % band)"),
+            "return",
+        ),
+        CurveKind::WinRate => (
+            format!("winrate_{stem}"),
+            format!("{env}: games won of the last 100 (mean over seeds, 95 % band)"),
+            "win rate",
+        ),
+    };
+    figure!(plots, file, (900, 560), |root| {
         let mut chart = ChartBuilder::on(&root)
-            .caption(
-                format!("{env}: mean return of the last 20 episodes (mean over seeds, 95 % band)"),
-                ("sans-serif", 20),
-            )
+            .caption(&title, ("sans-serif", 20))
             .margin(12)
             .x_label_area_size(40)
             .y_label_area_size(60)
@@ -165,15 +214,15 @@ pub(super) fn curves(
         chart
             .configure_mesh()
             .x_desc("env steps")
-            .y_desc("return")
+            .y_desc(y_desc)
             .draw()
             .map_err(err)?;
         for (k, (label, pts)) in series.iter().enumerate() {
             let c = PALETTE[k % PALETTE.len()];
             let band: Vec<(f64, f64)> = pts
                 .iter()
-                .map(|p| (p.0, p.1 + p.2))
-                .chain(pts.iter().rev().map(|p| (p.0, p.1 - p.2)))
+                .map(|p| (p.0, clip(p.1 + p.2)))
+                .chain(pts.iter().rev().map(|p| (p.0, clip(p.1 - p.2))))
                 .collect();
             chart
                 .draw_series(std::iter::once(Polygon::new(band, c.mix(0.15).filled())))
