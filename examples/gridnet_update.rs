@@ -3,8 +3,9 @@
 //! a CPU. `scripts/bench-gridnet.sh` runs it beside the same update in PyTorch
 //! (`benches/peers/gridnet_torch.py`, gym-microrts' network) and prints the ratio.
 //!
-//! `cargo run --release --example gridnet_update -- [SIZE] [MINIBATCH] [REPS]` prints
-//! `pgae gridnet SIZE×SIZE minibatch M: X ms per sample (median of REPS)`.
+//! `cargo run --release --example gridnet_update -- [SIZE] [MINIBATCH] [REPS] [DEVICE]` prints
+//! `pgae gridnet SIZE×SIZE minibatch M: X ms per sample (median of REPS)`; DEVICE as
+//! `pgae train --device` (flex, or ndarray in a build with that feature).
 
 use pgae::ppo::loss::LossCoefs;
 use pgae::ppo::model::ActionKind;
@@ -19,12 +20,19 @@ fn main() {
             .unwrap_or(d)
     };
     let (size, mb, reps) = (arg(1, 16), arg(2, 256), arg(3, 5));
+    let device = std::env::args()
+        .nth(4)
+        .map(|d| {
+            <DeviceKind as clap::ValueEnum>::from_str(&d, true)
+                .expect("a device as `pgae train --device` names it")
+        })
+        .unwrap_or(DeviceKind::Flex);
     let kind = ActionKind::Gridnet {
         height: size,
         width: size,
     };
     let cells = size * size;
-    let mut agent = Agent::new(cells * 27, kind, 64, 2, false, 1, DeviceKind::Flex).unwrap();
+    let mut agent = Agent::new(cells * 27, kind, 64, 2, false, 1, device).unwrap();
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
     // One-hot planes as the env gives them (a random valid-looking observation) and masks
     // with about a third of the values valid.
@@ -67,7 +75,7 @@ fn main() {
     times.sort_by(f64::total_cmp);
     let med = times[times.len() / 2];
     println!(
-        "pgae gridnet {size}x{size} minibatch {mb}: {:.3} ms per sample (median of {reps})",
+        "pgae gridnet {size}x{size} minibatch {mb}: {:.3} ms per sample (median of {reps}, {device:?})",
         1e3 * med / mb as f64
     );
 }
