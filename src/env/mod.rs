@@ -226,7 +226,7 @@ pub trait Env: Send {
         None
     }
 
-    /// The names of [`Env::reward_terms`] (empty: none).
+    /// The names of [`Env::reward_terms`] (empty: none); [`win_loss_term`] finds the outcome.
     fn reward_term_names(&self) -> &'static [&'static str] {
         &[]
     }
@@ -331,6 +331,11 @@ pub fn choices() -> Vec<(String, String)> {
 /// Whether a UI offers `id` ([`choices`]).
 pub fn is_choice(id: &str) -> bool {
     choices().iter().any(|(c, _)| c == id)
+}
+
+/// Which of `names` ([`Env::reward_term_names`]) is the game's outcome (`win_loss`), if any.
+pub fn win_loss_term(names: &[&str]) -> Option<usize> {
+    names.iter().position(|n| *n == "win_loss")
 }
 
 /// Keyword arguments of an environment, as `gymnasium.make(id, **kwargs)` takes them

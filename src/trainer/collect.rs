@@ -79,7 +79,7 @@ impl Trainer {
         let t2 = Instant::now();
         let names = self.envs.reward_term_names();
         let k = names.len();
-        let win_loss = names.iter().position(|n| *n == "win_loss");
+        let win_loss = crate::env::win_loss_term(names);
         let s = &mut self.state;
         if let Some(i) = (0..n).find(|&i| active[i] && !reward[i].is_finite()) {
             return Err(TrainError::NonFinite(GaeError::NonFinite {

@@ -51,10 +51,7 @@ impl Trainer {
             )));
         }
         let d = self.envs.obs_dim();
-        let win_loss = env
-            .reward_term_names()
-            .iter()
-            .position(|n| *n == "win_loss");
+        let win_loss = crate::env::win_loss_term(env.reward_term_names());
         let mut raw = vec![0.0f32; d];
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let mut out = Vec::with_capacity(episodes);

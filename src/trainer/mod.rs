@@ -277,7 +277,7 @@ impl Trainer {
     /// Whether the environment reports games (a `win_loss` reward term: microRTS), so
     /// telemetry can show outcomes and win rates.
     pub fn has_games(&self) -> bool {
-        self.envs.reward_term_names().contains(&"win_loss")
+        crate::env::win_loss_term(self.envs.reward_term_names()).is_some()
     }
     pub fn run_config(&self) -> &RunConfig {
         &self.state.run

@@ -269,25 +269,14 @@ pub fn report(args: ReportArgs) -> Result<()> {
         let stem = env.replace(['/', ' '], "_");
         #[cfg(feature = "rrd")]
         recording.add_env(env, &by_cfg, args.curve_points);
-        curves(
-            &plots,
-            &stem,
-            env,
-            &by_cfg,
-            args.curve_points,
-            CurveKind::Return,
-        )?;
-        writeln!(md, "![learning curves](plots/curves_{stem}.png)\n")?;
-        if games {
-            curves(
-                &plots,
-                &stem,
-                env,
-                &by_cfg,
-                args.curve_points,
-                CurveKind::WinRate,
-            )?;
-            writeln!(md, "![win rate](plots/winrate_{stem}.png)\n")?;
+        for (kind, file, alt, wanted) in [
+            (CurveKind::Return, "curves", "learning curves", true),
+            (CurveKind::WinRate, "winrate", "win rate", games),
+        ] {
+            if wanted {
+                curves(&plots, &stem, env, &by_cfg, args.curve_points, kind)?;
+                writeln!(md, "![{alt}](plots/{file}_{stem}.png)\n")?;
+            }
         }
         if heatmap(&plots, &stem, env, runs)? {
             writeln!(md, "![T × ε heat map](plots/heatmap_{stem}.png)\n")?;
