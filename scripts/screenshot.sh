@@ -4,7 +4,8 @@
 # (ViewportCommand::Screenshot).  Usage: bash scripts/screenshot.sh [out.png] [seconds]
 #   PGAE_APP_SETTINGS="env=...&horizon=...": start with these settings (the page's URL hash);
 #   PGAE_FEATURES=microrts: build with these cargo features (microRTS needs it);
-#   PGAE_SCREENSHOT_CELLS=controls,rollout: open only these cells.
+#   PGAE_SCREENSHOT_CELLS=controls,rollout: open only these cells;
+#   PGAE_APP_SWEEP=results/hopper-ablation: open this sweep folder in the Experiments cell.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 out="${1:-assets/screenshot.png}"
@@ -22,5 +23,6 @@ trap 'kill $xvfb 2>/dev/null || true' EXIT
 sleep 1
 export XDG_RUNTIME_DIR="${XDG_RUNTIME_DIR:-$(mktemp -d)}"
 DISPLAY="$display" WINIT_UNIX_BACKEND=x11 PGAE_SCREENSHOT="$out" PGAE_SCREENSHOT_AFTER="$secs" \
-  timeout $((secs + 60)) "$bin" app ${PGAE_APP_SETTINGS:+--settings "$PGAE_APP_SETTINGS"}
+  timeout $((secs + 60)) "$bin" app ${PGAE_APP_SETTINGS:+--settings "$PGAE_APP_SETTINGS"} \
+  ${PGAE_APP_SWEEP:+--sweep "$PGAE_APP_SWEEP"}
 test -s "$out" && echo "wrote $out"

@@ -12,6 +12,8 @@
 pub mod app;
 pub mod env;
 pub mod events;
+#[cfg(not(target_arch = "wasm32"))]
+pub mod experiments;
 pub mod gae;
 pub mod ppo;
 #[cfg(not(target_arch = "wasm32"))]

@@ -141,3 +141,119 @@ fn default_layout_snapshot() {
         &egui_kittest::SnapshotOptions::new().max_failed_pixels(4000),
     );
 }
+
+/// A sweep folder made by hand: the grid from a real sweep file, summaries with chosen final
+/// returns, and (for one run) a real checkpoint.
+fn fake_sweep(dir: &std::path::Path) -> pgae::sweep::Grid {
+    let text = r#"
+env = "CartPole-v1"
+horizon = [16, 32]
+partial = [8, "T"]
+seed = [1, 3]
+total_steps = 2048
+"#;
+    let grid = pgae::sweep::expand(text).unwrap();
+    std::fs::create_dir_all(dir).unwrap();
+    std::fs::write(dir.join("sweep.toml"), text).unwrap();
+    std::fs::write(dir.join("grid.json"), serde_json::to_string(&grid).unwrap()).unwrap();
+    for c in &grid.cells {
+        // Final return = 100 T + (ε = T ? 50 : 0) + seed: cell means are known by hand.
+        let eps_t = c.name.contains(&format!("-e{}/", c.config.horizon));
+        let ret =
+            100.0 * c.config.horizon as f64 + if eps_t { 50.0 } else { 0.0 } + c.config.seed as f64;
+        let run = dir.join(&c.name);
+        std::fs::create_dir_all(&run).unwrap();
+        let summary = pgae::experiments::Summary {
+            env: c.env.clone(),
+            total_steps: 2048,
+            target_steps: 2048,
+            complete: true,
+            episodes: 10,
+            iterations: 4,
+            mean_return_last20: Some(ret),
+            best_mean_return_last20: Some(ret),
+            wall_s: 1.0,
+            sps: 2048.0,
+            horizon: c.config.horizon,
+            partial: c.config.partial.initial(c.config.horizon),
+            partial_rule: c.config.partial.to_string(),
+            seed: c.config.seed,
+            skipped_minibatches: 0,
+            dropped_events: 0,
+        };
+        std::fs::write(
+            run.join("summary.json"),
+            serde_json::to_string(&summary).unwrap(),
+        )
+        .unwrap();
+    }
+    grid
+}
+
+#[test]
+fn experiments_cell_reads_a_sweep_and_opens_a_run_in_the_notebook() {
+    let dir = std::env::temp_dir().join(format!("pgae-app-sweep-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let grid = fake_sweep(&dir);
+    // A real checkpoint for T32-e8/seed3: its config trained for a few steps.
+    let cell = grid
+        .cells
+        .iter()
+        .find(|c| c.name == "CartPole-v1/T32-e8/seed3")
+        .expect("the grid names its cells as documented");
+    let mut t = pgae::trainer::Trainer::new(pgae::trainer::RunConfig::new(
+        &cell.env,
+        cell.config.clone(),
+    ))
+    .unwrap();
+    while t.iteration() < 2 {
+        t.step_for(Duration::from_millis(50)).unwrap();
+    }
+    t.finish_pending_update().unwrap();
+    let saved_step = t.global_step();
+    std::fs::write(
+        dir.join(&cell.name).join("checkpoint.pgae"),
+        t.checkpoint_bytes().unwrap(),
+    )
+    .unwrap();
+
+    let mut app = PgaeApp::new(Settings::default());
+    app.open_experiment(&dir);
+    // Tall enough that the last cell is on screen (clicks land where a node is drawn).
+    let mut h = Harness::builder()
+        .with_size([1000.0, 4200.0])
+        .build_ui_state(|ui, app: &mut PgaeApp| app.ui(ui), app);
+    h.run_steps(3);
+    h.get_by_label_contains("8 runs read: 8 done");
+    // Heat map cells: mean over seeds 1 and 3 of 100 T (+ 50 at ε = T) + seed.
+    h.get_by_label("1602  (2)"); // T = 16, ε = 8
+    h.get_by_label("1652  (2)"); // T = 16, ε = T
+    h.get_by_label("3202  (2)"); // T = 32, ε = 8
+    h.get_by_label("3252  (2)"); // T = 32, ε = T
+    assert!(h.query_by_label("Open in the notebook").is_none());
+    h.get_by_label("3202  (2)").click();
+    h.run_steps(2);
+    h.get_by_label("runs of CartPole-v1/T32-e8");
+    // seed 1 has no checkpoint (disabled button), seed 3 has one.
+    let buttons: Vec<_> = h.query_all_by_label("Open in the notebook").collect();
+    assert_eq!(buttons.len(), 2);
+    buttons[1].click();
+    h.run_steps(2);
+    assert_eq!(h.state().settings.horizon, 32);
+    assert_eq!(h.state().settings.partial, 8);
+    h.get_by_label_contains("training goes on from its checkpoint");
+    // The first rollout after opening continues the saved run (a fresh one starts at 0).
+    wait_until(&mut h, "the opened run's first rollout", |a| {
+        a.live.latest.is_some()
+    });
+    let first = h.state().live.latest.as_ref().unwrap();
+    assert!(
+        first.iteration >= 2 && first.global_step > saved_step,
+        "iteration {} at step {}: not the saved run's continuation (saved at step {saved_step})",
+        first.iteration,
+        first.global_step
+    );
+    assert_eq!((first.horizon, first.partial), (32, 8));
+    assert_eq!(h.state().runner.config().ppo.horizon, 32);
+    let _ = std::fs::remove_dir_all(&dir);
+}

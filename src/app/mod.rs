@@ -21,7 +21,7 @@ use std::collections::VecDeque;
 use web_time::Instant;
 
 /// What a cell asks the app to do (outside its own widgets).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq, Eq)]
 pub enum Request {
     /// Start a new run with the current settings.
     Restart,
@@ -31,6 +31,8 @@ pub enum Request {
     ToggleRecord,
     /// Save the recording kept in the page as an .rrd file (the browser build).
     DownloadRrd,
+    /// Continue the run in this folder from its `checkpoint.pgae` (the Experiments cell).
+    OpenRun(std::path::PathBuf),
 }
 
 /// The browser build records every run in memory for "Download .rrd" up to this many bytes
@@ -129,6 +131,16 @@ impl PgaeApp {
         }
     }
 
+    /// Opens the sweep folder `dir` in the Experiments cell (`pgae app --sweep DIR`).
+    #[cfg(not(target_arch = "wasm32"))]
+    pub fn open_experiment(&mut self, dir: &std::path::Path) {
+        for c in self.cells.iter_mut() {
+            if c.id() == "experiments" {
+                *c = Box::new(cells::ExperimentsCell::opened(dir));
+            }
+        }
+    }
+
     /// The app with its trainer paused before the first rollout (for pictures and tests).
     pub fn new_paused(settings: Settings) -> Self {
         let app = Self::new(settings);
@@ -199,9 +211,41 @@ impl PgaeApp {
         });
     }
 
+    /// Continues the run saved in `dir` in the notebook: the trainer from its checkpoint,
+    /// the controls set to its configuration.
+    fn open_run(&mut self, dir: &std::path::Path) {
+        let path = dir.join("checkpoint.pgae");
+        let bytes = match std::fs::read(&path) {
+            Ok(b) => b,
+            Err(e) => {
+                self.notice = Some(format!(
+                    "cannot open {}: {e} (a finished run keeps its checkpoint; run the sweep to make one)",
+                    path.display()
+                ));
+                return;
+            }
+        };
+        match self.runner.open_checkpoint(bytes) {
+            Ok(run) => {
+                let run = run.clone();
+                self.settings.follow_run(&run);
+                self.live = LiveState::new();
+                self.notice = Some(format!(
+                    "opened {} ({}, T = {}, ε = {}): training goes on from its checkpoint; Restart starts a new run",
+                    dir.display(),
+                    run.env_id,
+                    run.ppo.horizon,
+                    run.ppo.partial
+                ));
+            }
+            Err(e) => self.notice = Some(format!("cannot open {}: {e}", path.display())),
+        }
+    }
+
     fn handle(&mut self, r: Request) {
         match r {
             Request::Restart => self.restart(),
+            Request::OpenRun(dir) => self.open_run(&dir),
             #[cfg(all(feature = "rerun", not(target_arch = "wasm32")))]
             Request::OpenRerun => {
                 use crate::telemetry::rerun_sink::{RerunLogger, RerunTarget};
@@ -515,8 +559,9 @@ impl Screenshot {
 
 /// Opens the notebook window.
 #[cfg(not(target_arch = "wasm32"))]
-pub fn run_native(hash: Option<&str>) -> Result<(), String> {
+pub fn run_native(hash: Option<&str>, sweep: Option<&std::path::Path>) -> Result<(), String> {
     let hash = hash.map(|h| h.trim_start_matches('#').to_string());
+    let sweep = sweep.map(|p| p.to_path_buf());
     let options = eframe::NativeOptions {
         viewport: egui::ViewportBuilder::default()
             .with_title("pgae: partial GAE lab")
@@ -527,10 +572,11 @@ pub fn run_native(hash: Option<&str>) -> Result<(), String> {
         "pgae",
         options,
         Box::new(move |cc| {
-            Ok(Box::new(PgaeApp::from_creation_context(
-                cc,
-                hash.as_deref(),
-            )))
+            let mut app = PgaeApp::from_creation_context(cc, hash.as_deref());
+            if let Some(d) = &sweep {
+                app.open_experiment(d);
+            }
+            Ok(Box::new(app))
         }),
     )
     .map_err(|e| {

@@ -27,6 +27,8 @@ pub struct Runner {
     )>,
     #[cfg(target_arch = "wasm32")]
     trainer: Option<Trainer>,
+    /// A checkpoint the next launch continues from instead of starting `config` afresh.
+    checkpoint: Option<Vec<u8>>,
 }
 
 fn panic_text(p: &(dyn std::any::Any + Send)) -> String {
@@ -51,6 +53,7 @@ impl Runner {
             thread: None,
             #[cfg(target_arch = "wasm32")]
             trainer: None,
+            checkpoint: None,
         };
         r.launch();
         r
@@ -77,13 +80,18 @@ impl Runner {
             self.error.clone(),
         );
         let stop2 = stop.clone();
+        let checkpoint = self.checkpoint.take();
         let handle = std::thread::Builder::new()
             .name("pgae-trainer".into())
             .spawn(move || {
                 let run = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
                     let dir = std::path::PathBuf::from("runs")
                         .join(format!("app-{}-seed{}", config.env_id, config.ppo.seed));
-                    let mut t = match Trainer::with_queues(config, commands, events) {
+                    let t = match checkpoint {
+                        Some(bytes) => Trainer::from_checkpoint(&bytes, commands, events),
+                        None => Trainer::with_queues(config, commands, events),
+                    };
+                    let mut t = match t {
                         Ok(t) => t,
                         Err(e) => return Err(e.to_string()),
                     };
@@ -121,11 +129,17 @@ impl Runner {
 
     #[cfg(target_arch = "wasm32")]
     fn launch(&mut self) {
-        match Trainer::with_queues(
-            self.config.clone(),
-            self.commands.clone(),
-            self.events.clone(),
-        ) {
+        let t = match self.checkpoint.take() {
+            Some(bytes) => {
+                Trainer::from_checkpoint(&bytes, self.commands.clone(), self.events.clone())
+            }
+            None => Trainer::with_queues(
+                self.config.clone(),
+                self.commands.clone(),
+                self.events.clone(),
+            ),
+        };
+        match t {
             Ok(mut t) => {
                 t.render_every = RENDER_EVERY;
                 self.trainer = Some(t);
@@ -175,7 +189,19 @@ impl Runner {
         self.error.lock().ok().and_then(|g| g.clone())
     }
 
-    /// Stops the current trainer and starts `config` from scratch.
+    /// Stops the current trainer and continues the run saved in `bytes` (a `checkpoint.pgae`)
+    /// instead; its configuration becomes this runner's. A file that is no checkpoint is
+    /// refused before anything stops; one whose environments cannot be restored (microRTS)
+    /// stops the trainer with the reason, as any failing start does.
+    pub fn open_checkpoint(&mut self, bytes: Vec<u8>) -> Result<&RunConfig, String> {
+        let config = Trainer::checkpoint_run_config(&bytes).map_err(|e| e.to_string())?;
+        self.checkpoint = Some(bytes);
+        self.restart(config);
+        Ok(&self.config)
+    }
+
+    /// Stops the current trainer and starts `config` from scratch (or from the checkpoint
+    /// [`Runner::open_checkpoint`] left).
     pub fn restart(&mut self, config: RunConfig) {
         self.shutdown();
         self.config = config;

@@ -90,6 +90,23 @@ impl Settings {
         RunConfig::new(&self.env_id, c)
     }
 
+    /// The controls set to what `run` trains with (a run opened from its checkpoint), so the
+    /// sliders show it and move it from there. `preset` is kept (a run does not record which
+    /// preset it came from); "Restart" then starts a new run from these settings.
+    pub fn follow_run(&mut self, run: &RunConfig) {
+        let c = &run.ppo;
+        self.env_id = run.env_id.clone();
+        self.seed = c.seed;
+        self.horizon = c.horizon;
+        self.partial = c.partial.initial(c.horizon);
+        self.auto = c.partial == PartialRule::Auto;
+        self.auto_tau = c.auto_tau;
+        self.gamma = c.gamma;
+        self.lambda = c.gae_lambda;
+        self.learning_rate = c.learning_rate;
+        self.ent_coef = c.ent_coef;
+    }
+
     /// `#env=CartPole-v1&horizon=32&partial=16&gamma=0.98&lambda=0.8&seed=1&preset=paper`
     /// (the names of the config fields and flags; `partial=auto&auto_tau=0.1` for `auto`).
     pub fn to_hash(&self) -> String {

@@ -145,18 +145,7 @@ pub fn mean_std(res: &[(f64, usize)]) -> (f64, f64) {
     (mean, std)
 }
 
-/// What `pgae eval` writes into the run folder (`eval.json`), and `pgae report` reads.
-#[derive(Debug, Clone, Serialize, Deserialize)]
-pub struct EvalRecord {
-    pub episodes: usize,
-    pub seed: u64,
-    /// Env steps of the checkpoint evaluated.
-    pub global_step: u64,
-    pub mean_return: f64,
-    pub std_return: f64,
-    pub returns: Vec<f64>,
-    pub lengths: Vec<usize>,
-}
+pub use pgae::experiments::EvalRecord;
 
 /// Evaluates the run in `dir` and writes its `eval.json`.
 pub fn eval_run(dir: &RunDir, episodes: usize, seed: u64) -> Result<EvalRecord> {

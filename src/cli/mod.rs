@@ -50,6 +50,9 @@ pub struct AppArgs {
     /// settings of the last session).
     #[arg(long)]
     pub settings: Option<String>,
+    /// Open this sweep folder in the Experiments cell (`pgae sweep FILE --out DIR`).
+    #[arg(long, value_name = "DIR")]
+    pub sweep: Option<std::path::PathBuf>,
 }
 
 /// An error that maps to a specific exit code (2: bad input).
@@ -95,7 +98,12 @@ pub fn main() -> ExitCode {
 
 #[cfg(feature = "app")]
 fn app(args: AppArgs) -> anyhow::Result<()> {
-    pgae::app::run_native(args.settings.as_deref()).map_err(anyhow::Error::msg)
+    if let Some(d) = &args.sweep {
+        // Refused here, with the reason, rather than as a red line inside the window.
+        pgae::experiments::load_grid(d).map_err(InputError)?;
+    }
+    pgae::app::run_native(args.settings.as_deref(), args.sweep.as_deref())
+        .map_err(anyhow::Error::msg)
 }
 
 #[cfg(not(feature = "app"))]

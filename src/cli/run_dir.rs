@@ -13,37 +13,9 @@ use anyhow::{Context, Result};
 use pgae::events::{CommandSender, EventQueue};
 use pgae::telemetry::MetricsCsv;
 use pgae::trainer::{Trainer, write_atomic};
-use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 
-/// What `summary.json` holds.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Summary {
-    pub env: String,
-    /// Steps trained so far.
-    pub total_steps: u64,
-    /// The run's step budget (`total_steps` of its configuration).
-    #[serde(default)]
-    pub target_steps: u64,
-    /// The budget was reached (a finished run; an interrupted one is `false`).
-    #[serde(default)]
-    pub complete: bool,
-    pub episodes: u64,
-    pub iterations: u64,
-    pub mean_return_last20: Option<f64>,
-    pub best_mean_return_last20: Option<f64>,
-    pub wall_s: f64,
-    pub sps: f64,
-    pub horizon: usize,
-    /// ε of the last window.
-    pub partial: usize,
-    /// The ε rule (`256` or `auto`).
-    #[serde(default)]
-    pub partial_rule: String,
-    pub seed: u64,
-    pub skipped_minibatches: u64,
-    pub dropped_events: u64,
-}
+pub use pgae::experiments::Summary;
 
 pub struct RunDir {
     pub path: PathBuf,
@@ -103,10 +75,7 @@ impl RunDir {
     }
 
     pub fn read_summary(&self) -> Result<Summary> {
-        let p = self.summary();
-        let text =
-            std::fs::read_to_string(&p).with_context(|| format!("reading {}", p.display()))?;
-        serde_json::from_str(&text).with_context(|| format!("parsing {}", p.display()))
+        Summary::read(&self.path).map_err(anyhow::Error::msg)
     }
 
     /// Writes the checkpoint, then `summary.json` (both atomically).

@@ -13,7 +13,7 @@
 //! length-prefixed parts: JSON `{state, envs, noise}`, model, optimizer. Version 1 (pgae
 //! before the `TrainState` layout) is refused with a message that says so.
 
-use super::{BiasTracker, Phase, Timings, TrainError, Trainer};
+use super::{BiasTracker, Phase, RunConfig, Timings, TrainError, Trainer};
 use crate::env::EnvSnapshot;
 use crate::events::{CommandSender, EventQueue};
 use crate::gae::EpsilonRule;
@@ -145,6 +145,11 @@ impl Trainer {
         Self::load_checkpoint(bytes, CommandSender::default(), EventQueue::new(64), false)
     }
 
+    /// The run configuration a checkpoint holds (to show or check before loading it).
+    pub fn checkpoint_run_config(bytes: &[u8]) -> Result<RunConfig, TrainError> {
+        Ok(parse_checkpoint(bytes)?.0.state.run)
+    }
+
     fn load_checkpoint(
         bytes: &[u8],
         commands: CommandSender,
@@ -152,39 +157,7 @@ impl Trainer {
         restore_envs: bool,
     ) -> Result<Self, TrainError> {
         let bad = |m: &str| TrainError::Checkpoint(m.to_string());
-        if bytes.len() < 20 || &bytes[..8] != CHECKPOINT_MAGIC {
-            return Err(bad("not a pgae checkpoint (wrong magic bytes)"));
-        }
-        let version = u32::from_le_bytes(bytes[8..12].try_into().unwrap());
-        if version == 1 {
-            return Err(bad(
-                "format version 1 was written by an earlier pgae (before one saved TrainState); \
-                 this pgae reads version 2: finish that run with the pgae that started it, or start a new run",
-            ));
-        }
-        if version != CHECKPOINT_VERSION {
-            return Err(TrainError::Checkpoint(format!(
-                "checkpoint format version {version}, this pgae reads version {CHECKPOINT_VERSION}"
-            )));
-        }
-        let sum = u64::from_le_bytes(bytes[12..20].try_into().unwrap());
-        let body = &bytes[20..];
-        if fnv1a(body) != sum {
-            return Err(bad(
-                "checksum mismatch: the file is truncated or corrupted; use an earlier checkpoint or start a new run",
-            ));
-        }
-        let mut parts = Vec::new();
-        let mut at = 0usize;
-        for _ in 0..3 {
-            let len = body.get(at..at + 8).ok_or_else(|| bad("truncated"))?;
-            let len = u64::from_le_bytes(len.try_into().unwrap()) as usize;
-            at += 8;
-            parts.push(body.get(at..at + len).ok_or_else(|| bad("truncated"))?);
-            at += len;
-        }
-        let saved: Saved = serde_json::from_slice(parts[0])
-            .map_err(|e| TrainError::Checkpoint(format!("state: {e}")))?;
+        let (saved, model, optim) = parse_checkpoint(bytes)?;
         let mut run = saved.state.run.clone();
         if !restore_envs {
             // One env is enough to build the networks (their shapes do not depend on N).
@@ -201,7 +174,7 @@ impl Trainer {
             return Err(bad("the saved buffer does not fit the environment"));
         }
         t.agent
-            .load_bytes(parts[1], parts[2])
+            .load_bytes(model, optim)
             .map_err(TrainError::Checkpoint)?;
         t.agent.noise = saved.noise;
         if !restore_envs {
@@ -219,6 +192,46 @@ impl Trainer {
         t.boundary = buf.len.iter().all(|&l| l < buf.horizon);
         Ok(t)
     }
+}
+
+/// A checkpoint's header checked and its three parts split: the saved state, the model's
+/// and the optimizer's bytes.
+fn parse_checkpoint(bytes: &[u8]) -> Result<(Saved, &[u8], &[u8]), TrainError> {
+    let bad = |m: &str| TrainError::Checkpoint(m.to_string());
+    if bytes.len() < 20 || &bytes[..8] != CHECKPOINT_MAGIC {
+        return Err(bad("not a pgae checkpoint (wrong magic bytes)"));
+    }
+    let version = u32::from_le_bytes(bytes[8..12].try_into().unwrap());
+    if version == 1 {
+        return Err(bad(
+            "format version 1 was written by an earlier pgae (before one saved TrainState); \
+                 this pgae reads version 2: finish that run with the pgae that started it, or start a new run",
+        ));
+    }
+    if version != CHECKPOINT_VERSION {
+        return Err(TrainError::Checkpoint(format!(
+            "checkpoint format version {version}, this pgae reads version {CHECKPOINT_VERSION}"
+        )));
+    }
+    let sum = u64::from_le_bytes(bytes[12..20].try_into().unwrap());
+    let body = &bytes[20..];
+    if fnv1a(body) != sum {
+        return Err(bad(
+            "checksum mismatch: the file is truncated or corrupted; use an earlier checkpoint or start a new run",
+        ));
+    }
+    let mut parts = Vec::new();
+    let mut at = 0usize;
+    for _ in 0..3 {
+        let len = body.get(at..at + 8).ok_or_else(|| bad("truncated"))?;
+        let len = u64::from_le_bytes(len.try_into().unwrap()) as usize;
+        at += 8;
+        parts.push(body.get(at..at + len).ok_or_else(|| bad("truncated"))?);
+        at += len;
+    }
+    let saved: Saved = serde_json::from_slice(parts[0])
+        .map_err(|e| TrainError::Checkpoint(format!("state: {e}")))?;
+    Ok((saved, parts[1], parts[2]))
 }
 
 fn fnv1a(data: &[u8]) -> u64 {

@@ -3,6 +3,8 @@
 mod advantages;
 mod bias;
 mod controls;
+#[cfg(not(target_arch = "wasm32"))]
+mod experiments;
 mod learning;
 mod problem;
 mod rollout;
@@ -10,6 +12,8 @@ mod rollout;
 pub use advantages::AdvantagesCell;
 pub use bias::BiasCell;
 pub use controls::{ControlsCell, EPS_LABEL, T_LABEL};
+#[cfg(not(target_arch = "wasm32"))]
+pub use experiments::ExperimentsCell;
 pub use learning::LearningCell;
 pub use problem::ProblemCell;
 pub use rollout::RolloutCell;
@@ -39,12 +43,17 @@ pub trait Cell {
 
 /// The cells in notebook order.
 pub fn all() -> Vec<Box<dyn Cell>> {
-    vec![
+    #[allow(unused_mut)]
+    let mut cells: Vec<Box<dyn Cell>> = vec![
         Box::new(ProblemCell::default()),
         Box::new(ControlsCell::default()),
         Box::new(AdvantagesCell),
         Box::new(BiasCell),
         Box::new(LearningCell),
         Box::new(RolloutCell),
-    ]
+    ];
+    // Reads sweep folders from the disk: the desktop build only.
+    #[cfg(not(target_arch = "wasm32"))]
+    cells.push(Box::new(ExperimentsCell::default()));
+    cells
 }

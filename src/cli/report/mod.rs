@@ -9,20 +9,16 @@
 mod plots;
 #[cfg(feature = "rrd")]
 mod rrd;
-mod stats;
 
-use super::run_dir::{RunDir, Summary};
-use super::sweep::{RunState, load_grid, run_state};
 use anyhow::{Context, Result, bail};
 use clap::Args;
-use pgae::gae::BiasSummary;
-use pgae::telemetry::MetricsCsv;
+use pgae::experiments::stats::{iqm, iqm_bootstrap, mean_ci};
+use pgae::experiments::{CurveKind, Experiment, Run, RunState, config_label};
 use pgae::trainer::write_atomic;
-use plots::{CurveKind, bias_plot, curves, heatmap};
-use stats::{iqm, iqm_bootstrap, mean_ci};
+use plots::{bias_plot, curves, heatmap};
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 #[derive(Debug, Args)]
 pub struct ReportArgs {
@@ -33,81 +29,13 @@ pub struct ReportArgs {
     pub curve_points: usize,
 }
 
-/// One run as the report sees it.
-struct RunRow {
-    name: String,
-    config: String,
-    env: String,
-    horizon: usize,
-    partial: String,
-    seed: u64,
-    summary: Summary,
-    curve: Vec<(f64, f64)>,
-    /// Games won of the last 100 by env step (envs with games: microRTS); empty otherwise.
-    win_curve: Vec<(f64, f64)>,
-    bias: Option<BiasSummary>,
-    /// Mean return of `pgae eval` (deterministic policy), if `eval.json` exists.
-    eval: Option<super::eval::EvalRecord>,
-    state: RunState,
-}
-
-fn read_runs(dir: &Path) -> Result<(Vec<RunRow>, Vec<String>)> {
-    let grid = load_grid(dir)?;
-    let mut rows = vec![];
-    let mut missing = vec![];
-    for c in &grid.cells {
-        let rd = RunDir::new(dir.join(&c.name));
-        let state = run_state(&rd);
-        let Ok(summary) = rd.read_summary() else {
-            missing.push(c.name.clone());
-            continue;
-        };
-        let metrics = MetricsCsv::read(&rd.metrics()).unwrap_or_default();
-        let curve = metrics
-            .iter()
-            .filter_map(|m| m.mean_return_last20.map(|r| (m.global_step as f64, r)))
-            .collect();
-        let win_curve = metrics
-            .iter()
-            .filter_map(|m| m.win_rate_last100.map(|w| (m.global_step as f64, w)))
-            .collect();
-        let bias = std::fs::read_to_string(rd.path.join("bias.json"))
-            .ok()
-            .and_then(|t| serde_json::from_str(&t).ok());
-        let eval = std::fs::read_to_string(rd.path.join("eval.json"))
-            .ok()
-            .and_then(|t| serde_json::from_str(&t).ok());
-        let config = c.name.rsplit_once('/').map(|x| x.0).unwrap_or(&c.name);
-        rows.push(RunRow {
-            name: c.name.clone(),
-            config: config.to_string(),
-            env: c.env.clone(),
-            horizon: c.config.horizon,
-            partial: c.config.partial.to_string(),
-            seed: c.config.seed,
-            summary,
-            curve,
-            win_curve,
-            bias,
-            eval,
-            state,
-        });
-    }
-    Ok((rows, missing))
-}
-
-fn final_return(r: &RunRow) -> Option<f64> {
-    r.summary.mean_return_last20
-}
-
-/// Games won of the last 100 at the run's last iteration (envs with games).
-fn final_win_rate(r: &RunRow) -> Option<f64> {
-    r.win_curve.last().map(|p| p.1)
-}
+/// A configuration's runs, by configuration name.
+type ByConfig<'a> = BTreeMap<&'a str, Vec<&'a Run>>;
 
 pub fn report(args: ReportArgs) -> Result<()> {
     let dir = &args.dir;
-    let (rows, missing) = read_runs(dir)?;
+    let exp = Experiment::read(dir).map_err(anyhow::Error::msg)?;
+    let (rows, missing) = (&exp.runs, &exp.missing);
     if rows.is_empty() {
         bail!(
             "no run in {} has a summary.json yet: run the sweep first (`pgae sweep FILE --out {}`)",
@@ -141,7 +69,7 @@ pub fn report(args: ReportArgs) -> Result<()> {
         "eval_episodes",
         "final_win_rate",
     ])?;
-    for r in &rows {
+    for r in rows {
         let f = |x: Option<f64>| x.map(|v| format!("{v:.4}")).unwrap_or_default();
         w.write_record([
             r.name.clone(),
@@ -150,7 +78,7 @@ pub fn report(args: ReportArgs) -> Result<()> {
             r.partial.clone(),
             r.seed.to_string(),
             format!("{:?}", r.state).to_lowercase(),
-            f(final_return(r)),
+            f(r.final_return()),
             f(r.summary.best_mean_return_last20),
             r.summary.total_steps.to_string(),
             format!("{:.1}", r.summary.wall_s),
@@ -161,7 +89,7 @@ pub fn report(args: ReportArgs) -> Result<()> {
                 .as_ref()
                 .map(|e| e.episodes.to_string())
                 .unwrap_or_default(),
-            f(final_win_rate(r)),
+            f(r.final_win_rate()),
         ])?;
     }
     let bytes = w.into_inner().map_err(|e| anyhow::anyhow!("{e}"))?;
@@ -181,17 +109,11 @@ pub fn report(args: ReportArgs) -> Result<()> {
         rows.len(),
         missing.len()
     )?;
-    let mut by_env: BTreeMap<&str, Vec<&RunRow>> = BTreeMap::new();
-    for r in &rows {
-        by_env.entry(&r.env).or_default().push(r);
-    }
     #[cfg(feature = "rrd")]
     let mut recording = rrd::ReportRecording::new(&dir.display().to_string());
-    for (env, runs) in &by_env {
-        let mut by_cfg: BTreeMap<&str, Vec<&RunRow>> = BTreeMap::new();
-        for r in runs {
-            by_cfg.entry(&r.config).or_default().push(r);
-        }
+    for env in exp.envs() {
+        let by_cfg: ByConfig = exp.by_config(env);
+        let runs: Vec<&Run> = by_cfg.values().flatten().copied().collect();
         writeln!(md, "## {env}\n")?;
         writeln!(
             md,
@@ -199,7 +121,7 @@ pub fn report(args: ReportArgs) -> Result<()> {
         )?;
         writeln!(md, "|---|---|---|---|---|---|---|---|")?;
         for (k, (cfg, rs)) in by_cfg.iter().enumerate() {
-            let finals: Vec<f64> = rs.iter().filter_map(|r| final_return(r)).collect();
+            let finals: Vec<f64> = rs.iter().filter_map(|r| r.final_return()).collect();
             let (m, ci) = mean_ci(&finals);
             let (lo, hi) = if finals.is_empty() {
                 (f64::NAN, f64::NAN)
@@ -230,7 +152,7 @@ pub fn report(args: ReportArgs) -> Result<()> {
             writeln!(
                 md,
                 "| `{}` | {} | {} | {:.0} | {m:.1} ± {ci:.1} | {:.1} [{lo:.1}, {hi:.1}] | {eval} | {} |",
-                cfg.strip_prefix(&format!("{env}/")).unwrap_or(cfg),
+                config_label(cfg, env),
                 rs.len(),
                 rs.iter().filter(|r| r.state == RunState::Done).count(),
                 mean_ci(&steps).0,
@@ -253,13 +175,13 @@ pub fn report(args: ReportArgs) -> Result<()> {
             writeln!(md, "| configuration | seeds | final win rate | per seed |")?;
             writeln!(md, "|---|---|---|---|")?;
             for (cfg, rs) in &by_cfg {
-                let w: Vec<f64> = rs.iter().filter_map(|r| final_win_rate(r)).collect();
+                let w: Vec<f64> = rs.iter().filter_map(|r| r.final_win_rate()).collect();
                 let (m, ci) = mean_ci(&w);
                 let per: Vec<String> = w.iter().map(|x| format!("{x:.2}")).collect();
                 writeln!(
                     md,
                     "| `{}` | {} | {m:.2} ± {ci:.2} | {} |",
-                    cfg.strip_prefix(&format!("{env}/")).unwrap_or(cfg),
+                    config_label(cfg, env),
                     w.len(),
                     per.join(", ")
                 )?;
@@ -278,7 +200,7 @@ pub fn report(args: ReportArgs) -> Result<()> {
                 writeln!(md, "![{alt}](plots/{file}_{stem}.png)\n")?;
             }
         }
-        if heatmap(&plots, &stem, env, runs)? {
+        if heatmap(&plots, &stem, env, &runs)? {
             writeln!(md, "![T × ε heat map](plots/heatmap_{stem}.png)\n")?;
         }
         if bias_plot(&plots, &stem, env, &by_cfg)? {

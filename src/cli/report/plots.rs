@@ -1,12 +1,12 @@
 //! The figures of a report, each drawn once into a PNG (in memory, encoded with `image`) and
 //! once into an SVG.
 
-use super::stats::mean_ci;
-use super::{RunRow, final_return};
+use super::ByConfig;
 use anyhow::{Context, Result};
+use pgae::experiments::stats::mean_ci;
+use pgae::experiments::{CurveKind, HeatMap, Run, config_label, mean_curve};
 use pgae::gae::BiasSummary;
 use plotters::prelude::*;
-use std::collections::BTreeMap;
 use std::path::Path;
 
 const PALETTE: [RGBColor; 8] = [
@@ -89,66 +89,11 @@ fn legend<'a, DB: DrawingBackend + 'a, CT: CoordTranslate>(
         .map_err(err)
 }
 
-/// Mean over seeds (and its 95 % band) of curves resampled on a common step grid.
-/// Which learning curve of a run: the return, or (envs with games) the win rate.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub(super) enum CurveKind {
-    Return,
-    WinRate,
-}
-
-impl CurveKind {
-    pub(super) fn of(self, r: &RunRow) -> &[(f64, f64)] {
-        match self {
-            CurveKind::Return => &r.curve,
-            CurveKind::WinRate => &r.win_curve,
-        }
-    }
-}
-
-pub(super) fn mean_curve(rs: &[&RunRow], points: usize) -> Vec<(f64, f64, f64)> {
-    mean_curve_of(rs, points, CurveKind::Return)
-}
-
-pub(super) fn mean_curve_of(
-    rs: &[&RunRow],
-    points: usize,
-    kind: CurveKind,
-) -> Vec<(f64, f64, f64)> {
-    let max_x = rs
-        .iter()
-        .filter_map(|r| kind.of(r).last().map(|p| p.0))
-        .fold(0.0f64, f64::max);
-    if max_x <= 0.0 {
-        return vec![];
-    }
-    (1..=points)
-        .filter_map(|i| {
-            let x = max_x * i as f64 / points as f64;
-            let ys: Vec<f64> = rs
-                .iter()
-                .filter_map(|r| {
-                    // The last logged value at or before x.
-                    kind.of(r)
-                        .iter()
-                        .take_while(|p| p.0 <= x)
-                        .last()
-                        .map(|p| p.1)
-                })
-                .collect();
-            (!ys.is_empty()).then(|| {
-                let (m, ci) = mean_ci(&ys);
-                (x, m, if ci.is_finite() { ci } else { 0.0 })
-            })
-        })
-        .collect()
-}
-
 pub(super) fn curves(
     plots: &Path,
     stem: &str,
     env: &str,
-    by_cfg: &BTreeMap<&str, Vec<&RunRow>>,
+    by_cfg: &ByConfig,
     points: usize,
     kind: CurveKind,
 ) -> Result<()> {
@@ -157,10 +102,8 @@ pub(super) fn curves(
         .iter()
         .map(|(cfg, rs)| {
             (
-                cfg.strip_prefix(&format!("{env}/"))
-                    .unwrap_or(cfg)
-                    .to_string(),
-                mean_curve_of(rs, points, kind),
+                config_label(cfg, env).to_string(),
+                mean_curve(rs, points, kind),
             )
         })
         .collect();
@@ -235,46 +178,12 @@ pub(super) fn curves(
 }
 
 /// The T × ε heat map of mean final return; false when the sweep has a single T or ε.
-pub(super) fn heatmap(plots: &Path, stem: &str, env: &str, runs: &[&RunRow]) -> Result<bool> {
-    let mut ts: Vec<usize> = runs.iter().map(|r| r.horizon).collect();
-    ts.sort();
-    ts.dedup();
-    let eps_of = |r: &RunRow| -> String {
-        if r.partial == r.horizon.to_string() {
-            "T".into()
-        } else {
-            r.partial.clone()
-        }
-    };
-    let mut es: Vec<String> = runs.iter().map(|r| eps_of(r)).collect();
-    es.sort_by_key(|e| {
-        (
-            e == "T",
-            e == "auto",
-            e.parse::<usize>().unwrap_or(usize::MAX),
-        )
-    });
-    es.dedup();
-    if ts.len() < 2 && es.len() < 2 {
+pub(super) fn heatmap(plots: &Path, stem: &str, env: &str, runs: &[&Run]) -> Result<bool> {
+    let Some(map) = HeatMap::of(runs) else {
         return Ok(false);
-    }
-    let mut cell: BTreeMap<(usize, usize), Vec<f64>> = BTreeMap::new();
-    for r in runs {
-        if let Some(f) = final_return(r) {
-            let (i, j) = (
-                ts.iter().position(|t| *t == r.horizon).unwrap(),
-                es.iter().position(|e| *e == eps_of(r)).unwrap(),
-            );
-            cell.entry((i, j)).or_default().push(f);
-        }
-    }
-    let means: BTreeMap<(usize, usize), f64> =
-        cell.iter().map(|(k, v)| (*k, mean_ci(v).0)).collect();
-    let (lo, hi) = means
-        .values()
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
-            (a.min(*v), b.max(*v))
-        });
+    };
+    let (ts, es) = (&map.horizons, &map.epsilons);
+    let (lo, hi) = map.range().unwrap_or((0.0, 1.0));
     let norm = |v: f64| if hi > lo { (v - lo) / (hi - lo) } else { 0.5 };
     let (nx, ny) = (es.len(), ts.len());
     figure!(
@@ -308,9 +217,10 @@ pub(super) fn heatmap(plots: &Path, stem: &str, env: &str, runs: &[&RunRow]) -> 
             #[allow(clippy::needless_range_loop)]
             for j in 0..nx {
                 for i in 0..ny {
-                    let (fill, text) = match means.get(&(i, j)) {
+                    let mean = map.cells.get(&(i, j)).map(|c| c.0);
+                    let (fill, text) = match mean {
                         Some(v) => {
-                            let c = ViridisRGB::get_color(norm(*v));
+                            let c = ViridisRGB::get_color(norm(v));
                             (c.filled(), format!("{v:.0}"))
                         }
                         None => (RGBColor(240, 240, 240).filled(), "–".to_string()),
@@ -331,9 +241,8 @@ pub(super) fn heatmap(plots: &Path, stem: &str, env: &str, runs: &[&RunRow]) -> 
                         .draw_series(std::iter::once(Text::new(
                             label,
                             (j, i + 1),
-                            ("sans-serif", 16).into_font().color(&if means
-                                .get(&(i, j))
-                                .is_some_and(|v| norm(*v) > 0.6)
+                            ("sans-serif", 16).into_font().color(&if mean
+                                .is_some_and(|v| norm(v) > 0.6)
                             {
                                 BLACK
                             } else {
@@ -357,12 +266,7 @@ pub(super) fn heatmap(plots: &Path, stem: &str, env: &str, runs: &[&RunRow]) -> 
 }
 
 /// Mean |B_t| by position per configuration (log scale); false when no run measured it.
-pub(super) fn bias_plot(
-    plots: &Path,
-    stem: &str,
-    env: &str,
-    by_cfg: &BTreeMap<&str, Vec<&RunRow>>,
-) -> Result<bool> {
+pub(super) fn bias_plot(plots: &Path, stem: &str, env: &str, by_cfg: &ByConfig) -> Result<bool> {
     let series: Vec<(String, Vec<(f64, f64)>)> = by_cfg
         .iter()
         .filter_map(|(cfg, rs)| {
@@ -378,14 +282,7 @@ pub(super) fn bias_plot(
                     (!v.is_empty()).then(|| (p as f64, mean_ci(&v).0))
                 })
                 .collect();
-            (!pts.is_empty()).then(|| {
-                (
-                    cfg.strip_prefix(&format!("{env}/"))
-                        .unwrap_or(cfg)
-                        .to_string(),
-                    pts,
-                )
-            })
+            (!pts.is_empty()).then(|| (config_label(cfg, env).to_string(), pts))
         })
         .collect();
     if series.is_empty() {

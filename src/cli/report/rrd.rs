@@ -3,13 +3,12 @@
 //! (`/curves/<env>/<configuration>/{mean,ci95_lower,ci95_upper}`), and every run's own curve
 //! (`/runs/<env>/<configuration>/seed<k>`), on the `env_step` timeline.
 
-use super::RunRow;
-use super::plots::mean_curve;
+use super::ByConfig;
+use pgae::experiments::{CurveKind, config_label, mean_curve};
 use pgae::telemetry::blueprint::{self, Layout, Node, Span, View, ViewKind};
 use pgae::telemetry::memory::MemoryRecording;
 use pgae::telemetry::recorder::Recorder;
 use re_sdk_types::archetypes as ar;
-use std::collections::BTreeMap;
 
 const PALETTE: [[u8; 3]; 8] = [
     [31, 119, 180],
@@ -90,19 +89,14 @@ impl ReportRecording {
         }
     }
 
-    pub(super) fn add_env(
-        &mut self,
-        env: &str,
-        by_cfg: &BTreeMap<&str, Vec<&RunRow>>,
-        points: usize,
-    ) {
+    pub(super) fn add_env(&mut self, env: &str, by_cfg: &ByConfig, points: usize) {
         let shorts: Vec<String> = by_cfg
             .keys()
-            .map(|c| c.strip_prefix(&format!("{env}/")).unwrap_or(c).to_string())
+            .map(|c| config_label(c, env).to_string())
             .collect();
         self.envs.push((env.to_string(), shorts));
         for (k, (cfg, rs)) in by_cfg.iter().enumerate() {
-            let short = cfg.strip_prefix(&format!("{env}/")).unwrap_or(cfg);
+            let short = config_label(cfg, env);
             let color = PALETTE[k % PALETTE.len()];
             let faint = color.map(|c| ((c as u16 + 2 * 255) / 3) as u8);
             let base = format!("/curves/{env}/{short}");
@@ -122,7 +116,7 @@ impl ReportRecording {
                         .with_colors([faint]),
                 );
             }
-            for (x, m, ci) in mean_curve(rs, points) {
+            for (x, m, ci) in mean_curve(rs, points, CurveKind::Return) {
                 rec.set_time_sequence("env_step", x.round() as i64);
                 rec.log(&format!("{base}/mean"), &ar::Scalars::single(m));
                 rec.log(&format!("{base}/ci95_lower"), &ar::Scalars::single(m - ci));

@@ -22,7 +22,7 @@ use pgae::trainer::{RunConfig, Trainer, write_atomic};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::time::{Duration, SystemTime};
+use std::time::Duration;
 
 #[derive(Debug, Args)]
 #[command(args_conflicts_with_subcommands = true)]
@@ -95,68 +95,17 @@ pub enum Backend {
     Slurm,
 }
 
-const GRID_FILE: &str = "grid.json";
 const SWEEP_FILE: &str = "sweep.toml";
+use pgae::experiments::GRID_FILE;
+pub use pgae::experiments::RunState;
 
-/// Where a run stands.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
-pub enum RunState {
-    Done,
-    Failed,
-    Running,
-    Interrupted,
-    Pending,
-}
-
-impl RunState {
-    fn label(self) -> &'static str {
-        match self {
-            RunState::Done => "done",
-            RunState::Failed => "failed",
-            RunState::Running => "running",
-            RunState::Interrupted => "interrupted",
-            RunState::Pending => "pending",
-        }
-    }
-}
-
-/// Whether a `.running` heartbeat was touched in the last 10 minutes.
-fn heartbeat_fresh(marker: &Path) -> bool {
-    std::fs::metadata(marker)
-        .and_then(|m| m.modified())
-        .ok()
-        .and_then(|m| SystemTime::now().duration_since(m).ok())
-        .is_some_and(|d| d < Duration::from_secs(600))
-}
-
-/// The completion rule shared by both backends (see the module's documentation).
+/// The completion rule shared by both backends (`pgae::experiments::run_state`).
 pub fn run_state(dir: &RunDir) -> RunState {
-    if dir.read_summary().is_ok_and(|s| s.complete) {
-        return RunState::Done;
-    }
-    if dir.error().exists() {
-        return RunState::Failed;
-    }
-    if heartbeat_fresh(&dir.path.join(".running")) {
-        return RunState::Running;
-    }
-    if dir.has_checkpoint() {
-        RunState::Interrupted
-    } else {
-        RunState::Pending
-    }
+    pgae::experiments::run_state(&dir.path)
 }
 
 pub fn load_grid(dir: &Path) -> Result<Grid> {
-    let p = dir.join(GRID_FILE);
-    let text = std::fs::read_to_string(&p).with_context(|| {
-        format!(
-            "cannot read {}: is {} a sweep folder (made by `pgae sweep FILE --out DIR`)?",
-            p.display(),
-            dir.display()
-        )
-    })?;
-    serde_json::from_str(&text).with_context(|| format!("parsing {}", p.display()))
+    pgae::experiments::load_grid(dir).map_err(anyhow::Error::msg)
 }
 
 /// Expands the sweep file into `dir` (grid.json and a copy of the file), refusing a folder
@@ -314,7 +263,7 @@ fn owner_tag() -> String {
 /// be alive (a killed run's marker does not block its resume); on another host (Slurm) the
 /// heartbeat's age decides, as in [`run_state`].
 fn live_owner(marker: &Path) -> Option<String> {
-    if !heartbeat_fresh(marker) {
+    if !pgae::experiments::heartbeat_fresh(marker) {
         return None;
     }
     let tag = std::fs::read_to_string(marker).ok()?;

@@ -1,4 +1,4 @@
-//! The statistics of a report: t-intervals, rliable's interquartile mean and its bootstrap.
+//! The statistics of a sweep: t-intervals, rliable's interquartile mean and its bootstrap.
 
 use rand::{Rng, SeedableRng};
 

@@ -1,0 +1,380 @@
+//! A sweep folder read back (`pgae sweep FILE --out DIR`): where each run stands, what it
+//! reached, its learning curve and measured bias, and the statistics over seeds. `pgae
+//! report` writes its tables and figures from this; the app's Experiments cell draws it.
+//! Reading only: nothing here writes into a run folder.
+//!
+//! One completion rule for both sweep backends (local child processes and Slurm), read from
+//! the run folder alone ([`run_state`]):
+//!
+//! * done: `summary.json` says `complete`;
+//! * failed: `error.txt` exists;
+//! * running: `.running` exists and was touched in the last 10 minutes;
+//! * interrupted: a checkpoint but none of the above (the next start resumes it);
+//! * pending: nothing yet.
+
+pub mod stats;
+
+use crate::gae::BiasSummary;
+use crate::sweep::Grid;
+use crate::telemetry::MetricsCsv;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::time::{Duration, SystemTime};
+
+/// The expanded grid a sweep folder holds (written by `pgae sweep`).
+pub const GRID_FILE: &str = "grid.json";
+
+/// What `summary.json` holds.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Summary {
+    pub env: String,
+    /// Steps trained so far.
+    pub total_steps: u64,
+    /// The run's step budget (`total_steps` of its configuration).
+    #[serde(default)]
+    pub target_steps: u64,
+    /// The budget was reached (a finished run; an interrupted one is `false`).
+    #[serde(default)]
+    pub complete: bool,
+    pub episodes: u64,
+    pub iterations: u64,
+    pub mean_return_last20: Option<f64>,
+    pub best_mean_return_last20: Option<f64>,
+    pub wall_s: f64,
+    pub sps: f64,
+    pub horizon: usize,
+    /// ε of the last window.
+    pub partial: usize,
+    /// The ε rule (`256` or `auto`).
+    #[serde(default)]
+    pub partial_rule: String,
+    pub seed: u64,
+    pub skipped_minibatches: u64,
+    pub dropped_events: u64,
+}
+
+impl Summary {
+    pub fn read(run: &Path) -> Result<Self, String> {
+        let p = run.join("summary.json");
+        let text =
+            std::fs::read_to_string(&p).map_err(|e| format!("reading {}: {e}", p.display()))?;
+        serde_json::from_str(&text).map_err(|e| format!("parsing {}: {e}", p.display()))
+    }
+}
+
+/// What `pgae eval` writes into the run folder (`eval.json`).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct EvalRecord {
+    pub episodes: usize,
+    pub seed: u64,
+    /// Env steps of the checkpoint evaluated.
+    pub global_step: u64,
+    pub mean_return: f64,
+    pub std_return: f64,
+    pub returns: Vec<f64>,
+    pub lengths: Vec<usize>,
+}
+
+/// Where a run stands.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+pub enum RunState {
+    Done,
+    Failed,
+    Running,
+    Interrupted,
+    Pending,
+}
+
+impl RunState {
+    pub fn label(self) -> &'static str {
+        match self {
+            RunState::Done => "done",
+            RunState::Failed => "failed",
+            RunState::Running => "running",
+            RunState::Interrupted => "interrupted",
+            RunState::Pending => "pending",
+        }
+    }
+}
+
+/// Whether a `.running` heartbeat was touched in the last 10 minutes.
+pub fn heartbeat_fresh(marker: &Path) -> bool {
+    std::fs::metadata(marker)
+        .and_then(|m| m.modified())
+        .ok()
+        .and_then(|m| SystemTime::now().duration_since(m).ok())
+        .is_some_and(|d| d < Duration::from_secs(600))
+}
+
+/// The completion rule shared by both backends (see the module's documentation).
+pub fn run_state(run: &Path) -> RunState {
+    if Summary::read(run).is_ok_and(|s| s.complete) {
+        return RunState::Done;
+    }
+    if run.join("error.txt").exists() {
+        return RunState::Failed;
+    }
+    if heartbeat_fresh(&run.join(".running")) {
+        return RunState::Running;
+    }
+    if run.join("checkpoint.pgae").exists() {
+        RunState::Interrupted
+    } else {
+        RunState::Pending
+    }
+}
+
+/// The grid of the sweep folder `dir`.
+pub fn load_grid(dir: &Path) -> Result<Grid, String> {
+    let p = dir.join(GRID_FILE);
+    let text = std::fs::read_to_string(&p).map_err(|e| {
+        format!(
+            "cannot read {} ({e}): is {} a sweep folder (made by `pgae sweep FILE --out DIR`)?",
+            p.display(),
+            dir.display()
+        )
+    })?;
+    serde_json::from_str(&text).map_err(|e| format!("parsing {}: {e}", p.display()))
+}
+
+/// One run of a sweep as read back from its folder.
+#[derive(Debug, Clone)]
+pub struct Run {
+    /// The cell's name, e.g. `Hopper-v5/T512-e256/seed3` (its folder under the sweep's).
+    pub name: String,
+    /// The configuration: the name without its seed (`Hopper-v5/T512-e256`).
+    pub config: String,
+    pub env: String,
+    pub horizon: usize,
+    /// The ε rule as written in the grid (`256`, `512` for ε = T = 512, `auto`).
+    pub partial: String,
+    pub seed: u64,
+    pub path: PathBuf,
+    pub summary: Summary,
+    /// Mean return of the last 20 episodes by env step (metrics.csv).
+    pub curve: Vec<(f64, f64)>,
+    /// Games won of the last 100 by env step (envs with games: microRTS); empty otherwise.
+    pub win_curve: Vec<(f64, f64)>,
+    pub bias: Option<BiasSummary>,
+    /// `pgae eval` of the final policy (deterministic), if `eval.json` exists.
+    pub eval: Option<EvalRecord>,
+    pub state: RunState,
+}
+
+impl Run {
+    /// Mean return of the last 20 training episodes at the run's end (or so far).
+    pub fn final_return(&self) -> Option<f64> {
+        self.summary.mean_return_last20
+    }
+    /// Games won of the last 100 at the run's last iteration (envs with games).
+    pub fn final_win_rate(&self) -> Option<f64> {
+        self.win_curve.last().map(|p| p.1)
+    }
+    /// ε as a heat map column: `T` for plain PPO (ε = T), else the rule as written.
+    pub fn epsilon_label(&self) -> String {
+        if self.partial == self.horizon.to_string() {
+            "T".into()
+        } else {
+            self.partial.clone()
+        }
+    }
+    /// The configuration's name without its environment (`T512-e256`).
+    pub fn config_label(&self) -> &str {
+        config_label(&self.config, &self.env)
+    }
+}
+
+/// `Hopper-v5/T512-e256` → `T512-e256`.
+pub fn config_label<'a>(config: &'a str, env: &str) -> &'a str {
+    config
+        .strip_prefix(env)
+        .and_then(|c| c.strip_prefix('/'))
+        .unwrap_or(config)
+}
+
+/// A sweep folder read back: the runs that have a `summary.json`, and the names of those
+/// that have none yet.
+#[derive(Debug, Clone)]
+pub struct Experiment {
+    pub dir: PathBuf,
+    pub runs: Vec<Run>,
+    pub missing: Vec<String>,
+}
+
+impl Experiment {
+    /// Reads every run of the sweep in `dir` (also of a partly finished one).
+    pub fn read(dir: &Path) -> Result<Self, String> {
+        let grid = load_grid(dir)?;
+        let mut runs = vec![];
+        let mut missing = vec![];
+        for c in &grid.cells {
+            let path = dir.join(&c.name);
+            let state = run_state(&path);
+            let Ok(summary) = Summary::read(&path) else {
+                missing.push(c.name.clone());
+                continue;
+            };
+            let metrics = MetricsCsv::read(&path.join("metrics.csv")).unwrap_or_default();
+            let curve = metrics
+                .iter()
+                .filter_map(|m| m.mean_return_last20.map(|r| (m.global_step as f64, r)))
+                .collect();
+            let win_curve = metrics
+                .iter()
+                .filter_map(|m| m.win_rate_last100.map(|w| (m.global_step as f64, w)))
+                .collect();
+            let json = |f: &str| std::fs::read_to_string(path.join(f)).ok();
+            let bias = json("bias.json").and_then(|t| serde_json::from_str(&t).ok());
+            let eval = json("eval.json").and_then(|t| serde_json::from_str(&t).ok());
+            let config = c.name.rsplit_once('/').map(|x| x.0).unwrap_or(&c.name);
+            runs.push(Run {
+                name: c.name.clone(),
+                config: config.to_string(),
+                env: c.env.clone(),
+                horizon: c.config.horizon,
+                partial: c.config.partial.to_string(),
+                seed: c.config.seed,
+                path,
+                summary,
+                curve,
+                win_curve,
+                bias,
+                eval,
+                state,
+            });
+        }
+        Ok(Self {
+            dir: dir.to_path_buf(),
+            runs,
+            missing,
+        })
+    }
+
+    /// The environments, in name order.
+    pub fn envs(&self) -> Vec<&str> {
+        let mut e: Vec<&str> = self.runs.iter().map(|r| r.env.as_str()).collect();
+        e.sort();
+        e.dedup();
+        e
+    }
+
+    /// The runs of `env`, grouped by configuration (name order).
+    pub fn by_config(&self, env: &str) -> BTreeMap<&str, Vec<&Run>> {
+        let mut m: BTreeMap<&str, Vec<&Run>> = BTreeMap::new();
+        for r in self.runs.iter().filter(|r| r.env == env) {
+            m.entry(&r.config).or_default().push(r);
+        }
+        m
+    }
+}
+
+/// Which learning curve of a run: the return, or (envs with games) the win rate.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum CurveKind {
+    Return,
+    WinRate,
+}
+
+impl CurveKind {
+    pub fn of(self, r: &Run) -> &[(f64, f64)] {
+        match self {
+            CurveKind::Return => &r.curve,
+            CurveKind::WinRate => &r.win_curve,
+        }
+    }
+}
+
+/// Mean over seeds and the half-width of its 95 % t-interval (0 where it is undefined) of
+/// curves resampled on `points` equally spaced steps up to the longest run: at each step the
+/// last value each run logged at or before it.
+pub fn mean_curve(rs: &[&Run], points: usize, kind: CurveKind) -> Vec<(f64, f64, f64)> {
+    let max_x = rs
+        .iter()
+        .filter_map(|r| kind.of(r).last().map(|p| p.0))
+        .fold(0.0f64, f64::max);
+    if max_x <= 0.0 {
+        return vec![];
+    }
+    (1..=points)
+        .filter_map(|i| {
+            let x = max_x * i as f64 / points as f64;
+            let ys: Vec<f64> = rs
+                .iter()
+                .filter_map(|r| {
+                    kind.of(r)
+                        .iter()
+                        .take_while(|p| p.0 <= x)
+                        .last()
+                        .map(|p| p.1)
+                })
+                .collect();
+            (!ys.is_empty()).then(|| {
+                let (m, ci) = stats::mean_ci(&ys);
+                (x, m, if ci.is_finite() { ci } else { 0.0 })
+            })
+        })
+        .collect()
+}
+
+/// The T × ε table of mean final return over seeds (paper Fig. 3): rows are the horizons
+/// (ascending), columns the ε labels (numbers ascending, then `auto`, then `T`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct HeatMap {
+    pub horizons: Vec<usize>,
+    pub epsilons: Vec<String>,
+    /// (row, column) → (mean final return, number of runs with a final return).
+    pub cells: BTreeMap<(usize, usize), (f64, usize)>,
+}
+
+impl HeatMap {
+    /// The table of `runs` (one environment's); `None` when it would be a single cell.
+    pub fn of(runs: &[&Run]) -> Option<Self> {
+        let mut horizons: Vec<usize> = runs.iter().map(|r| r.horizon).collect();
+        horizons.sort();
+        horizons.dedup();
+        let mut epsilons: Vec<String> = runs.iter().map(|r| r.epsilon_label()).collect();
+        epsilons.sort_by_key(|e| {
+            (
+                e == "T",
+                e == "auto",
+                e.parse::<usize>().unwrap_or(usize::MAX),
+            )
+        });
+        epsilons.dedup();
+        if horizons.len() < 2 && epsilons.len() < 2 {
+            return None;
+        }
+        let mut vals: BTreeMap<(usize, usize), Vec<f64>> = BTreeMap::new();
+        for r in runs {
+            if let Some(f) = r.final_return() {
+                let i = horizons.iter().position(|t| *t == r.horizon)?;
+                let j = epsilons.iter().position(|e| *e == r.epsilon_label())?;
+                vals.entry((i, j)).or_default().push(f);
+            }
+        }
+        let cells = vals
+            .into_iter()
+            .map(|(k, v)| (k, (stats::mean_ci(&v).0, v.len())))
+            .collect();
+        Some(Self {
+            horizons,
+            epsilons,
+            cells,
+        })
+    }
+
+    /// The smallest and largest cell mean.
+    pub fn range(&self) -> Option<(f64, f64)> {
+        let mut it = self.cells.values().map(|c| c.0);
+        let first = it.next()?;
+        Some(it.fold((first, first), |(a, b), v| (a.min(v), b.max(v))))
+    }
+
+    /// The configuration name of cell (row, column) for `env`, as the sweep names it.
+    pub fn config_of<'a>(&self, runs: &[&'a Run], row: usize, col: usize) -> Option<&'a str> {
+        runs.iter()
+            .find(|r| r.horizon == self.horizons[row] && r.epsilon_label() == self.epsilons[col])
+            .map(|r| r.config.as_str())
+    }
+}
