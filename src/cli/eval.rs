@@ -72,11 +72,7 @@ pub fn eval_vs(
     let t = pgae::trainer::Trainer::policy_from_checkpoint(&bytes)
         .with_context(|| format!("loading {}", dir.checkpoint().display()))?;
     let run = t.run_config().clone();
-    let Some((run_map, _)) = run
-        .env_id
-        .strip_prefix("MicroRTS-")
-        .and_then(|r| r.rsplit_once("-vs-"))
-    else {
+    let Some((run_map, _)) = pgae::env::split_microrts_id(&run.env_id) else {
         anyhow::bail!(
             "--vs plays microRTS bots; {} is not a microRTS run (evaluate it without --vs)",
             run.env_id
@@ -90,11 +86,11 @@ pub fn eval_vs(
     }
     // Every opponent is checked before the first game (a typo fails now, not after an hour).
     for bot in bots {
-        pgae::env::make_with(&format!("MicroRTS-{map}-vs-{bot}"), &args, 0)?;
+        pgae::env::make_with(&pgae::env::microrts_id(map, bot), &args, 0)?;
     }
     let mut rows = Vec::new();
     for bot in bots {
-        let env = format!("MicroRTS-{map}-vs-{bot}");
+        let env = pgae::env::microrts_id(map, bot);
         let res = t
             .evaluate_on(&env, &args, games, seed, false)
             .with_context(|| format!("playing {bot}"))?;

@@ -343,6 +343,17 @@ pub fn win_loss_term(names: &[&str]) -> Option<usize> {
 /// ([`microrts::MicroRtsConfig::from_args`]); the other environments take none.
 pub type EnvArgs = std::collections::BTreeMap<String, String>;
 
+/// The id of microRTS on `map` against `bot`: `MicroRTS-<map>-vs-<Bot>` (the one place that
+/// spells it; known without the `microrts` feature, which checks map and bot).
+pub fn microrts_id(map: &str, bot: &str) -> String {
+    format!("MicroRTS-{map}-vs-{bot}")
+}
+
+/// `MicroRTS-<map>-vs-<Bot>` → (map, bot), unchecked; `None` for any other id.
+pub fn split_microrts_id(id: &str) -> Option<(&str, &str)> {
+    id.strip_prefix("MicroRTS-")?.rsplit_once("-vs-")
+}
+
 /// Parses `KEY=VALUE` (one `--env-arg`).
 pub fn parse_env_arg(s: &str) -> Result<(String, String), String> {
     match s.split_once('=') {

@@ -104,6 +104,12 @@ impl RolloutBuffer {
         }
     }
 
+    /// Appends an environment's action mask (Gymnasium's integers, nonzero = allowed) as the
+    /// bytes the buffer and the policy take (1 = allowed).
+    pub fn push_mask(out: &mut Vec<u8>, mask: &[i32]) {
+        out.extend(mask.iter().map(|x| (*x != 0) as u8));
+    }
+
     /// The same buffer keeping `mask_dim` action-mask bytes per sample.
     pub fn with_masks(mut self, mask_dim: usize) -> Self {
         self.mask_dim = mask_dim;

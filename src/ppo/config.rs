@@ -68,8 +68,12 @@ ppo_config! {
     anneal_lr: bool = true,
     /// Epochs K over each batch.
     update_epochs: usize = 10,
-    /// Minibatches per epoch.
+    /// Minibatches per epoch (the batch split into this many; see `minibatch_size`).
     num_minibatches: usize = 32,
+    /// Samples per minibatch instead: 0 splits the batch into `num_minibatches` (CleanRL);
+    /// n > 0 takes minibatches of n samples whatever the batch's size, the last one smaller
+    /// (the authors' script: 128), so T and ε do not change the minibatch.
+    minibatch_size: usize = 0,
     /// Surrogate clipping coefficient.
     clip_coef: f32 = 0.2,
     /// Clip the value loss around the old values (CleanRL's `clip_vloss`).
@@ -323,7 +327,7 @@ impl PpoConfig {
             }
         }
         let smallest = self.num_envs * self.smallest_partial();
-        if self.num_minibatches > smallest {
+        if self.minibatch_size == 0 && self.num_minibatches > smallest {
             return Err(format!(
                 "num_minibatches = {} is larger than the smallest batch (num_envs × ε = {smallest}); lower --num-minibatches",
                 self.num_minibatches,
@@ -342,6 +346,16 @@ impl PpoConfig {
             }
         }
         Ok(())
+    }
+
+    /// Samples per minibatch of a batch of `total` (`minibatch_size`, or the batch split into
+    /// `num_minibatches`).
+    pub fn minibatch_size_for(&self, total: usize) -> usize {
+        if self.minibatch_size > 0 {
+            self.minibatch_size
+        } else {
+            total.div_ceil(self.num_minibatches).max(1)
+        }
     }
 
     /// The smallest ε a window can train on: the fixed ε, or `auto`'s lower clamp.
@@ -402,6 +416,22 @@ mod tests {
         for e in crate::env::registry() {
             PpoConfig::for_env(e.id).validate().unwrap();
         }
+    }
+
+    #[test]
+    fn minibatches_by_count_or_by_size() {
+        let mut c = PpoConfig::preset(Preset::Authors);
+        // 8 envs × 384 used = 3 072 samples in 24 minibatches of 128; 8 × 64 = 512 in 24 of 22.
+        assert_eq!(c.minibatch_size_for(3072), 128);
+        assert_eq!(c.minibatch_size_for(512), 22);
+        c.minibatch_size = 128;
+        assert_eq!(c.minibatch_size_for(512), 128);
+        assert_eq!(c.minibatch_size_for(100_000), 128);
+        // By size, ε may make batches smaller than num_minibatches.
+        c.partial = PartialRule::Fixed(2);
+        c.validate().unwrap();
+        c.minibatch_size = 0;
+        assert!(c.validate().unwrap_err().contains("num_minibatches"));
     }
 
     #[test]

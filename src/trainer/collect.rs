@@ -5,6 +5,7 @@ use super::{TrainError, Trainer};
 use crate::env::Space;
 use crate::events::{EpisodeEvent, Event, Outcome};
 use crate::gae::GaeError;
+use crate::ppo::RolloutBuffer;
 use crate::ppo::buffer::Sample;
 use web_time::Instant;
 
@@ -46,7 +47,7 @@ impl Trainer {
                         self.envs.spec().id
                     ))
                 })?;
-            out.extend(m.iter().map(|x| (*x != 0) as u8));
+            RolloutBuffer::push_mask(&mut out, m);
         }
         Ok(out)
     }

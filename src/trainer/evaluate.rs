@@ -3,6 +3,7 @@
 use super::{TrainError, Trainer};
 use crate::env::{Action, EnvArgs, Space};
 use crate::events::Outcome;
+use crate::ppo::RolloutBuffer;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
@@ -61,9 +62,11 @@ impl Trainer {
             loop {
                 let mut obs = raw.clone();
                 self.state.obs_norm.apply(&mut obs);
-                let mask: Option<Vec<u8>> = env
-                    .action_mask()
-                    .map(|m| m.iter().map(|x| (*x != 0) as u8).collect());
+                let mask: Option<Vec<u8>> = env.action_mask().map(|m| {
+                    let mut out = Vec::with_capacity(m.len());
+                    RolloutBuffer::push_mask(&mut out, m);
+                    out
+                });
                 let (action, _) = self
                     .agent
                     .act(&obs, mask.as_deref(), &mut rng, deterministic);

@@ -37,7 +37,7 @@ impl Trainer {
             unreachable!()
         };
         let total = u.batch.len();
-        let mb = total.div_ceil(cfg.num_minibatches).max(1);
+        let mb = cfg.minibatch_size_for(total);
         let end = (u.next + mb).min(total);
         let coefs = LossCoefs {
             clip_coef: cfg.clip_coef,

@@ -273,7 +273,7 @@ impl MicroRtsConfig {
             .map(|s| s.to_string_lossy().into_owned())
             .unwrap_or_else(|| self.map.clone());
         let bot = self.opponents.first().map(|b| b.name()).unwrap_or("none");
-        format!("MicroRTS-{map}-vs-{bot}")
+        super::microrts_id(&map, bot)
     }
 }
 
@@ -283,11 +283,7 @@ pub fn parse_id(id: &str) -> Result<(String, Bot), EnvError> {
         env: id.to_string(),
         reason: why,
     };
-    let rest = id
-        .strip_prefix("MicroRTS-")
-        .ok_or_else(|| bad("a microRTS id is `MicroRTS-<map>-vs-<Bot>`, e.g. `MicroRTS-basesWorkers16x16-vs-CoacAI`".into()))?;
-    let (map, bot) = rest
-        .rsplit_once("-vs-")
+    let (map, bot) = super::split_microrts_id(id)
         .ok_or_else(|| bad("a microRTS id is `MicroRTS-<map>-vs-<Bot>`, e.g. `MicroRTS-basesWorkers16x16-vs-CoacAI`".into()))?;
     let bot = bot.parse::<Bot>().map_err(bad)?;
     if map.is_empty() {
