@@ -2,10 +2,12 @@
 # Builds the browser version of the notebook into web/dist/ (index.html, pgae.js,
 # pgae_bg.wasm). Installs what it needs from the registries only: the wasm32 target through
 # rustup and wasm-bindgen-cli at exactly the version of the wasm-bindgen crate in Cargo.lock
-# (cached in ~/.cache/pgae/tools, outside the clone). No wasm-opt: Debian's (108) breaks the
-# output, and npm's binaryen@132 `wasm-opt -Oz` gave a page that never started here; the size
-# comes from the `web` profile, from what Cargo.toml leaves out on wasm32 (rayon, ron, the
-# emoji fonts) and from dropping the name section (function names in panic traces).
+# (cached in ~/.cache/pgae/tools, outside the clone), and binaryen's wasm-opt from npm
+# (binaryen@132.0.0). The size comes from the `web` profile (opt-level z, one codegen unit),
+# from what Cargo.toml leaves out on wasm32 (rayon, ron, the emoji fonts), from dropping the
+# name section (function names in panic traces) and from `wasm-opt -Oz`, told which wasm
+# features rustc emits (without them binaryen's MVP defaults gave a page that never started).
+# PGAE_WASM_OPT=0 skips wasm-opt.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 tools="${PGAE_TOOLS_DIR:-${HOME:-/tmp}/.cache/pgae/tools}"
@@ -24,6 +26,19 @@ cargo build --profile web --target wasm32-unknown-unknown --bin pgae-web \
 rm -rf web/dist && mkdir -p web/dist
 "$tools/bin/wasm-bindgen" --target web --no-typescript --remove-name-section --out-dir web/dist --out-name pgae \
   "$target_dir/wasm32-unknown-unknown/web/pgae-web.wasm"
+if [ "${PGAE_WASM_OPT:-1}" != 0 ]; then
+  bny="$tools/binaryen-132.0.0"
+  if [ ! -x "$bny/node_modules/.bin/wasm-opt" ]; then
+    echo "installing binaryen 132.0.0 (wasm-opt) from npm into $bny (once)"
+    npm install --prefix "$bny" --no-audit --no-fund --silent binaryen@132.0.0
+  fi
+  before=$(stat -c %s web/dist/pgae_bg.wasm)
+  "$bny/node_modules/.bin/wasm-opt" -Oz --enable-bulk-memory --enable-nontrapping-float-to-int \
+    --enable-sign-ext --enable-mutable-globals --enable-reference-types --enable-multivalue \
+    --enable-simd web/dist/pgae_bg.wasm -o web/dist/pgae_bg.opt.wasm
+  mv web/dist/pgae_bg.opt.wasm web/dist/pgae_bg.wasm
+  echo "wasm-opt -Oz: $((before / 1024)) KiB -> $(($(stat -c %s web/dist/pgae_bg.wasm) / 1024)) KiB"
+fi
 cp web/index.html web/dist/
 raw=$(stat -c %s web/dist/pgae_bg.wasm)
 gz=$(gzip -9 -c web/dist/pgae_bg.wasm | wc -c)

@@ -13,10 +13,10 @@ if [ ! -x /usr/bin/chromium ]; then
   apt-get install -y --no-install-recommends chromium >/dev/null
 fi
 bash scripts/build-web.sh
-# The size budget: the page's wasm under 7.5 MB (7 500 000 bytes; 6.9 MB measured on
-# 2026-12-15; PGAE_WASM_BUDGET overrides it for experiments).
+# The size budget: the page's wasm under 6 MiB (6 291 456 bytes; 6 207 354 measured on
+# 2026-12-15 after wasm-opt; PGAE_WASM_BUDGET overrides it for experiments).
 size=$(stat -c %s web/dist/pgae_bg.wasm)
-budget="${PGAE_WASM_BUDGET:-7500000}"
+budget="${PGAE_WASM_BUDGET:-6291456}"
 if [ "$size" -ge "$budget" ]; then
   echo "web check FAILED: web/dist/pgae_bg.wasm is $size bytes, over the budget of $budget bytes"
   exit 1
