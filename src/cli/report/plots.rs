@@ -186,6 +186,7 @@ pub(super) fn heatmap(plots: &Path, stem: &str, env: &str, runs: &[&Run]) -> Res
     let (lo, hi) = map.range().unwrap_or((0.0, 1.0));
     let norm = |v: f64| if hi > lo { (v - lo) / (hi - lo) } else { 0.5 };
     let (nx, ny) = (es.len(), ts.len());
+    use plotters::style::text_anchor::{HPos, Pos, VPos};
     figure!(
         plots,
         format!("heatmap_{stem}"),
@@ -198,31 +199,37 @@ pub(super) fn heatmap(plots: &Path, stem: &str, env: &str, runs: &[&Run]) -> Res
                 )
                 .margin(12)
                 .x_label_area_size(40)
-                .y_label_area_size(60)
+                .y_label_area_size(70)
                 .build_cartesian_2d(0..nx, 0..ny)
                 .map_err(err)?;
-            let es2 = es.clone();
-            let ts2 = ts.clone();
-            chart
-                .configure_mesh()
-                .disable_mesh()
-                .x_labels(nx + 1)
-                .y_labels(ny + 1)
-                .x_label_formatter(&|x| es2.get(*x).map(|e| format!("ε = {e}")).unwrap_or_default())
-                .y_label_formatter(&|y| ts2.get(*y).map(|t| format!("T = {t}")).unwrap_or_default())
-                .x_label_offset(30)
-                .y_label_offset(-30)
-                .draw()
-                .map_err(err)?;
-            #[allow(clippy::needless_range_loop)]
+            // Every label at the pixel centre of its cell, row or column (plotters' own axis
+            // labels sit at cell edges, and segmented axes add an empty cell).
+            let centres: Vec<Vec<(i32, i32, i32, i32)>> = (0..nx)
+                .map(|j| {
+                    (0..ny)
+                        .map(|i| {
+                            let (x0, y0) = chart.backend_coord(&(j, i));
+                            let (x1, y1) = chart.backend_coord(&(j + 1, i + 1));
+                            ((x0 + x1) / 2, (y0 + y1) / 2, y0.max(y1), x0.min(x1))
+                        })
+                        .collect()
+                })
+                .collect();
+            let centre = |j: usize, i: usize| centres[j][i];
+            let font = |size: i32, c: &RGBColor, h: HPos| {
+                ("sans-serif", size)
+                    .into_font()
+                    .color(c)
+                    .pos(Pos::new(h, VPos::Center))
+            };
             for j in 0..nx {
                 for i in 0..ny {
-                    let mean = map.cells.get(&(i, j)).map(|c| c.0);
-                    let (fill, text) = match mean {
-                        Some(v) => {
-                            let c = ViridisRGB::get_color(norm(v));
-                            (c.filled(), format!("{v:.0}"))
-                        }
+                    let cell = map.cells.get(&(i, j));
+                    let (fill, text) = match cell {
+                        Some(&(v, n)) => (
+                            ViridisRGB::get_color(norm(v)).filled(),
+                            format!("{v:.0} ({n})"),
+                        ),
                         None => (RGBColor(240, 240, 240).filled(), "–".to_string()),
                     };
                     chart
@@ -232,23 +239,18 @@ pub(super) fn heatmap(plots: &Path, stem: &str, env: &str, runs: &[&Run]) -> Res
                         )))
                         .map_err(err)?;
                     let baseline = es[j] == "T";
-                    let label = if baseline {
-                        format!("{text} (PPO)")
+                    let label = if baseline && cell.is_some() {
+                        format!("{text}, PPO")
                     } else {
                         text
                     };
-                    chart
-                        .draw_series(std::iter::once(Text::new(
-                            label,
-                            (j, i + 1),
-                            ("sans-serif", 16).into_font().color(&if mean
-                                .is_some_and(|v| norm(v) > 0.6)
-                            {
-                                BLACK
-                            } else {
-                                WHITE
-                            }),
-                        )))
+                    let colour = if cell.is_none_or(|c| norm(c.0) > 0.6) {
+                        BLACK
+                    } else {
+                        WHITE
+                    };
+                    let (cx, cy, _, _) = centre(j, i);
+                    root.draw(&Text::new(label, (cx, cy), font(17, &colour, HPos::Center)))
                         .map_err(err)?;
                     if baseline {
                         chart
@@ -259,6 +261,24 @@ pub(super) fn heatmap(plots: &Path, stem: &str, env: &str, runs: &[&Run]) -> Res
                             .map_err(err)?;
                     }
                 }
+            }
+            for (j, e) in es.iter().enumerate() {
+                let (cx, _, bottom, _) = centre(j, 0);
+                root.draw(&Text::new(
+                    format!("ε = {e}"),
+                    (cx, bottom + 16),
+                    font(15, &BLACK, HPos::Center),
+                ))
+                .map_err(err)?;
+            }
+            for (i, t) in ts.iter().enumerate() {
+                let (_, cy, _, left) = centre(0, i);
+                root.draw(&Text::new(
+                    format!("T = {t}"),
+                    (left - 8, cy),
+                    font(15, &BLACK, HPos::Right),
+                ))
+                .map_err(err)?;
             }
         }
     );
