@@ -222,7 +222,7 @@ pub(super) fn heatmap(plots: &Path, stem: &str, env: &str, runs: &[&Run]) -> Res
                     .color(c)
                     .pos(Pos::new(h, VPos::Center))
             };
-            for j in 0..nx {
+            for (j, eps) in es.iter().enumerate() {
                 for i in 0..ny {
                     let cell = map.cells.get(&(i, j));
                     let (fill, text) = match cell {
@@ -238,7 +238,7 @@ pub(super) fn heatmap(plots: &Path, stem: &str, env: &str, runs: &[&Run]) -> Res
                             fill,
                         )))
                         .map_err(err)?;
-                    let baseline = es[j] == "T";
+                    let baseline = eps == "T";
                     let label = if baseline && cell.is_some() {
                         format!("{text}, PPO")
                     } else {
