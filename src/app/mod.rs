@@ -213,8 +213,9 @@ impl PgaeApp {
 
     /// Continues the run saved in `dir` in the notebook: the trainer from its checkpoint,
     /// the controls set to its configuration.
+    #[cfg(not(target_arch = "wasm32"))]
     fn open_run(&mut self, dir: &std::path::Path) {
-        let path = dir.join("checkpoint.pgae");
+        let path = dir.join(crate::experiments::CHECKPOINT_FILE);
         let bytes = match std::fs::read(&path) {
             Ok(b) => b,
             Err(e) => {
@@ -245,6 +246,7 @@ impl PgaeApp {
     fn handle(&mut self, r: Request) {
         match r {
             Request::Restart => self.restart(),
+            #[cfg(not(target_arch = "wasm32"))]
             Request::OpenRun(dir) => self.open_run(&dir),
             #[cfg(all(feature = "rerun", not(target_arch = "wasm32")))]
             Request::OpenRerun => {

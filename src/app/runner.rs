@@ -41,6 +41,19 @@ fn panic_text(p: &(dyn std::any::Any + Send)) -> String {
     }
 }
 
+/// The trainer a launch runs: `checkpoint`'s run continued, or `config` from scratch.
+fn new_trainer(
+    config: RunConfig,
+    checkpoint: Option<Vec<u8>>,
+    commands: CommandSender,
+    events: EventQueue,
+) -> Result<Trainer, crate::trainer::TrainError> {
+    match checkpoint {
+        Some(bytes) => Trainer::from_checkpoint(&bytes, commands, events),
+        None => Trainer::with_queues(config, commands, events),
+    }
+}
+
 impl Runner {
     /// Starts training `config` (natively on its own thread).
     pub fn start(config: RunConfig) -> Self {
@@ -87,17 +100,13 @@ impl Runner {
                 let run = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
                     let dir = std::path::PathBuf::from("runs")
                         .join(format!("app-{}-seed{}", config.env_id, config.ppo.seed));
-                    let t = match checkpoint {
-                        Some(bytes) => Trainer::from_checkpoint(&bytes, commands, events),
-                        None => Trainer::with_queues(config, commands, events),
-                    };
-                    let mut t = match t {
+                    let mut t = match new_trainer(config, checkpoint, commands, events) {
                         Ok(t) => t,
                         Err(e) => return Err(e.to_string()),
                     };
                     t.render_every = RENDER_EVERY;
                     if std::fs::create_dir_all(&dir).is_ok() {
-                        t.checkpoint_path = Some(dir.join("checkpoint.pgae"));
+                        t.checkpoint_path = Some(dir.join(crate::experiments::CHECKPOINT_FILE));
                     }
                     while !stop2.load(Ordering::Relaxed) {
                         match t.step_for(Duration::from_millis(20)) {
@@ -129,17 +138,12 @@ impl Runner {
 
     #[cfg(target_arch = "wasm32")]
     fn launch(&mut self) {
-        let t = match self.checkpoint.take() {
-            Some(bytes) => {
-                Trainer::from_checkpoint(&bytes, self.commands.clone(), self.events.clone())
-            }
-            None => Trainer::with_queues(
-                self.config.clone(),
-                self.commands.clone(),
-                self.events.clone(),
-            ),
-        };
-        match t {
+        match new_trainer(
+            self.config.clone(),
+            self.checkpoint.take(),
+            self.commands.clone(),
+            self.events.clone(),
+        ) {
             Ok(mut t) => {
                 t.render_every = RENDER_EVERY;
                 self.trainer = Some(t);

@@ -32,10 +32,10 @@ impl RunDir {
         self.path.join("metrics.csv")
     }
     pub fn summary(&self) -> PathBuf {
-        self.path.join("summary.json")
+        self.path.join(pgae::experiments::SUMMARY_FILE)
     }
     pub fn checkpoint(&self) -> PathBuf {
-        self.path.join("checkpoint.pgae")
+        self.path.join(pgae::experiments::CHECKPOINT_FILE)
     }
     pub fn error(&self) -> PathBuf {
         self.path.join("error.txt")

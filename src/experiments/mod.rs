@@ -24,6 +24,43 @@ use std::time::{Duration, SystemTime};
 
 /// The expanded grid a sweep folder holds (written by `pgae sweep`).
 pub const GRID_FILE: &str = "grid.json";
+/// A run folder's training state (written by the CLI and the app).
+pub const CHECKPOINT_FILE: &str = "checkpoint.pgae";
+/// A run folder's outcome so far ([`Summary`]).
+pub const SUMMARY_FILE: &str = "summary.json";
+
+/// The colours of the configurations, in order, in every figure of a sweep (the report's
+/// PNG/SVG plots, report.rrd, the app's Experiments cell): matplotlib's tab10.
+pub const PALETTE: [[u8; 3]; 8] = [
+    [31, 119, 180],
+    [255, 127, 14],
+    [44, 160, 44],
+    [214, 39, 40],
+    [148, 103, 189],
+    [140, 86, 75],
+    [227, 119, 194],
+    [127, 127, 127],
+];
+
+/// One environment's runs by configuration name ([`Experiment::by_config`]).
+pub type ByConfig<'a> = BTreeMap<&'a str, Vec<&'a Run>>;
+
+/// The final returns of `runs` that have one.
+pub fn final_returns(runs: &[&Run]) -> Vec<f64> {
+    runs.iter().filter_map(|r| r.final_return()).collect()
+}
+
+/// The final win rates of `runs` that have games.
+pub fn final_win_rates(runs: &[&Run]) -> Vec<f64> {
+    runs.iter().filter_map(|r| r.final_win_rate()).collect()
+}
+
+/// Mean |B_t| of the used samples of `runs` that measured it.
+pub fn mean_abs_biases(runs: &[&Run]) -> Vec<f64> {
+    runs.iter()
+        .filter_map(|r| r.bias.as_ref().map(|b| b.mean_abs_bias))
+        .collect()
+}
 
 /// What `summary.json` holds.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -56,7 +93,7 @@ pub struct Summary {
 
 impl Summary {
     pub fn read(run: &Path) -> Result<Self, String> {
-        let p = run.join("summary.json");
+        let p = run.join(SUMMARY_FILE);
         let text =
             std::fs::read_to_string(&p).map_err(|e| format!("reading {}: {e}", p.display()))?;
         serde_json::from_str(&text).map_err(|e| format!("parsing {}: {e}", p.display()))
@@ -118,7 +155,7 @@ pub fn run_state(run: &Path) -> RunState {
     if heartbeat_fresh(&run.join(".running")) {
         return RunState::Running;
     }
-    if run.join("checkpoint.pgae").exists() {
+    if run.join(CHECKPOINT_FILE).exists() {
         RunState::Interrupted
     } else {
         RunState::Pending
@@ -260,8 +297,8 @@ impl Experiment {
     }
 
     /// The runs of `env`, grouped by configuration (name order).
-    pub fn by_config(&self, env: &str) -> BTreeMap<&str, Vec<&Run>> {
-        let mut m: BTreeMap<&str, Vec<&Run>> = BTreeMap::new();
+    pub fn by_config(&self, env: &str) -> ByConfig<'_> {
+        let mut m = ByConfig::new();
         for r in self.runs.iter().filter(|r| r.env == env) {
             m.entry(&r.config).or_default().push(r);
         }

@@ -5,7 +5,10 @@
 use super::{Cell, CellCtx};
 use crate::app::Request;
 use crate::experiments::stats::{iqm, mean_ci};
-use crate::experiments::{CurveKind, Experiment, HeatMap, Run, RunState, mean_curve};
+use crate::experiments::{
+    ByConfig, CHECKPOINT_FILE, CurveKind, Experiment, HeatMap, PALETTE, Run, RunState,
+    config_label, final_returns, final_win_rates, mean_abs_biases, mean_curve,
+};
 use egui::{Color32, RichText};
 use egui_plot::{Legend, Line, Plot, PlotPoints, Polygon};
 use std::path::{Path, PathBuf};
@@ -215,13 +218,15 @@ impl Cell for ExperimentsCell {
                         ui.label(r.summary.total_steps.to_string());
                         ui.label(fmt(r.final_return()));
                         ui.label(fmt(r.eval.as_ref().map(|e| e.mean_return)));
-                        let has = r.path.join("checkpoint.pgae").exists();
+                        let has = r.path.join(CHECKPOINT_FILE).exists();
                         let b = ui.add_enabled(has, egui::Button::new("Open in the notebook"));
                         if b.clicked() {
                             cx.requests.push(Request::OpenRun(r.path.clone()));
                         }
                         if !has {
-                            b.on_disabled_hover_text("no checkpoint.pgae in this run folder");
+                            b.on_disabled_hover_text(format!(
+                                "no {CHECKPOINT_FILE} in this run folder"
+                            ));
                         }
                         ui.end_row();
                     }
@@ -299,7 +304,7 @@ fn heat_map(
 fn configurations(
     ui: &mut egui::Ui,
     env: &str,
-    by_cfg: &std::collections::BTreeMap<&str, Vec<&Run>>,
+    by_cfg: &ByConfig,
     selected: Option<&str>,
     clicked: &mut Option<String>,
 ) {
@@ -317,11 +322,11 @@ fn configurations(
             }
             ui.end_row();
             for (cfg, rs) in by_cfg {
-                let label = crate::experiments::config_label(cfg, env);
+                let label = config_label(cfg, env);
                 if ui.selectable_label(selected == Some(cfg), label).clicked() {
                     *clicked = Some(cfg.to_string());
                 }
-                let finals: Vec<f64> = rs.iter().filter_map(|r| r.final_return()).collect();
+                let finals = final_returns(rs);
                 let (m, ci) = mean_ci(&finals);
                 ui.label(rs.len().to_string());
                 ui.label(if ci.is_finite() {
@@ -331,13 +336,10 @@ fn configurations(
                 });
                 ui.label(format!("{:.1}", iqm(&finals)));
                 if games {
-                    let w: Vec<f64> = rs.iter().filter_map(|r| r.final_win_rate()).collect();
+                    let w = final_win_rates(rs);
                     ui.label(format!("{:.2}", mean_ci(&w).0));
                 }
-                let b: Vec<f64> = rs
-                    .iter()
-                    .filter_map(|r| r.bias.as_ref().map(|b| b.mean_abs_bias))
-                    .collect();
+                let b = mean_abs_biases(rs);
                 ui.label(if b.is_empty() {
                     "–".into()
                 } else {
@@ -348,12 +350,7 @@ fn configurations(
         });
 }
 
-fn curves(
-    ui: &mut egui::Ui,
-    env: &str,
-    by_cfg: &std::collections::BTreeMap<&str, Vec<&Run>>,
-    selected: Option<&str>,
-) {
+fn curves(ui: &mut egui::Ui, env: &str, by_cfg: &ByConfig, selected: Option<&str>) {
     ui.small(format!(
         "{env}: mean return of the last 20 episodes against env steps (mean over seeds)"
     ));
@@ -365,8 +362,9 @@ fn curves(
         .show(ui, |p| {
             for (k, (cfg, rs)) in by_cfg.iter().enumerate() {
                 let pts = mean_curve(rs, 60, CurveKind::Return);
-                let label = crate::experiments::config_label(cfg, env);
-                let color = PALETTE[k % PALETTE.len()];
+                let label = config_label(cfg, env);
+                let [r, g, b] = PALETTE[k % PALETTE.len()];
+                let color = Color32::from_rgb(r, g, b);
                 let chosen = selected == Some(*cfg);
                 if chosen {
                     let band: Vec<[f64; 2]> = pts
@@ -389,17 +387,6 @@ fn curves(
             }
         });
 }
-
-const PALETTE: [Color32; 8] = [
-    Color32::from_rgb(31, 119, 180),
-    Color32::from_rgb(255, 127, 14),
-    Color32::from_rgb(44, 160, 44),
-    Color32::from_rgb(214, 39, 40),
-    Color32::from_rgb(148, 103, 189),
-    Color32::from_rgb(140, 86, 75),
-    Color32::from_rgb(227, 119, 194),
-    Color32::from_rgb(127, 127, 127),
-];
 
 #[cfg(test)]
 mod tests {

@@ -13,10 +13,12 @@ mod rrd;
 use anyhow::{Context, Result, bail};
 use clap::Args;
 use pgae::experiments::stats::{iqm, iqm_bootstrap, mean_ci};
-use pgae::experiments::{CurveKind, Experiment, Run, RunState, config_label};
+use pgae::experiments::{
+    ByConfig, CurveKind, Experiment, Run, RunState, config_label, final_returns, final_win_rates,
+    mean_abs_biases,
+};
 use pgae::trainer::write_atomic;
 use plots::{bias_plot, curves, heatmap};
-use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::PathBuf;
 
@@ -28,9 +30,6 @@ pub struct ReportArgs {
     #[arg(long, default_value_t = 60)]
     pub curve_points: usize,
 }
-
-/// A configuration's runs, by configuration name.
-type ByConfig<'a> = BTreeMap<&'a str, Vec<&'a Run>>;
 
 pub fn report(args: ReportArgs) -> Result<()> {
     let dir = &args.dir;
@@ -121,17 +120,14 @@ pub fn report(args: ReportArgs) -> Result<()> {
         )?;
         writeln!(md, "|---|---|---|---|---|---|---|---|")?;
         for (k, (cfg, rs)) in by_cfg.iter().enumerate() {
-            let finals: Vec<f64> = rs.iter().filter_map(|r| r.final_return()).collect();
+            let finals = final_returns(rs);
             let (m, ci) = mean_ci(&finals);
             let (lo, hi) = if finals.is_empty() {
                 (f64::NAN, f64::NAN)
             } else {
                 iqm_bootstrap(std::slice::from_ref(&finals), 2000, k as u64 + 1)
             };
-            let bias: Vec<f64> = rs
-                .iter()
-                .filter_map(|r| r.bias.as_ref().map(|b| b.mean_abs_bias))
-                .collect();
+            let bias = mean_abs_biases(rs);
             let steps: Vec<f64> = rs.iter().map(|r| r.summary.total_steps as f64).collect();
             let evals: Vec<f64> = rs
                 .iter()
@@ -175,7 +171,7 @@ pub fn report(args: ReportArgs) -> Result<()> {
             writeln!(md, "| configuration | seeds | final win rate | per seed |")?;
             writeln!(md, "|---|---|---|---|")?;
             for (cfg, rs) in &by_cfg {
-                let w: Vec<f64> = rs.iter().filter_map(|r| r.final_win_rate()).collect();
+                let w = final_win_rates(rs);
                 let (m, ci) = mean_ci(&w);
                 let per: Vec<String> = w.iter().map(|x| format!("{x:.2}")).collect();
                 writeln!(

@@ -1,24 +1,18 @@
 //! The figures of a report, each drawn once into a PNG (in memory, encoded with `image`) and
 //! once into an SVG.
 
-use super::ByConfig;
 use anyhow::{Context, Result};
 use pgae::experiments::stats::mean_ci;
-use pgae::experiments::{CurveKind, HeatMap, Run, config_label, mean_curve};
+use pgae::experiments::{ByConfig, CurveKind, HeatMap, PALETTE, Run, config_label, mean_curve};
 use pgae::gae::BiasSummary;
 use plotters::prelude::*;
 use std::path::Path;
 
-const PALETTE: [RGBColor; 8] = [
-    RGBColor(31, 119, 180),
-    RGBColor(255, 127, 14),
-    RGBColor(44, 160, 44),
-    RGBColor(214, 39, 40),
-    RGBColor(148, 103, 189),
-    RGBColor(140, 86, 75),
-    RGBColor(227, 119, 194),
-    RGBColor(127, 127, 127),
-];
+/// The sweep's palette ([`pgae::experiments::PALETTE`]) for plotters.
+fn palette(k: usize) -> RGBColor {
+    let [r, g, b] = PALETTE[k % PALETTE.len()];
+    RGBColor(r, g, b)
+}
 
 fn ensure_font() {
     static ONCE: std::sync::Once = std::sync::Once::new();
@@ -161,7 +155,7 @@ pub(super) fn curves(
             .draw()
             .map_err(err)?;
         for (k, (label, pts)) in series.iter().enumerate() {
-            let c = PALETTE[k % PALETTE.len()];
+            let c = palette(k);
             let band: Vec<(f64, f64)> = pts
                 .iter()
                 .map(|p| (p.0, clip(p.1 + p.2)))
@@ -337,7 +331,7 @@ pub(super) fn bias_plot(plots: &Path, stem: &str, env: &str, by_cfg: &ByConfig) 
             .draw()
             .map_err(err)?;
         for (k, (label, pts)) in series.iter().enumerate() {
-            let c = PALETTE[k % PALETTE.len()];
+            let c = palette(k);
             labelled_line(&mut chart, pts.iter().copied(), label, c)?;
         }
         legend(&mut chart, SeriesLabelPosition::UpperLeft)?;

@@ -3,23 +3,11 @@
 //! (`/curves/<env>/<configuration>/{mean,ci95_lower,ci95_upper}`), and every run's own curve
 //! (`/runs/<env>/<configuration>/seed<k>`), on the `env_step` timeline.
 
-use super::ByConfig;
-use pgae::experiments::{CurveKind, config_label, mean_curve};
+use pgae::experiments::{ByConfig, CurveKind, PALETTE, config_label, mean_curve};
 use pgae::telemetry::blueprint::{self, Layout, Node, Span, View, ViewKind};
 use pgae::telemetry::memory::MemoryRecording;
 use pgae::telemetry::recorder::Recorder;
 use re_sdk_types::archetypes as ar;
-
-const PALETTE: [[u8; 3]; 8] = [
-    [31, 119, 180],
-    [255, 127, 14],
-    [44, 160, 44],
-    [214, 39, 40],
-    [148, 103, 189],
-    [140, 86, 75],
-    [227, 119, 194],
-    [127, 127, 127],
-];
 
 const APP_ID: &str = "pgae-report";
 
