@@ -3,10 +3,11 @@
 
 #[cfg(not(target_arch = "wasm32"))]
 use super::gridnet::{CELL_LOGITS, Gridnet, masked_log_prob_entropy, sample_masked};
-use super::loss::{LossCoefs, LossOutput, ppo_loss};
+use super::loss::{LossCoefs, LossOutput, LossTargets, ppo_loss};
 use super::model::{ActionKind, ActorCritic, LayerNoise, PolicyHead, log_prob_entropy, normal};
 use burn::module::{Module, ModuleVisitor, Param};
-use burn::optim::{AdamConfig, GradientsParams};
+use super::adam::FusedAdam;
+use burn::optim::GradientsParams;
 use burn::prelude::*;
 use rand::Rng;
 
@@ -230,7 +231,7 @@ impl Agent {
                 &train_device,
             )),
         };
-        let optim = AdamConfig::new().with_epsilon(1e-5).init();
+        let optim = FusedAdam::init(1e-5);
         let valid = model.valid();
         Ok(Self {
             model,
@@ -251,10 +252,6 @@ impl Agent {
             &self.device
         };
         Tensor::from_data(TensorData::new(v.to_vec(), [v.len() / cols, cols]), d)
-    }
-
-    fn t1(&self, v: &[f32]) -> Tensor<1> {
-        Tensor::from_data(TensorData::new(v.to_vec(), [v.len()]), &self.train_device)
     }
 
     pub fn act_dim(&self) -> usize {
@@ -546,10 +543,12 @@ impl Agent {
             new_lp,
             entropy,
             new_v,
-            self.t1(&gather(&batch.old_logprob, 1)),
-            self.t1(&adv),
-            self.t1(&gather(&batch.returns, 1)),
-            self.t1(&gather(&batch.old_values, 1)),
+            LossTargets {
+                old_logprob: &gather(&batch.old_logprob, 1),
+                advantages: &adv,
+                returns: &gather(&batch.returns, 1),
+                old_values: &gather(&batch.old_values, 1),
+            },
             coefs,
         );
         if !loss_value.is_finite() {
@@ -618,7 +617,7 @@ impl Agent {
         ))
         .map_err(|e| format!("model weights: {e}"))?;
         let m = self.model.load(rec)?;
-        let fresh = AdamConfig::new().with_epsilon(1e-5).init();
+        let fresh = FusedAdam::init(1e-5);
         let o = fresh
             .from_bytes(burn::tensor::Bytes::from_bytes_vec(optim.to_vec()))
             .map_err(|e| format!("optimizer state: {e}"))?;

@@ -5,6 +5,7 @@
 //! Initialization uses pgae's own seeded generator, so a run's seed fixes the initial weights
 //! on every backend and platform.
 
+use super::dense::dense;
 use burn::module::{Module, Param};
 use burn::nn::Linear;
 use burn::prelude::*;
@@ -101,7 +102,8 @@ impl NoisyLinear {
         }
     }
 
-    fn forward(&self, x: Tensor<2>, noise: &LayerNoise) -> Tensor<2> {
+    /// The layer on a batch, tanh after it when `tanh`.
+    fn forward(&self, x: Tensor<2>, noise: &LayerNoise, tanh: bool) -> Tensor<2> {
         let device = x.device();
         let [d_in, d_out] = self.weight_mu.dims();
         let ein = Tensor::<2>::from_data(TensorData::new(noise.eps_in.clone(), [d_in, 1]), &device);
@@ -109,7 +111,7 @@ impl NoisyLinear {
             Tensor::<2>::from_data(TensorData::new(noise.eps_out.clone(), [1, d_out]), &device);
         let w = self.weight_mu.val() + self.weight_sigma.val() * ein.matmul(eout.clone());
         let b = self.bias_mu.val() + self.bias_sigma.val() * eout.squeeze_dim::<1>(0);
-        x.matmul(w) + b.unsqueeze_dim(0)
+        dense(x, w, b, tanh)
     }
 
     pub fn sample_noise(&self, rng: &mut impl Rng) -> LayerNoise {
@@ -233,14 +235,14 @@ impl ActorCritic {
         }
     }
 
+    /// The layers in turn, tanh after each but the last (and after the last if `tanh_last`),
+    /// each one fused operation (`ppo::dense`).
     fn mlp(layers: &[Linear], x: Tensor<2>, tanh_last: bool) -> Tensor<2> {
         let n = layers.len();
         let mut h = x;
         for (i, l) in layers.iter().enumerate() {
-            h = l.forward(h);
-            if i + 1 < n || tanh_last {
-                h = h.tanh();
-            }
+            let b = l.bias.as_ref().expect("pgae's layers have biases").val();
+            h = dense(h, l.weight.val(), b, i + 1 < n || tanh_last);
         }
         h
     }
@@ -255,10 +257,7 @@ impl ActorCritic {
         let mut h = Self::mlp(&self.actor, obs, !self.actor_noisy.is_empty());
         let n = self.actor_noisy.len();
         for (i, (layer, eps)) in self.actor_noisy.iter().zip(noise).enumerate() {
-            h = layer.forward(h, eps);
-            if i + 1 < n {
-                h = h.tanh();
-            }
+            h = layer.forward(h, eps, i + 1 < n);
         }
         match action {
             ActionKind::Discrete(_) | ActionKind::Gridnet { .. } => {
@@ -295,6 +294,16 @@ pub fn log_prob_entropy(head: PolicyHead, actions: Tensor<2>) -> (Tensor<1>, Ten
                 .squeeze_dim::<1>(1)
                 .neg();
             (lp, ent)
+        }
+        PolicyHead::Gaussian { mean, log_std } if super::loss::is_flex(&mean.device()) => {
+            // One fused operation for the density; the entropy depends on log σ only.
+            let [b, a] = mean.dims();
+            let ent = log_std
+                .clone()
+                .sum()
+                .add_scalar(a as f32 * (0.5 + 0.5 * (2.0 * std::f32::consts::PI).ln()))
+                .expand([b]);
+            (super::gaussian::gaussian_log_prob(mean, log_std, actions), ent)
         }
         PolicyHead::Gaussian { mean, log_std } => {
             let [b, a] = mean.dims();
@@ -333,6 +342,57 @@ mod tests {
                     let want = if a == b { 4.0 } else { 0.0 };
                     assert!((dot - want).abs() < 1e-4, "{r}x{c}: ({a},{b}) = {dot}");
                 }
+            }
+        }
+    }
+
+    /// The fused Gaussian log-density and entropy against the composed form, values and
+    /// gradients (mean and log σ), on the autodiff Flex device.
+    #[test]
+    fn fused_gaussian_head_matches_the_composed_one() {
+        let device = Device::flex().autodiff();
+        let (b, a) = (6, 3);
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let mut v = |n: usize| -> Vec<f32> { (0..n).map(|_| normal(&mut rng)).collect() };
+        let (mv, lv, av) = (v(b * a), v(a), v(b * a));
+        let run = |fused: bool| {
+            let mean = Tensor::<2>::from_data(TensorData::new(mv.clone(), [b, a]), &device)
+                .require_grad();
+            let ls = Tensor::<1>::from_data(TensorData::new(lv.clone(), [a]), &device).require_grad();
+            let act = Tensor::<2>::from_data(TensorData::new(av.clone(), [b, a]), &device);
+            let (lp, ent) = if fused {
+                log_prob_entropy(
+                    PolicyHead::Gaussian {
+                        mean: mean.clone(),
+                        log_std: ls.clone(),
+                    },
+                    act,
+                )
+            } else {
+                // The composed form, as non-Flex devices compute it.
+                let log_std = ls.clone().unsqueeze_dim::<2>(0).expand([b, a]);
+                let z = (act - mean.clone()) / log_std.clone().exp();
+                let h = 0.5 * (2.0 * std::f32::consts::PI).ln();
+                let lp = (z.powi_scalar(2).mul_scalar(-0.5) - log_std.clone()).sub_scalar(h);
+                let ent = log_std.add_scalar(0.5 + h);
+                (lp.sum_dim(1).squeeze_dim::<1>(1), ent.sum_dim(1).squeeze_dim::<1>(1))
+            };
+            let w = Tensor::<1>::from_data(
+                TensorData::new((0..b).map(|i| i as f32 - 2.0).collect::<Vec<f32>>(), [b]),
+                &device,
+            );
+            let out = |t: Tensor<1>| t.into_data().convert::<f32>().try_into_vec::<f32>().unwrap();
+            let (lpv, entv) = (out(lp.clone().detach()), out(ent.clone().detach()));
+            let g = ((lp + ent * 0.5) * w).sum().backward();
+            let gm = mean.grad(&g).unwrap().into_data().convert::<f32>().try_into_vec::<f32>().unwrap();
+            let gl = ls.grad(&g).unwrap().into_data().convert::<f32>().try_into_vec::<f32>().unwrap();
+            [lpv, entv, gm, gl]
+        };
+        let (f, c) = (run(true), run(false));
+        for k in 0..4 {
+            assert_eq!(f[k].len(), c[k].len());
+            for (x, y) in f[k].iter().zip(&c[k]) {
+                assert!((x - y).abs() < 1e-4 * (1.0 + y.abs()), "part {k}: {:?} vs {:?}", f[k], c[k]);
             }
         }
     }

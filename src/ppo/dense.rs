@@ -1,0 +1,342 @@
+//! One dense layer, `y = act(x·W + b)` with `act` tanh or the identity, as a single burn
+//! operation: a backend extension (`#[backend_extension]`) with its own backward pass on burn's
+//! autodiff backend.
+//!
+//! Why: the actor-critic is two small MLPs (64 units) trained on minibatches of 64, where the
+//! work per operation is tiny and burn's composed layer (matmul, broadcast add, tanh, each with
+//! its own autodiff node and a tanh recomputed by libm in the backward pass) cost most of the
+//! update: a profile of the CleanRL preset put half of it in `tanhf`/`expm1f`. Here the
+//! forward pass is one matmul plus one fused pass (bias + tanh, vectorizable), and the backward
+//! pass reuses the saved output (tanh' = 1 − y²): two matmuls and one row sum. It stays inside
+//! burn's autodiff graph (the gradients reach `GradientsParams` and burn's Adam as before).
+//!
+//! On the Flex backend (pgae's default, native and in the page) the fused kernels run on the
+//! tensors' storage; on any other backend (`--device ndarray`) the trait's default bodies
+//! compose burn's own operations, so every backend gives the same numbers to rounding.
+
+use burn::backend::autodiff::checkpoint::base::Checkpointer;
+use burn::backend::autodiff::checkpoint::strategy::CheckpointStrategy;
+use burn::backend::autodiff::grads::Gradients;
+use burn::backend::autodiff::ops::{Backward, Ops, OpsKind};
+use burn::backend::{Autodiff, Backend, Flex, backend_extension, tensor::FloatTensor};
+use burn::prelude::*;
+use burn::backend::TensorMetadata;
+use burn::tensor::{DType, Shape};
+
+/// The fused dense layer's operations, per backend.
+#[backend_extension(Flex, NdArray: cfg(feature = "ndarray"), Autodiff)]
+pub trait DenseOps: Backend {
+    /// `act(x·W + b)`: `x` is `[B, I]`, `w` `[I, O]`, `b` `[O]`; tanh when `tanh`.
+    fn dense(
+        x: FloatTensor<Self>,
+        w: FloatTensor<Self>,
+        b: FloatTensor<Self>,
+        tanh: bool,
+    ) -> FloatTensor<Self> {
+        dense_composed::<Self>(x, w, b, tanh)
+    }
+
+    /// The gradient before a tanh, `gy·(1 − y²)`, from the layer's output `y` and the
+    /// gradient `gy` at it.
+    fn tanh_backward(y: FloatTensor<Self>, gy: FloatTensor<Self>) -> FloatTensor<Self> {
+        tanh_backward_composed::<Self>(y, gy)
+    }
+}
+
+/// The layer from burn's own operations (the reference, and the path for other backends).
+fn dense_composed<B: Backend>(
+    x: FloatTensor<B>,
+    w: FloatTensor<B>,
+    b: FloatTensor<B>,
+    tanh: bool,
+) -> FloatTensor<B> {
+    let o = b.shape()[0];
+    let z = B::float_add(B::float_matmul(x, w), B::float_reshape(b, Shape::new([1, o])));
+    if tanh { B::float_tanh(z) } else { z }
+}
+
+fn tanh_backward_composed<B: Backend>(y: FloatTensor<B>, gy: FloatTensor<B>) -> FloatTensor<B> {
+    let y2 = B::float_mul(y.clone(), y);
+    let one_minus = B::float_add_scalar(B::float_neg(y2), 1.0f32.into());
+    B::float_mul(gy, one_minus)
+}
+
+/// `act(x·W + b)` for burn tensors (any device; differentiable on autodiff devices).
+pub fn dense(x: Tensor<2>, w: Tensor<2>, b: Tensor<1>, tanh: bool) -> Tensor<2> {
+    let y = <burn::backend::Dispatch as DenseOps>::dense(
+        x.into_dispatch(),
+        w.into_dispatch(),
+        b.into_dispatch(),
+        tanh,
+    );
+    Tensor::from_dispatch(y)
+}
+
+#[cfg(feature = "ndarray")]
+#[allow(deprecated)]
+impl DenseOps for burn::backend::NdArray {}
+
+/// A contiguous f32 Flex tensor's values, if it is one.
+pub(super) fn f32s(t: &burn_flex::FlexTensor) -> Option<&[f32]> {
+    (t.dtype() == DType::F32).then(|| t.as_slice::<f32>()).flatten()
+}
+
+/// An f32 Flex tensor whose storage is exactly its values in order (what `storage_mut`
+/// hands out): copied into such a tensor when it is a view.
+pub(super) fn whole_f32(t: burn_flex::FlexTensor) -> burn_flex::FlexTensor {
+    let whole = matches!(t.layout().contiguous_offsets(), Some((0, end)) if end == t.storage::<f32>().len());
+    if whole { t } else { t.to_contiguous() }
+}
+
+impl DenseOps for Flex {
+    fn dense(
+        x: FloatTensor<Self>,
+        w: FloatTensor<Self>,
+        b: FloatTensor<Self>,
+        tanh: bool,
+    ) -> FloatTensor<Self> {
+        use burn::backend::ops::FloatTensorOps;
+        if x.dtype() != DType::F32 || w.dtype() != DType::F32 || f32s(&b).is_none() {
+            return dense_composed::<Flex>(x, w, b, tanh);
+        }
+        let o = b.shape()[0];
+        let mut z = whole_f32(Flex::float_matmul(x, w));
+        let bias = f32s(&b).expect("checked above");
+        let out = z.storage_mut::<f32>();
+        for row in out.chunks_exact_mut(o) {
+            for (v, bb) in row.iter_mut().zip(bias) {
+                *v += bb;
+            }
+            if tanh {
+                tanh_in_place(row);
+            }
+        }
+        z
+    }
+
+    fn tanh_backward(y: FloatTensor<Self>, gy: FloatTensor<Self>) -> FloatTensor<Self> {
+        if gy.dtype() != DType::F32 || f32s(&y).is_none() || y.shape() != gy.shape() {
+            return tanh_backward_composed::<Flex>(y, gy);
+        }
+        let mut g = whole_f32(gy);
+        let ys = f32s(&y).expect("checked above");
+        // Copy-on-write: a gradient shared elsewhere is copied first.
+        let gs = g.storage_mut::<f32>();
+        for (g, y) in gs.iter_mut().zip(ys) {
+            *g *= 1.0 - y * y;
+        }
+        g
+    }
+}
+
+impl<B: Backend + DenseOps, C: CheckpointStrategy> DenseOps for Autodiff<B, C> {
+    fn dense(
+        x: FloatTensor<Self>,
+        w: FloatTensor<Self>,
+        b: FloatTensor<Self>,
+        tanh: bool,
+    ) -> FloatTensor<Self> {
+        #[derive(Debug)]
+        struct Dense;
+
+        impl<B: Backend + DenseOps> Backward<B, 3> for Dense {
+            /// x (for W's gradient), W (for x's), the output y (for tanh'), tanh.
+            type State = (
+                Option<FloatTensor<B>>,
+                Option<FloatTensor<B>>,
+                FloatTensor<B>,
+                bool,
+            );
+
+            fn backward(
+                self,
+                ops: Ops<Self::State, 3>,
+                grads: &mut Gradients,
+                _checkpointer: &mut Checkpointer,
+            ) {
+                let (x, w, y, tanh) = ops.state;
+                let [node_x, node_w, node_b] = ops.parents;
+                let gy = grads.consume::<B>(&ops.node);
+                let gz = if tanh { B::tanh_backward(y, gy) } else { gy };
+                if let (Some(node), Some(x)) = (node_w, x) {
+                    grads.register::<B>(node.id, B::float_matmul(B::float_transpose(x), gz.clone()));
+                }
+                if let Some(node) = node_b {
+                    let o = gz.shape()[1];
+                    let gb = B::float_reshape(B::float_sum_dim(gz.clone(), 0), Shape::new([o]));
+                    grads.register::<B>(node.id, gb);
+                }
+                if let (Some(node), Some(w)) = (node_x, w) {
+                    grads.register::<B>(node.id, B::float_matmul(gz, B::float_transpose(w)));
+                }
+            }
+        }
+
+        let (x_tracked, w_tracked) = (x.is_tracked(), w.is_tracked());
+        let (xp, x_node) = x.into_parts();
+        let (wp, w_node) = w.into_parts();
+        let (bp, b_node) = b.into_parts();
+        match Dense
+            .prepare::<C>([x_node, w_node, b_node])
+            .compute_bound()
+            .stateful()
+        {
+            OpsKind::Tracked(prep) => {
+                let y = B::dense(xp.clone(), wp.clone(), bp, tanh);
+                let state = (
+                    w_tracked.then_some(xp),
+                    x_tracked.then_some(wp),
+                    y.clone(),
+                    tanh,
+                );
+                prep.finish(state, y)
+            }
+            OpsKind::UnTracked(prep) => prep.finish(B::dense(xp, wp, bp, tanh)),
+        }
+    }
+}
+
+/// tanh of every value, in place: within 1e-6 relative (a few ulp) of the exact value, NaN
+/// kept, written so that the compiler vectorizes it (no calls into libm).
+pub fn tanh_in_place(v: &mut [f32]) {
+    for x in v.iter_mut() {
+        *x = tanh_f32(*x);
+    }
+}
+
+/// tanh(x): an odd Taylor polynomial for |x| < 0.3, `1 − 2/(e^{2|x|} + 1)` above (|x| capped
+/// at 10, where tanh is 1 in f32), with its own branch-free exp.
+#[inline(always)]
+pub fn tanh_f32(x: f32) -> f32 {
+    let a = x.abs();
+    // Small |x|: x + x³·P(x²), the series to x¹¹ (next term < 6e-10 at 0.3).
+    let s = a * a;
+    let p = -1.0 / 3.0
+        + s * (2.0 / 15.0 + s * (-17.0 / 315.0 + s * (62.0 / 2835.0 + s * (-1382.0 / 155925.0))));
+    let small = a + a * s * p;
+    // Large |x|: e = exp(2|x|) by 2^k · exp(r), |r| ≤ ln2/2, exp(r) to r⁷.
+    let t = 2.0 * a.min(10.0);
+    let kf = (t * std::f32::consts::LOG2_E + 12_582_912.0) - 12_582_912.0; // round
+    let r = (t - kf * 0.693_145_75) - kf * 1.428_606_8e-6;
+    let er = 1.0
+        + r * (1.0
+            + r * (0.5
+                + r * (1.0 / 6.0
+                    + r * (1.0 / 24.0 + r * (1.0 / 120.0 + r * (1.0 / 720.0 + r / 5040.0))))));
+    let e = er * f32::from_bits(((kf as i32 + 127) as u32) << 23);
+    let large = 1.0 - 2.0 / (e + 1.0);
+    let y = if a < 0.3 { small } else { large };
+    let y = f32::from_bits(y.to_bits() | (x.to_bits() & 0x8000_0000));
+    if x.is_nan() { x } else { y }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn tanh_is_within_a_few_ulp_of_the_f64_reference() {
+        let mut worst: f64 = 0.0;
+        let mut at = 0.0;
+        let mut check = |x: f32| {
+            let want = (x as f64).tanh();
+            let got = tanh_f32(x) as f64;
+            let rel = (got - want).abs() / want.abs().max(1e-30);
+            if rel > worst {
+                worst = rel;
+                at = x;
+            }
+            assert!(got.abs() <= 1.0, "tanh({x}) = {got}");
+        };
+        for i in -2_000_000..=2_000_000 {
+            check(i as f32 * 1e-5); // [-20, 20]
+        }
+        for e in -40..=2 {
+            for m in 1..100 {
+                let x = m as f32 * 10f32.powi(e);
+                check(x);
+                check(-x);
+            }
+        }
+        eprintln!("worst relative error {worst:e} at x = {at}");
+        assert!(worst < 1e-6, "worst relative error {worst:e} at x = {at}");
+        assert_eq!(tanh_f32(0.0), 0.0);
+        assert!(tanh_f32(-0.0).is_sign_negative());
+        assert_eq!(tanh_f32(f32::INFINITY), 1.0);
+        assert_eq!(tanh_f32(f32::NEG_INFINITY), -1.0);
+        assert!(tanh_f32(f32::NAN).is_nan());
+    }
+
+    fn t2(v: &[f32], rows: usize, device: &Device) -> Tensor<2> {
+        Tensor::from_data(TensorData::new(v.to_vec(), [rows, v.len() / rows]), device)
+    }
+
+    fn vals<const D: usize>(t: Tensor<D>) -> Vec<f32> {
+        t.into_data().convert::<f32>().try_to_vec::<f32>().unwrap()
+    }
+
+    /// Forward values and all three gradients against burn's composed layer (matmul, add,
+    /// tanh) through a loss that weighs every output differently.
+    #[test]
+    fn dense_matches_the_composed_layer_and_its_gradients() {
+        let device = Device::flex().autodiff();
+        let (b, i, o) = (5, 4, 3);
+        let lcg = |n: usize, seed: u32| -> Vec<f32> {
+            let mut s = seed;
+            (0..n)
+                .map(|_| {
+                    s = s.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+                    (s >> 8) as f32 / (1u32 << 24) as f32 * 2.0 - 1.0
+                })
+                .collect()
+        };
+        let (xv, wv, bv, cv) = (lcg(b * i, 1), lcg(i * o, 2), lcg(o, 3), lcg(b * o, 4));
+        for tanh in [true, false] {
+            let run = |fused: bool| {
+                let x = t2(&xv, b, &device).require_grad();
+                let w = t2(&wv, i, &device).require_grad();
+                let bias = Tensor::<1>::from_data(TensorData::new(bv.clone(), [o]), &device)
+                    .require_grad();
+                let y = if fused {
+                    dense(x.clone(), w.clone(), bias.clone(), tanh)
+                } else {
+                    let z = x.clone().matmul(w.clone()) + bias.clone().unsqueeze_dim(0);
+                    if tanh { z.tanh() } else { z }
+                };
+                let yv = vals(y.clone().detach());
+                let loss = (y * t2(&cv, b, &device)).sum();
+                let g = loss.backward();
+                (
+                    yv,
+                    vals(x.grad(&g).unwrap()),
+                    vals(w.grad(&g).unwrap()),
+                    vals(bias.grad(&g).unwrap()),
+                )
+            };
+            let (want, got) = (run(false), run(true));
+            let close = |a: &[f32], b: &[f32], what: &str| {
+                assert_eq!(a.len(), b.len());
+                for (p, q) in a.iter().zip(b) {
+                    assert!((p - q).abs() < 1e-5, "{what} (tanh {tanh}): {a:?} vs {b:?}");
+                }
+            };
+            close(&want.0, &got.0, "y");
+            close(&want.1, &got.1, "dx");
+            close(&want.2, &got.2, "dW");
+            close(&want.3, &got.3, "db");
+        }
+    }
+
+    /// By hand: x = [1, 2], W = [[1, 0], [0, −1]], b = [0.5, 0.5] → z = [1.5, −1.5].
+    #[test]
+    fn dense_by_hand_on_the_plain_device() {
+        let device = Device::flex();
+        let x = t2(&[1.0, 2.0], 1, &device);
+        let w = t2(&[1.0, 0.0, 0.0, -1.0], 2, &device);
+        let b = Tensor::<1>::from_data(TensorData::new(vec![0.5f32, 0.5], [2]), &device);
+        let y = vals(dense(x.clone(), w.clone(), b.clone(), false));
+        assert_eq!(y, vec![1.5, -1.5]);
+        let y = vals(dense(x, w, b, true));
+        assert!((y[0] - 1.5f32.tanh()).abs() < 1e-7 && (y[1] + 1.5f32.tanh()).abs() < 1e-7);
+    }
+}
