@@ -369,6 +369,7 @@ total_steps = 1000
     }
 
     #[test]
+    #[cfg(feature = "mujoco")] // Hopper-v5
     fn variants_change_the_preset_one_set_of_fields_each() {
         let g = expand(
             r#"

@@ -130,7 +130,11 @@ impl Optimizer for FusedAdam {
         state: Option<Self::State<D>>,
     ) -> (Tensor<D>, Option<Self::State<D>>) {
         let (time, m, v) = match state {
-            Some(s) => (s.momentum.time + 1, s.momentum.moment_1, s.momentum.moment_2),
+            Some(s) => (
+                s.momentum.time + 1,
+                s.momentum.moment_1,
+                s.momentum.moment_2,
+            ),
             None => (1, grad.zeros_like(), grad.zeros_like()),
         };
         let t = time as i32;
@@ -146,11 +150,8 @@ impl Optimizer for FusedAdam {
             self.beta_2,
             self.epsilon * bc2_sqrt,
         );
-        let momentum = AdaptiveMomentumState::new(
-            time,
-            Tensor::from_dispatch(m),
-            Tensor::from_dispatch(v),
-        );
+        let momentum =
+            AdaptiveMomentumState::new(time, Tensor::from_dispatch(m), Tensor::from_dispatch(v));
         (Tensor::from_dispatch(p), Some(AdamState::new(momentum)))
     }
 
@@ -209,7 +210,10 @@ mod tests {
             let (a1, a2) = (vals(m1.a.val()), vals(m2.a.val()));
             let (b1, b2) = (vals(m1.b.val()), vals(m2.b.val()));
             for (x, y) in a1.iter().chain(&b1).zip(a2.iter().chain(&b2)) {
-                assert!((x - y).abs() < 1e-6, "step {k}: {a1:?} {b1:?} vs {a2:?} {b2:?}");
+                assert!(
+                    (x - y).abs() < 1e-6,
+                    "step {k}: {a1:?} {b1:?} vs {a2:?} {b2:?}"
+                );
             }
         }
         // The state is burn's AdamState: burn's Adam continues from our bytes.
@@ -233,8 +237,14 @@ mod tests {
     fn first_step_by_hand() {
         let device = Device::flex().autodiff();
         let m = Two {
-            a: Param::from_tensor(Tensor::from_data(TensorData::new(vec![1.0f32], [1, 1]), &device)),
-            b: Param::from_tensor(Tensor::from_data(TensorData::new(vec![0.0f32], [1]), &device)),
+            a: Param::from_tensor(Tensor::from_data(
+                TensorData::new(vec![1.0f32], [1, 1]),
+                &device,
+            )),
+            b: Param::from_tensor(Tensor::from_data(
+                TensorData::new(vec![0.0f32], [1]),
+                &device,
+            )),
         };
         let l = (m.a.val() * 2.0).sum() + m.b.val().sum() * 0.0;
         let g = GradientsParams::from_grads(l.backward(), &m);

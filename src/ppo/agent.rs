@@ -1,12 +1,12 @@
 //! The learner: the actor-critic on burn's autodiff device, Adam, acting on the validation
 //! copy of the model (no autodiff graph), and one minibatch step of PPO.
 
+use super::adam::FusedAdam;
 #[cfg(not(target_arch = "wasm32"))]
 use super::gridnet::{CELL_LOGITS, Gridnet, masked_log_prob_entropy, sample_masked};
 use super::loss::{LossCoefs, LossOutput, LossTargets, ppo_loss};
 use super::model::{ActionKind, ActorCritic, LayerNoise, PolicyHead, log_prob_entropy, normal};
 use burn::module::{Module, ModuleVisitor, Param};
-use super::adam::FusedAdam;
 use burn::optim::GradientsParams;
 use burn::prelude::*;
 use rand::Rng;

@@ -14,13 +14,13 @@
 //! tensors' storage; on any other backend (`--device ndarray`) the trait's default bodies
 //! compose burn's own operations, so every backend gives the same numbers to rounding.
 
+use burn::backend::TensorMetadata;
 use burn::backend::autodiff::checkpoint::base::Checkpointer;
 use burn::backend::autodiff::checkpoint::strategy::CheckpointStrategy;
 use burn::backend::autodiff::grads::Gradients;
 use burn::backend::autodiff::ops::{Backward, Ops, OpsKind};
 use burn::backend::{Autodiff, Backend, Flex, backend_extension, tensor::FloatTensor};
 use burn::prelude::*;
-use burn::backend::TensorMetadata;
 use burn::tensor::{DType, Shape};
 
 /// The fused dense layer's operations, per backend.
@@ -51,7 +51,10 @@ fn dense_composed<B: Backend>(
     tanh: bool,
 ) -> FloatTensor<B> {
     let o = b.shape()[0];
-    let z = B::float_add(B::float_matmul(x, w), B::float_reshape(b, Shape::new([1, o])));
+    let z = B::float_add(
+        B::float_matmul(x, w),
+        B::float_reshape(b, Shape::new([1, o])),
+    );
     if tanh { B::float_tanh(z) } else { z }
 }
 
@@ -78,7 +81,9 @@ impl DenseOps for burn::backend::NdArray {}
 
 /// A contiguous f32 Flex tensor's values, if it is one.
 pub(super) fn f32s(t: &burn_flex::FlexTensor) -> Option<&[f32]> {
-    (t.dtype() == DType::F32).then(|| t.as_slice::<f32>()).flatten()
+    (t.dtype() == DType::F32)
+        .then(|| t.as_slice::<f32>())
+        .flatten()
 }
 
 /// An f32 Flex tensor whose storage is exactly its values in order (what `storage_mut`
@@ -159,7 +164,8 @@ impl<B: Backend + DenseOps, C: CheckpointStrategy> DenseOps for Autodiff<B, C> {
                 let gy = grads.consume::<B>(&ops.node);
                 let gz = if tanh { B::tanh_backward(y, gy) } else { gy };
                 if let (Some(node), Some(x)) = (node_w, x) {
-                    grads.register::<B>(node.id, B::float_matmul(B::float_transpose(x), gz.clone()));
+                    grads
+                        .register::<B>(node.id, B::float_matmul(B::float_transpose(x), gz.clone()));
                 }
                 if let Some(node) = node_b {
                     let o = gz.shape()[1];
@@ -197,8 +203,24 @@ impl<B: Backend + DenseOps, C: CheckpointStrategy> DenseOps for Autodiff<B, C> {
 }
 
 /// tanh of every value, in place: within 1e-6 relative (a few ulp) of the exact value, NaN
-/// kept, written so that the compiler vectorizes it (no calls into libm).
+/// kept, written so that the compiler vectorizes it (no calls into libm). On x86-64 CPUs with
+/// AVX2 the same code runs 8 lanes wide instead of SSE2's 4 (no FMA contraction, so both give
+/// the same bits).
 pub fn tanh_in_place(v: &mut [f32]) {
+    #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2 (checked just above).
+        unsafe { tanh_in_place_avx2(v) };
+        return;
+    }
+    for x in v.iter_mut() {
+        *x = tanh_f32(*x);
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn tanh_in_place_avx2(v: &mut [f32]) {
     for x in v.iter_mut() {
         *x = tanh_f32(*x);
     }
@@ -265,6 +287,17 @@ mod tests {
         assert_eq!(tanh_f32(f32::INFINITY), 1.0);
         assert_eq!(tanh_f32(f32::NEG_INFINITY), -1.0);
         assert!(tanh_f32(f32::NAN).is_nan());
+    }
+
+    /// The slice kernel (AVX2 where the CPU has it) gives the scalar function's bits.
+    #[test]
+    fn tanh_in_place_equals_the_scalar_function() {
+        let xs: Vec<f32> = (-50_000..50_000).map(|i| i as f32 * 3.7e-4).collect();
+        let mut v = xs.clone();
+        tanh_in_place(&mut v);
+        for (x, y) in xs.iter().zip(&v) {
+            assert_eq!(tanh_f32(*x).to_bits(), y.to_bits(), "x = {x}");
+        }
     }
 
     fn t2(v: &[f32], rows: usize, device: &Device) -> Tensor<2> {

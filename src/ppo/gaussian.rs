@@ -7,7 +7,9 @@ use burn::backend::autodiff::checkpoint::base::Checkpointer;
 use burn::backend::autodiff::checkpoint::strategy::CheckpointStrategy;
 use burn::backend::autodiff::grads::Gradients;
 use burn::backend::autodiff::ops::{Backward, Ops, OpsKind};
-use burn::backend::{Autodiff, Backend, Flex, TensorMetadata, backend_extension, tensor::FloatTensor};
+use burn::backend::{
+    Autodiff, Backend, Flex, TensorMetadata, backend_extension, tensor::FloatTensor,
+};
 use burn::prelude::*;
 
 const HALF_LOG_2PI: f32 = 0.918_938_5; // ½·ln(2π)

@@ -94,7 +94,11 @@ fn sample_terms(lp: f32, v: f32, olp: f32, a: f32, ret: f32, ov: f32, c: &LossCo
     let pg1 = -a * r;
     let pg2 = -a * r.clamp(1.0 - c.clip_coef, 1.0 + c.clip_coef);
     // max(pg1, pg2): the clipped side only wins where the ratio is clipped (gradient 0).
-    let (pg, dpg) = if pg1 >= pg2 { (pg1, -a * r) } else { (pg2, 0.0) };
+    let (pg, dpg) = if pg1 >= pg2 {
+        (pg1, -a * r)
+    } else {
+        (pg2, 0.0)
+    };
     let (vl, dv) = if c.clip_vloss {
         let u = (v - ret) * (v - ret);
         let d = v - ov;
@@ -120,7 +124,12 @@ impl PpoLossOps for Flex {
         targets: FloatTensor<Self>,
         c: LossCoefs,
     ) -> FloatTensor<Self> {
-        let (lp, ent, v, tg) = (host(&new_logprob), host(&entropy), host(&new_value), host(&targets));
+        let (lp, ent, v, tg) = (
+            host(&new_logprob),
+            host(&entropy),
+            host(&new_value),
+            host(&targets),
+        );
         let n = lp.len();
         let (olp, adv, ret, ov) = (&tg[..n], &tg[n..2 * n], &tg[2 * n..3 * n], &tg[3 * n..]);
         let (mut pg, mut vl, mut e, mut kl, mut clipped) = (0f64, 0f64, 0f64, 0f64, 0usize);
@@ -152,7 +161,12 @@ impl PpoLossOps for Flex {
         grad: FloatTensor<Self>,
         c: LossCoefs,
     ) -> (FloatTensor<Self>, FloatTensor<Self>, FloatTensor<Self>) {
-        let (lp, v, tg, g) = (host(&new_logprob), host(&new_value), host(&targets), host(&grad));
+        let (lp, v, tg, g) = (
+            host(&new_logprob),
+            host(&new_value),
+            host(&targets),
+            host(&grad),
+        );
         let n = lp.len();
         let (olp, adv, ret, ov) = (&tg[..n], &tg[n..2 * n], &tg[2 * n..3 * n], &tg[3 * n..]);
         let g0 = g[0] / n.max(1) as f32;
@@ -229,7 +243,10 @@ impl<B: Backend + PpoLossOps, C: CheckpointStrategy> PpoLossOps for Autodiff<B, 
 
 /// Whether a device (autodiff or not) runs on Flex, where the fused operations are.
 pub fn is_flex(device: &Device) -> bool {
-    matches!(device.clone().inner().as_dispatch(), burn::backend::DispatchDevice::Flex(_))
+    matches!(
+        device.clone().inner().as_dispatch(),
+        burn::backend::DispatchDevice::Flex(_)
+    )
 }
 
 /// The loss of a minibatch from the policy's and critic's outputs (each `[B]`, on the
@@ -257,7 +274,12 @@ pub fn ppo_loss(
         );
     }
     let mut tg = Vec::with_capacity(4 * n);
-    for part in [targets.old_logprob, targets.advantages, targets.returns, targets.old_values] {
+    for part in [
+        targets.old_logprob,
+        targets.advantages,
+        targets.returns,
+        targets.old_values,
+    ] {
         tg.extend_from_slice(part);
     }
     let tg = Tensor::<2>::from_data(TensorData::new(tg, [4, n]), &device);
@@ -276,7 +298,7 @@ pub fn ppo_loss(
         .try_into_vec::<f32>()
         .expect("f32 statistics");
     LossOutput {
-        loss: out.slice([0..1]),
+        loss: out.narrow(0, 0, 1),
         loss_value: stats[0],
         policy_loss: stats[1],
         value_loss: stats[2],
@@ -364,7 +386,10 @@ mod tests {
     }
 
     fn vals(t: Tensor<1>) -> Vec<f32> {
-        t.into_data().convert::<f32>().try_into_vec::<f32>().unwrap()
+        t.into_data()
+            .convert::<f32>()
+            .try_into_vec::<f32>()
+            .unwrap()
     }
 
     /// The fused loss (Flex) and the composed one (burn's operations) on the same inputs.
@@ -426,8 +451,18 @@ mod tests {
                 vf_coef: 0.5,
                 ent_coef: 0.01,
             };
-            let args = (&lp_new, &[0.7, 0.9], &[2.0, 0.0], &lp_old, &adv, &[3.0, 1.0], &[1.0, 0.5]);
-            for out in both(args.0, args.1, args.2, args.3, args.4, args.5, args.6, &c, &device) {
+            let args = (
+                &lp_new,
+                &[0.7, 0.9],
+                &[2.0, 0.0],
+                &lp_old,
+                &adv,
+                &[3.0, 1.0],
+                &[1.0, 0.5],
+            );
+            for out in both(
+                args.0, args.1, args.2, args.3, args.4, args.5, args.6, &c, &device,
+            ) {
                 assert!(close(out.policy_loss, 0.2), "{}", out.policy_loss);
                 assert!(close(out.value_loss, 1.06), "{}", out.value_loss);
                 assert!(close(out.entropy, 0.8));
@@ -448,7 +483,9 @@ mod tests {
                 vf_coef: 1.0,
                 ent_coef: 0.0,
             };
-            for out in both(args.0, args.1, args.2, args.3, args.4, args.5, args.6, &c, &device) {
+            for out in both(
+                args.0, args.1, args.2, args.3, args.4, args.5, args.6, &c, &device,
+            ) {
                 assert!(close(out.value_loss, 0.5));
                 assert!(close(out.loss.into_scalar::<f32>(), 0.7));
             }
@@ -507,19 +544,37 @@ mod tests {
                         &c,
                     )
                 };
-                let stats = [out.loss_value, out.policy_loss, out.value_loss, out.approx_kl, out.clip_fraction];
+                let stats = [
+                    out.loss_value,
+                    out.policy_loss,
+                    out.value_loss,
+                    out.approx_kl,
+                    out.clip_fraction,
+                ];
                 let g = (out.loss * 3.0).backward();
                 (stats, [a, b, d].map(|x| vals(x.grad(&g).unwrap())))
             };
             let (fused, composed) = (grads(true), grads(false));
             // The samples cover both sides of the ratio clip.
-            assert!(composed.0[4] > 0.1 && composed.0[4] < 0.9, "{:?}", composed.0);
+            assert!(
+                composed.0[4] > 0.1 && composed.0[4] < 0.9,
+                "{:?}",
+                composed.0
+            );
             for (x, y) in fused.0.iter().zip(&composed.0) {
-                assert!((x - y).abs() < 1e-5, "statistics {:?} vs {:?}", fused.0, composed.0);
+                assert!(
+                    (x - y).abs() < 1e-5,
+                    "statistics {:?} vs {:?}",
+                    fused.0,
+                    composed.0
+                );
             }
             for k in 0..3 {
                 for (x, y) in fused.1[k].iter().zip(&composed.1[k]) {
-                    assert!((x - y).abs() < 1e-6, "input {k} (clip_vloss {clip_vloss}): {x} vs {y}");
+                    assert!(
+                        (x - y).abs() < 1e-6,
+                        "input {k} (clip_vloss {clip_vloss}): {x} vs {y}"
+                    );
                 }
             }
         }

@@ -303,21 +303,48 @@ pub fn log_prob_entropy(head: PolicyHead, actions: Tensor<2>) -> (Tensor<1>, Ten
                 .sum()
                 .add_scalar(a as f32 * (0.5 + 0.5 * (2.0 * std::f32::consts::PI).ln()))
                 .expand([b]);
-            (super::gaussian::gaussian_log_prob(mean, log_std, actions), ent)
-        }
-        PolicyHead::Gaussian { mean, log_std } => {
-            let [b, a] = mean.dims();
-            let log_std = log_std.unsqueeze_dim::<2>(0).expand([b, a]);
-            let z = (actions - mean) / log_std.clone().exp();
-            let half_log_2pi = 0.5 * (2.0 * std::f32::consts::PI).ln();
-            let lp = (z.powi_scalar(2).mul_scalar(-0.5) - log_std.clone()).sub_scalar(half_log_2pi);
-            let ent = log_std.add_scalar(0.5 + half_log_2pi);
             (
-                lp.sum_dim(1).squeeze_dim::<1>(1),
-                ent.sum_dim(1).squeeze_dim::<1>(1),
+                super::gaussian::gaussian_log_prob(mean, log_std, actions),
+                ent,
             )
         }
+        PolicyHead::Gaussian { mean, log_std } => {
+            gaussian_log_prob_entropy_composed(mean, log_std, actions)
+        }
     }
+}
+
+/// The Gaussian head's log-density and entropy from burn's own operations (non-Flex devices,
+/// and the reference the fused `ppo::gaussian` is tested and benchmarked against).
+pub fn gaussian_log_prob_entropy_composed(
+    mean: Tensor<2>,
+    log_std: Tensor<1>,
+    actions: Tensor<2>,
+) -> (Tensor<1>, Tensor<1>) {
+    let [b, a] = mean.dims();
+    let log_std = log_std.unsqueeze_dim::<2>(0).expand([b, a]);
+    let z = (actions - mean) / log_std.clone().exp();
+    let half_log_2pi = 0.5 * (2.0 * std::f32::consts::PI).ln();
+    let lp = (z.powi_scalar(2).mul_scalar(-0.5) - log_std.clone()).sub_scalar(half_log_2pi);
+    let ent = log_std.add_scalar(0.5 + half_log_2pi);
+    (
+        lp.sum_dim(1).squeeze_dim::<1>(1),
+        ent.sum_dim(1).squeeze_dim::<1>(1),
+    )
+}
+
+/// An MLP from burn's own layers (`Linear::forward`, then `tanh`) as pgae composed it before
+/// the fused `ppo::dense`: the baseline of `cargo bench --bench update`.
+pub fn mlp_composed(layers: &[Linear], x: Tensor<2>, tanh_last: bool) -> Tensor<2> {
+    let n = layers.len();
+    let mut h = x;
+    for (i, l) in layers.iter().enumerate() {
+        h = l.forward(h);
+        if i + 1 < n || tanh_last {
+            h = h.tanh();
+        }
+    }
+    h
 }
 
 #[cfg(test)]
@@ -356,9 +383,10 @@ mod tests {
         let mut v = |n: usize| -> Vec<f32> { (0..n).map(|_| normal(&mut rng)).collect() };
         let (mv, lv, av) = (v(b * a), v(a), v(b * a));
         let run = |fused: bool| {
-            let mean = Tensor::<2>::from_data(TensorData::new(mv.clone(), [b, a]), &device)
-                .require_grad();
-            let ls = Tensor::<1>::from_data(TensorData::new(lv.clone(), [a]), &device).require_grad();
+            let mean =
+                Tensor::<2>::from_data(TensorData::new(mv.clone(), [b, a]), &device).require_grad();
+            let ls =
+                Tensor::<1>::from_data(TensorData::new(lv.clone(), [a]), &device).require_grad();
             let act = Tensor::<2>::from_data(TensorData::new(av.clone(), [b, a]), &device);
             let (lp, ent) = if fused {
                 log_prob_entropy(
@@ -369,30 +397,46 @@ mod tests {
                     act,
                 )
             } else {
-                // The composed form, as non-Flex devices compute it.
-                let log_std = ls.clone().unsqueeze_dim::<2>(0).expand([b, a]);
-                let z = (act - mean.clone()) / log_std.clone().exp();
-                let h = 0.5 * (2.0 * std::f32::consts::PI).ln();
-                let lp = (z.powi_scalar(2).mul_scalar(-0.5) - log_std.clone()).sub_scalar(h);
-                let ent = log_std.add_scalar(0.5 + h);
-                (lp.sum_dim(1).squeeze_dim::<1>(1), ent.sum_dim(1).squeeze_dim::<1>(1))
+                gaussian_log_prob_entropy_composed(mean.clone(), ls.clone(), act)
             };
             let w = Tensor::<1>::from_data(
                 TensorData::new((0..b).map(|i| i as f32 - 2.0).collect::<Vec<f32>>(), [b]),
                 &device,
             );
-            let out = |t: Tensor<1>| t.into_data().convert::<f32>().try_into_vec::<f32>().unwrap();
+            let out = |t: Tensor<1>| {
+                t.into_data()
+                    .convert::<f32>()
+                    .try_into_vec::<f32>()
+                    .unwrap()
+            };
             let (lpv, entv) = (out(lp.clone().detach()), out(ent.clone().detach()));
             let g = ((lp + ent * 0.5) * w).sum().backward();
-            let gm = mean.grad(&g).unwrap().into_data().convert::<f32>().try_into_vec::<f32>().unwrap();
-            let gl = ls.grad(&g).unwrap().into_data().convert::<f32>().try_into_vec::<f32>().unwrap();
+            let gm = mean
+                .grad(&g)
+                .unwrap()
+                .into_data()
+                .convert::<f32>()
+                .try_into_vec::<f32>()
+                .unwrap();
+            let gl = ls
+                .grad(&g)
+                .unwrap()
+                .into_data()
+                .convert::<f32>()
+                .try_into_vec::<f32>()
+                .unwrap();
             [lpv, entv, gm, gl]
         };
         let (f, c) = (run(true), run(false));
         for k in 0..4 {
             assert_eq!(f[k].len(), c[k].len());
             for (x, y) in f[k].iter().zip(&c[k]) {
-                assert!((x - y).abs() < 1e-4 * (1.0 + y.abs()), "part {k}: {:?} vs {:?}", f[k], c[k]);
+                assert!(
+                    (x - y).abs() < 1e-4 * (1.0 + y.abs()),
+                    "part {k}: {:?} vs {:?}",
+                    f[k],
+                    c[k]
+                );
             }
         }
     }
