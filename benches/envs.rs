@@ -116,52 +116,14 @@ fn bench(c: &mut Criterion) {
 /// rounds so that both see the same machine state.
 #[cfg(feature = "mujoco")]
 fn mujoco_vs_raw() {
-    use pgae::env::Env;
-    use pgae::env::mujoco::{MujocoEnv, Task};
+    use pgae::env::mujoco::{Task, step_rates};
     println!("\nMuJoCo: env step vs bare mj_step x frame_skip (one thread, 5 alternating rounds)");
     println!(
         "{:<16} {:>12} {:>12} {:>8}",
         "env", "env steps/s", "raw steps/s", "ratio"
     );
     for task in Task::ALL {
-        let mut e = MujocoEnv::new(task).unwrap();
-        let mut obs = vec![0.0; e.spec().observation_space.flat_dim()];
-        let space = e.spec().action_space.clone();
-        let acts: Vec<Vec<f32>> = (0..64).map(|t| action_for(&space, t)).collect();
-        let (mut env_t, mut raw_t, n) = (0.0, 0.0, 4_000);
-        for _ in 0..5 {
-            e.reset(Some(0), &mut obs).unwrap();
-            let mut resets = vec![false; n];
-            let t0 = Instant::now();
-            for t in 0..n {
-                if e.step(Action::Continuous(&acts[t % 64]), &mut obs)
-                    .unwrap()
-                    .terminated
-                {
-                    resets[t] = true;
-                    e.reset(None, &mut obs).unwrap();
-                }
-            }
-            env_t += t0.elapsed().as_secs_f64();
-            e.reset(Some(0), &mut obs).unwrap();
-            let skip = task.frame_skip();
-            let t0 = Instant::now();
-            for t in 0..n {
-                let d = e.data_mut();
-                for (c, a) in d.ctrl_mut().iter_mut().zip(&acts[t % 64]) {
-                    *c = *a as f64;
-                }
-                for _ in 0..skip {
-                    d.step();
-                }
-                // The same episodes: restart where the env loop did.
-                if resets[t] {
-                    e.reset(None, &mut obs).unwrap();
-                }
-            }
-            raw_t += t0.elapsed().as_secs_f64();
-        }
-        let (a, b) = (5.0 * n as f64 / env_t, 5.0 * n as f64 / raw_t);
+        let (a, b) = step_rates(task, 4_000, 5).unwrap();
         println!("{:<16} {a:>12.0} {b:>12.0} {:>7.2}x", task.id(), a / b);
     }
 }

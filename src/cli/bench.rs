@@ -77,6 +77,23 @@ pub fn bench(args: BenchArgs) -> Result<()> {
     ] {
         println!("{name:<12} {s:>9.3} {:>6.1}%", 100.0 * s / wall);
     }
+    #[cfg(feature = "mujoco")]
+    if let Some(task) = pgae::env::mujoco::Task::ALL
+        .into_iter()
+        .find(|t| t.id() == args.env)
+    {
+        // The ceiling: bare physics on every core, measured now on this machine.
+        let (_, bare) = pgae::env::mujoco::step_rates(task, 4_000, 3)?;
+        let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+        let sps = t.global_step() as f64 / wall;
+        println!(
+            "bare mj_step x frame_skip on this model: {bare:.0} steps/s on one thread; this run \
+             = {:.2}x one thread's, {:.2}x of {cores} cores' ({:.0} steps/s)",
+            sps / bare,
+            sps / (bare * cores as f64),
+            bare * cores as f64
+        );
+    }
     #[cfg(feature = "rerun")]
     let base = t.global_step() as f64 / wall;
     #[cfg(feature = "rerun")]

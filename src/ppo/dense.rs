@@ -238,14 +238,18 @@ pub fn tanh_f32(x: f32) -> f32 {
     let small = a + a * s * p;
     // Large |x|: e = exp(2|x|) by 2^k · exp(r), |r| ≤ ln2/2, exp(r) to r⁷.
     let t = 2.0 * a.min(10.0);
-    let kf = (t * std::f32::consts::LOG2_E + 12_582_912.0) - 12_582_912.0; // round
+    // k = round(t·log₂e) by the 1.5·2²³ trick: k sits in the low mantissa bits of `y`, so
+    // 2^k is built from bits without a float-to-int conversion (which would not vectorize).
+    let y = t * std::f32::consts::LOG2_E + 12_582_912.0;
+    let kf = y - 12_582_912.0;
+    let scale = f32::from_bits(y.to_bits().wrapping_sub(0x4B40_0000).wrapping_add(127) << 23);
     let r = (t - kf * 0.693_145_75) - kf * 1.428_606_8e-6;
     let er = 1.0
         + r * (1.0
             + r * (0.5
                 + r * (1.0 / 6.0
                     + r * (1.0 / 24.0 + r * (1.0 / 120.0 + r * (1.0 / 720.0 + r / 5040.0))))));
-    let e = er * f32::from_bits(((kf as i32 + 127) as u32) << 23);
+    let e = er * scale;
     let large = 1.0 - 2.0 / (e + 1.0);
     let y = if a < 0.3 { small } else { large };
     let y = f32::from_bits(y.to_bits() | (x.to_bits() & 0x8000_0000));
