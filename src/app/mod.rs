@@ -302,14 +302,17 @@ impl PgaeApp {
 
     /// Takes the trainer's events (and feeds the Rerun sinks).
     pub fn poll(&mut self) {
-        // In the browser training shares the frame: about half of the frame interval (so a
-        // slow, software-rendered page still trains), at least 8 ms, at most 30 ms.
+        // In the browser training shares the frame: two thirds of the frame interval (training
+        // then gets twice the drawing's time, so a slow, software-rendered page still trains;
+        // at 60 fps that is 11 of the 16.7 ms), at least 8 ms, at most 40 ms. (Half the
+        // interval trained CartPole at 1 476 steps/s in the web test; see the README.)
         #[cfg(target_arch = "wasm32")]
         {
             let fps = self.frames.fps();
             let interval_ms = if fps > 0.0 { 1000.0 / fps } else { 16.0 };
-            self.frame_budget =
-                std::time::Duration::from_secs_f64((0.5 * interval_ms).clamp(8.0, 30.0) / 1000.0);
+            self.frame_budget = std::time::Duration::from_secs_f64(
+                (2.0 / 3.0 * interval_ms).clamp(8.0, 40.0) / 1000.0,
+            );
         }
         self.runner.frame_step(self.frame_budget);
         let events = self.runner.poll();
