@@ -9,14 +9,14 @@
 //! ```
 //! (torch's and burn's Adam: ε added to the bias-corrected √v̂.)
 
-use super::dense::{f32s, whole_f32};
+use super::dense::{f32s, is_flex, whole_f32};
 use burn::backend::{Backend, Flex, TensorMetadata, backend_extension, tensor::FloatTensor};
 use burn::optim::{AdamState, AdaptiveMomentumState, LearningRate, ModuleOptimizer, Optimizer};
 use burn::prelude::*;
 use burn::tensor::DType;
 
-/// The per-tensor step, per backend.
-#[backend_extension(Flex, NdArray: cfg(feature = "ndarray"))]
+/// The per-tensor step on Flex (other devices: [`FusedAdam`] composes burn's operations).
+#[backend_extension(Flex)]
 pub trait AdamOps: Backend {
     /// One step: returns (θ, m, v) after it. `step` is lr·√(1 − β₂ᵗ)/(1 − β₁ᵗ) and `eps`
     /// ε·√(1 − β₂ᵗ).
@@ -30,9 +30,7 @@ pub trait AdamOps: Backend {
         beta_1: f32,
         beta_2: f32,
         eps: f32,
-    ) -> (FloatTensor<Self>, FloatTensor<Self>, FloatTensor<Self>) {
-        adam_step_composed::<Self>(param, grad, m, v, step, beta_1, beta_2, eps)
-    }
+    ) -> (FloatTensor<Self>, FloatTensor<Self>, FloatTensor<Self>);
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -59,10 +57,6 @@ fn adam_step_composed<B: Backend>(
     let delta = B::float_div(B::float_mul_scalar(m.clone(), step.into()), denom);
     (B::float_sub(param, delta), m, v)
 }
-
-#[cfg(feature = "ndarray")]
-#[allow(deprecated)]
-impl AdamOps for burn::backend::NdArray {}
 
 impl AdamOps for Flex {
     fn adam_step(
@@ -140,15 +134,24 @@ impl Optimizer for FusedAdam {
         let t = time as i32;
         let bc2_sqrt = (1.0 - self.beta_2.powi(t)).sqrt();
         let factor = bc2_sqrt / (1.0 - self.beta_1.powi(t));
+        let (step, eps) = ((lr * factor as f64) as f32, self.epsilon * bc2_sqrt);
+        if !is_flex(&tensor.device()) {
+            // Other devices: the same step from burn's operations.
+            let m = m.mul_scalar(self.beta_1) + grad.clone().mul_scalar(1.0 - self.beta_1);
+            let v = v.mul_scalar(self.beta_2) + grad.square().mul_scalar(1.0 - self.beta_2);
+            let p = tensor - m.clone().mul_scalar(step) / v.clone().sqrt().add_scalar(eps);
+            let momentum = AdaptiveMomentumState::new(time, m, v);
+            return (p, Some(AdamState::new(momentum)));
+        }
         let (p, m, v) = <burn::backend::Dispatch as AdamOps>::adam_step(
             tensor.into_dispatch(),
             grad.into_dispatch(),
             m.into_dispatch(),
             v.into_dispatch(),
-            (lr * factor as f64) as f32,
+            step,
             self.beta_1,
             self.beta_2,
-            self.epsilon * bc2_sqrt,
+            eps,
         );
         let momentum =
             AdaptiveMomentumState::new(time, Tensor::from_dispatch(m), Tensor::from_dispatch(v));

@@ -11,8 +11,8 @@
 //! burn's autodiff graph (the gradients reach `GradientsParams` and burn's Adam as before).
 //!
 //! On the Flex backend (pgae's default, native and in the page) the fused kernels run on the
-//! tensors' storage; on any other backend (`--device ndarray`) the trait's default bodies
-//! compose burn's own operations, so every backend gives the same numbers to rounding.
+//! tensors' storage; on any other device ([`is_flex`]: `--device ndarray`) [`dense`] composes
+//! burn's own operations, so every backend gives the same numbers to rounding.
 
 use burn::backend::TensorMetadata;
 use burn::backend::autodiff::checkpoint::base::Checkpointer;
@@ -24,7 +24,7 @@ use burn::prelude::*;
 use burn::tensor::{DType, Shape};
 
 /// The fused dense layer's operations, per backend.
-#[backend_extension(Flex, NdArray: cfg(feature = "ndarray"), Autodiff)]
+#[backend_extension(Flex, Autodiff)]
 pub trait DenseOps: Backend {
     /// `act(x·W + b)`: `x` is `[B, I]`, `w` `[I, O]`, `b` `[O]`; tanh when `tanh`.
     fn dense(
@@ -32,18 +32,14 @@ pub trait DenseOps: Backend {
         w: FloatTensor<Self>,
         b: FloatTensor<Self>,
         tanh: bool,
-    ) -> FloatTensor<Self> {
-        dense_composed::<Self>(x, w, b, tanh)
-    }
+    ) -> FloatTensor<Self>;
 
     /// The gradient before a tanh, `gy·(1 − y²)`, from the layer's output `y` and the
     /// gradient `gy` at it.
-    fn tanh_backward(y: FloatTensor<Self>, gy: FloatTensor<Self>) -> FloatTensor<Self> {
-        tanh_backward_composed::<Self>(y, gy)
-    }
+    fn tanh_backward(y: FloatTensor<Self>, gy: FloatTensor<Self>) -> FloatTensor<Self>;
 }
 
-/// The layer from burn's own operations (the reference, and the path for other backends).
+/// The layer from burn's own operations (Flex tensors of other dtypes than f32).
 fn dense_composed<B: Backend>(
     x: FloatTensor<B>,
     w: FloatTensor<B>,
@@ -64,8 +60,19 @@ fn tanh_backward_composed<B: Backend>(y: FloatTensor<B>, gy: FloatTensor<B>) -> 
     B::float_mul(gy, one_minus)
 }
 
+/// Whether a device (autodiff or not) runs on Flex, where pgae's fused operations are; on
+/// any other device (`--device ndarray`, a future GPU device) they fall back to burn's own
+/// composed operations.
+pub fn is_flex(device: &Device) -> bool {
+    matches!(device.clone().inner().as_dispatch(), burn::backend::DispatchDevice::Flex(_))
+}
+
 /// `act(x·W + b)` for burn tensors (any device; differentiable on autodiff devices).
 pub fn dense(x: Tensor<2>, w: Tensor<2>, b: Tensor<1>, tanh: bool) -> Tensor<2> {
+    if !is_flex(&x.device()) {
+        let z = x.matmul(w) + b.unsqueeze_dim(0);
+        return if tanh { z.tanh() } else { z };
+    }
     let y = <burn::backend::Dispatch as DenseOps>::dense(
         x.into_dispatch(),
         w.into_dispatch(),
@@ -74,10 +81,6 @@ pub fn dense(x: Tensor<2>, w: Tensor<2>, b: Tensor<1>, tanh: bool) -> Tensor<2> 
     );
     Tensor::from_dispatch(y)
 }
-
-#[cfg(feature = "ndarray")]
-#[allow(deprecated)]
-impl DenseOps for burn::backend::NdArray {}
 
 /// A contiguous f32 Flex tensor's values, if it is one.
 pub(super) fn f32s(t: &burn_flex::FlexTensor) -> Option<&[f32]> {
@@ -199,6 +202,10 @@ impl<B: Backend + DenseOps, C: CheckpointStrategy> DenseOps for Autodiff<B, C> {
             }
             OpsKind::UnTracked(prep) => prep.finish(B::dense(xp, wp, bp, tanh)),
         }
+    }
+
+    fn tanh_backward(_y: FloatTensor<Self>, _gy: FloatTensor<Self>) -> FloatTensor<Self> {
+        unreachable!("the layer's backward pass runs on the inner backend")
     }
 }
 

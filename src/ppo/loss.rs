@@ -12,6 +12,7 @@ use burn::backend::autodiff::checkpoint::strategy::CheckpointStrategy;
 use burn::backend::autodiff::grads::Gradients;
 use burn::backend::autodiff::ops::{Backward, Ops, OpsKind};
 use burn::backend::{Autodiff, Backend, Flex, backend_extension, tensor::FloatTensor};
+use super::dense::is_flex;
 use burn::prelude::*;
 
 /// Coefficients of the loss.
@@ -239,14 +240,6 @@ impl<B: Backend + PpoLossOps, C: CheckpointStrategy> PpoLossOps for Autodiff<B, 
     ) -> (FloatTensor<Self>, FloatTensor<Self>, FloatTensor<Self>) {
         unreachable!("the loss's backward pass runs on the inner backend")
     }
-}
-
-/// Whether a device (autodiff or not) runs on Flex, where the fused operations are.
-pub fn is_flex(device: &Device) -> bool {
-    matches!(
-        device.clone().inner().as_dispatch(),
-        burn::backend::DispatchDevice::Flex(_)
-    )
 }
 
 /// The loss of a minibatch from the policy's and critic's outputs (each `[B]`, on the

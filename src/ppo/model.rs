@@ -295,7 +295,7 @@ pub fn log_prob_entropy(head: PolicyHead, actions: Tensor<2>) -> (Tensor<1>, Ten
                 .neg();
             (lp, ent)
         }
-        PolicyHead::Gaussian { mean, log_std } if super::loss::is_flex(&mean.device()) => {
+        PolicyHead::Gaussian { mean, log_std } if super::dense::is_flex(&mean.device()) => {
             // One fused operation for the density; the entropy depends on log σ only.
             let [b, a] = mean.dims();
             let ent = log_std
