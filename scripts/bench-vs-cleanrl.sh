@@ -58,7 +58,7 @@ for r in $(seq "$ROUNDS"); do
   cr+=("$(cleanrl "$STEPS" "$r")")
   echo "round $r, CleanRL's settings: pgae ${pg[-1]} steps/s, CleanRL ${cr[-1]} steps/s"
   if [ "$PAPER" = 1 ]; then
-    out=$("$pgae" bench --env "$ENV" --preset paper --partial T --noisy false --threads off --steps "$PAPER_STEPS")
+    out=$("$pgae" bench --env "$ENV" --preset paper --partial 512 --noisy false --threads off --steps "$PAPER_STEPS")
     pp+=("$(echo "$out" | sps)")
     [ "$r" = 1 ] && echo "$out" | sed -n '/^part/,$p'
     cp+=("$(cleanrl "$PAPER_STEPS" "$r" --num-envs 32 --num-steps 512 --update-epochs 2 --num-minibatches 32 \

@@ -13,7 +13,7 @@ if [ ! -x /usr/bin/chromium ]; then
   apt-get install -y --no-install-recommends chromium >/dev/null
 fi
 bash scripts/build-web.sh
-# The size budget: the page's wasm under 6 MiB (6 291 456 bytes; 6 207 354 measured on
+# The size budget: the page's wasm under 6 MiB (6 291 456 bytes; 6 260 427 measured on
 # 2026-12-15 after wasm-opt; PGAE_WASM_BUDGET overrides it for experiments).
 size=$(stat -c %s web/dist/pgae_bg.wasm)
 budget="${PGAE_WASM_BUDGET:-6291456}"
