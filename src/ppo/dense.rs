@@ -64,7 +64,10 @@ fn tanh_backward_composed<B: Backend>(y: FloatTensor<B>, gy: FloatTensor<B>) -> 
 /// any other device (`--device ndarray`, a future GPU device) they fall back to burn's own
 /// composed operations.
 pub fn is_flex(device: &Device) -> bool {
-    matches!(device.clone().inner().as_dispatch(), burn::backend::DispatchDevice::Flex(_))
+    matches!(
+        device.clone().inner().as_dispatch(),
+        burn::backend::DispatchDevice::Flex(_)
+    )
 }
 
 /// `act(x·W + b)` for burn tensors (any device; differentiable on autodiff devices).
@@ -87,6 +90,25 @@ pub(super) fn f32s(t: &burn_flex::FlexTensor) -> Option<&[f32]> {
     (t.dtype() == DType::F32)
         .then(|| t.as_slice::<f32>())
         .flatten()
+}
+
+/// A Flex tensor's values as f32 (borrowed when it is a contiguous f32 tensor).
+pub(super) fn host_f32(t: &burn_flex::FlexTensor) -> std::borrow::Cow<'_, [f32]> {
+    match f32s(t) {
+        Some(s) => std::borrow::Cow::Borrowed(s),
+        None => std::borrow::Cow::Owned(
+            t.clone()
+                .into_data()
+                .convert::<f32>()
+                .try_into_vec::<f32>()
+                .expect("f32 values"),
+        ),
+    }
+}
+
+/// A Flex tensor of `shape` holding `v`.
+pub(super) fn flex_f32(v: Vec<f32>, shape: Vec<usize>) -> burn_flex::FlexTensor {
+    burn_flex::FlexTensor::from_data(TensorData::new(v, shape))
 }
 
 /// An f32 Flex tensor whose storage is exactly its values in order (what `storage_mut`

@@ -3,6 +3,7 @@
 //! `ppo::dense`): about ten operations on `[B, A]` tensors and their autodiff nodes become one
 //! pass each way. Other backends use the composed form in `model::log_prob_entropy`.
 
+use super::dense::{flex_f32, host_f32};
 use burn::backend::autodiff::checkpoint::base::Checkpointer;
 use burn::backend::autodiff::checkpoint::strategy::CheckpointStrategy;
 use burn::backend::autodiff::grads::Gradients;
@@ -33,23 +34,6 @@ pub trait GaussianOps: Backend {
     ) -> (FloatTensor<Self>, FloatTensor<Self>);
 }
 
-fn host(t: &burn_flex::FlexTensor) -> std::borrow::Cow<'_, [f32]> {
-    match super::dense::f32s(t) {
-        Some(s) => std::borrow::Cow::Borrowed(s),
-        None => std::borrow::Cow::Owned(
-            t.clone()
-                .into_data()
-                .convert::<f32>()
-                .try_into_vec::<f32>()
-                .expect("f32 values"),
-        ),
-    }
-}
-
-fn flex(v: Vec<f32>, shape: Vec<usize>) -> burn_flex::FlexTensor {
-    burn_flex::FlexTensor::from_data(TensorData::new(v, shape))
-}
-
 impl GaussianOps for Flex {
     fn gaussian_log_prob(
         mean: FloatTensor<Self>,
@@ -57,7 +41,7 @@ impl GaussianOps for Flex {
         actions: FloatTensor<Self>,
     ) -> FloatTensor<Self> {
         let a = log_std.shape()[0];
-        let (mu, ls, act) = (host(&mean), host(&log_std), host(&actions));
+        let (mu, ls, act) = (host_f32(&mean), host_f32(&log_std), host_f32(&actions));
         let inv: Vec<f32> = ls.iter().map(|l| (-l).exp()).collect();
         let base = -ls.iter().sum::<f32>() - a as f32 * HALF_LOG_2PI;
         let lp = mu
@@ -69,7 +53,7 @@ impl GaussianOps for Flex {
             })
             .collect::<Vec<f32>>();
         let b = lp.len();
-        flex(lp, vec![b])
+        flex_f32(lp, vec![b])
     }
 
     fn gaussian_log_prob_backward(
@@ -79,7 +63,12 @@ impl GaussianOps for Flex {
         grad: FloatTensor<Self>,
     ) -> (FloatTensor<Self>, FloatTensor<Self>) {
         let a = log_std.shape()[0];
-        let (mu, ls, act, g) = (host(&mean), host(&log_std), host(&actions), host(&grad));
+        let (mu, ls, act, g) = (
+            host_f32(&mean),
+            host_f32(&log_std),
+            host_f32(&actions),
+            host_f32(&grad),
+        );
         let inv: Vec<f32> = ls.iter().map(|l| (-l).exp()).collect();
         let mut dmu = vec![0f32; mu.len()];
         let mut dls = vec![0f32; a];
@@ -92,7 +81,7 @@ impl GaussianOps for Flex {
             }
         }
         let shape = mean.shape().to_vec();
-        (flex(dmu, shape), flex(dls, vec![a]))
+        (flex_f32(dmu, shape), flex_f32(dls, vec![a]))
     }
 }
 

@@ -7,12 +7,12 @@
 //! the samples forward and one backward. Other backends compose burn's operations
 //! ([`ppo_loss_composed`], also the reference the fused version is tested against).
 
+use super::dense::{flex_f32, host_f32, is_flex};
 use burn::backend::autodiff::checkpoint::base::Checkpointer;
 use burn::backend::autodiff::checkpoint::strategy::CheckpointStrategy;
 use burn::backend::autodiff::grads::Gradients;
 use burn::backend::autodiff::ops::{Backward, Ops, OpsKind};
 use burn::backend::{Autodiff, Backend, Flex, backend_extension, tensor::FloatTensor};
-use super::dense::is_flex;
 use burn::prelude::*;
 
 /// Coefficients of the loss.
@@ -70,22 +70,9 @@ pub trait PpoLossOps: Backend {
     ) -> (FloatTensor<Self>, FloatTensor<Self>, FloatTensor<Self>);
 }
 
-fn host(t: &burn_flex::FlexTensor) -> std::borrow::Cow<'_, [f32]> {
-    match super::dense::f32s(t) {
-        Some(s) => std::borrow::Cow::Borrowed(s),
-        None => std::borrow::Cow::Owned(
-            t.clone()
-                .into_data()
-                .convert::<f32>()
-                .try_into_vec::<f32>()
-                .expect("f32 values"),
-        ),
-    }
-}
-
 fn flex1(v: Vec<f32>) -> burn_flex::FlexTensor {
     let n = v.len();
-    burn_flex::FlexTensor::from_data(TensorData::new(v, [n]))
+    flex_f32(v, vec![n])
 }
 
 /// One sample's terms: (pg, d pg/d log-prob, value loss term, d value term/d value, ratio).
@@ -117,6 +104,16 @@ fn sample_terms(lp: f32, v: f32, olp: f32, a: f32, ret: f32, ov: f32, c: &LossCo
     [pg, dpg, vl, dv, r]
 }
 
+/// [`sample_terms`] of every sample; `tg` holds old log-probs, advantages, returns and old
+/// values, `n` each.
+fn all_terms(lp: &[f32], v: &[f32], tg: &[f32], c: &LossCoefs) -> Vec<[f32; 5]> {
+    let n = lp.len();
+    let (olp, adv, ret, ov) = (&tg[..n], &tg[n..2 * n], &tg[2 * n..3 * n], &tg[3 * n..]);
+    (0..n)
+        .map(|i| sample_terms(lp[i], v[i], olp[i], adv[i], ret[i], ov[i], c))
+        .collect()
+}
+
 impl PpoLossOps for Flex {
     fn ppo_loss(
         new_logprob: FloatTensor<Self>,
@@ -126,22 +123,20 @@ impl PpoLossOps for Flex {
         c: LossCoefs,
     ) -> FloatTensor<Self> {
         let (lp, ent, v, tg) = (
-            host(&new_logprob),
-            host(&entropy),
-            host(&new_value),
-            host(&targets),
+            host_f32(&new_logprob),
+            host_f32(&entropy),
+            host_f32(&new_value),
+            host_f32(&targets),
         );
         let n = lp.len();
-        let (olp, adv, ret, ov) = (&tg[..n], &tg[n..2 * n], &tg[2 * n..3 * n], &tg[3 * n..]);
-        let (mut pg, mut vl, mut e, mut kl, mut clipped) = (0f64, 0f64, 0f64, 0f64, 0usize);
-        for i in 0..n {
-            let [p, _, l, _, r] = sample_terms(lp[i], v[i], olp[i], adv[i], ret[i], ov[i], &c);
+        let (mut pg, mut vl, mut kl, mut clipped) = (0f64, 0f64, 0f64, 0usize);
+        for (i, [p, _, l, _, r]) in all_terms(&lp, &v, &tg, &c).into_iter().enumerate() {
             pg += p as f64;
             vl += l as f64;
-            e += ent[i] as f64;
-            kl += ((r - 1.0) - (lp[i] - olp[i])) as f64;
+            kl += ((r - 1.0) - (lp[i] - tg[i])) as f64;
             clipped += usize::from((r - 1.0).abs() > c.clip_coef);
         }
+        let e: f64 = ent.iter().map(|x| *x as f64).sum();
         let k = n.max(1) as f64;
         let (pg, vl, e) = (pg / k, 0.5 * vl / k, e / k);
         let loss = pg - c.ent_coef as f64 * e + c.vf_coef as f64 * vl;
@@ -163,21 +158,18 @@ impl PpoLossOps for Flex {
         c: LossCoefs,
     ) -> (FloatTensor<Self>, FloatTensor<Self>, FloatTensor<Self>) {
         let (lp, v, tg, g) = (
-            host(&new_logprob),
-            host(&new_value),
-            host(&targets),
-            host(&grad),
+            host_f32(&new_logprob),
+            host_f32(&new_value),
+            host_f32(&targets),
+            host_f32(&grad),
         );
         let n = lp.len();
-        let (olp, adv, ret, ov) = (&tg[..n], &tg[n..2 * n], &tg[2 * n..3 * n], &tg[3 * n..]);
         let g0 = g[0] / n.max(1) as f32;
-        let (mut dlp, mut dv) = (vec![0f32; n], vec![0f32; n]);
-        for i in 0..n {
-            let [_, dp, _, d, _] = sample_terms(lp[i], v[i], olp[i], adv[i], ret[i], ov[i], &c);
-            dlp[i] = g0 * dp;
-            // 0.5·(v − R)² → (v − R), times the value coefficient.
-            dv[i] = g0 * c.vf_coef * d;
-        }
+        // 0.5·(v − R)² → (v − R), times the value coefficient.
+        let (dlp, dv): (Vec<f32>, Vec<f32>) = all_terms(&lp, &v, &tg, &c)
+            .into_iter()
+            .map(|[_, dp, _, d, _]| (g0 * dp, g0 * c.vf_coef * d))
+            .unzip();
         (flex1(dlp), flex1(vec![-g0 * c.ent_coef; n]), flex1(dv))
     }
 }
