@@ -21,6 +21,10 @@ pub enum DeviceKind {
     Flex,
     /// The deprecated burn-ndarray backend (cargo feature `ndarray`).
     Ndarray,
+    /// burn's wgpu backend (cargo feature `wgpu`, native): the default GPU through Vulkan, Metal
+    /// or DX12 (`CUBECL_WGPU_DEFAULT_DEVICE` picks another, e.g. `Cpu` for Mesa's lavapipe).
+    /// pgae's fused MLP operations are Flex-only: here the model runs on burn's composed ops.
+    Wgpu,
 }
 
 impl DeviceKind {
@@ -35,6 +39,12 @@ impl DeviceKind {
             DeviceKind::Ndarray => {
                 Err("this build has no ndarray backend; rebuild with `--features ndarray`".into())
             }
+            #[cfg(all(feature = "wgpu", not(target_arch = "wasm32")))]
+            DeviceKind::Wgpu => Ok(Device::wgpu(burn::tensor::DeviceKind::DefaultDevice)),
+            #[cfg(not(all(feature = "wgpu", not(target_arch = "wasm32"))))]
+            DeviceKind::Wgpu => Err(
+                "this build has no wgpu backend; rebuild natively with `--features wgpu`".into(),
+            ),
         }
     }
 }
