@@ -166,6 +166,7 @@ impl Optimizer for FusedAdam {
 
 #[cfg(test)]
 mod tests {
+    use super::super::dense::vals;
     use super::*;
     use burn::module::{Module, Param};
     use burn::optim::{AdamConfig, GradientsParams};
@@ -174,10 +175,6 @@ mod tests {
     struct Two {
         a: Param<Tensor<2>>,
         b: Param<Tensor<1>>,
-    }
-
-    fn vals<const D: usize>(t: Tensor<D>) -> Vec<f32> {
-        t.into_data().convert::<f32>().try_to_vec::<f32>().unwrap()
     }
 
     /// Five steps of a loss whose gradient changes every step, against burn's own `Adam`

@@ -5,7 +5,9 @@ use super::adam::FusedAdam;
 #[cfg(not(target_arch = "wasm32"))]
 use super::gridnet::{CELL_LOGITS, Gridnet, masked_log_prob_entropy, sample_masked};
 use super::loss::{LossCoefs, LossOutput, LossTargets, ppo_loss};
-use super::model::{ActionKind, ActorCritic, LayerNoise, PolicyHead, log_prob_entropy, normal};
+use super::model::{
+    ActionKind, ActorCritic, HALF_LOG_2PI, LayerNoise, PolicyHead, log_prob_entropy, normal,
+};
 use burn::module::{Module, ModuleVisitor, Param};
 use burn::optim::GradientsParams;
 use burn::prelude::*;
@@ -424,7 +426,6 @@ impl Agent {
                 let a = mean.dims()[1];
                 let mean = Self::vec(mean);
                 let log_std = Self::vec1(log_std);
-                let half_log_2pi = 0.5 * (2.0 * std::f32::consts::PI).ln();
                 let mut actions = Vec::with_capacity(rows * a);
                 let mut lps = Vec::with_capacity(rows);
                 for r in 0..rows {
@@ -433,7 +434,7 @@ impl Agent {
                         let z = if deterministic { 0.0 } else { normal(rng) };
                         let act = mean[r * a + j] + log_std[j].exp() * z;
                         actions.push(act);
-                        lp += -0.5 * z * z - log_std[j] - half_log_2pi;
+                        lp += -0.5 * z * z - log_std[j] - HALF_LOG_2PI;
                     }
                     lps.push(lp);
                 }

@@ -118,6 +118,12 @@ pub(super) fn whole_f32(t: burn_flex::FlexTensor) -> burn_flex::FlexTensor {
     if whole { t } else { t.to_contiguous() }
 }
 
+/// A tensor's values as f32 (the tests of the fused operations read their results with it).
+#[cfg(test)]
+pub(super) fn vals<const D: usize>(t: Tensor<D>) -> Vec<f32> {
+    t.into_data().convert::<f32>().try_to_vec::<f32>().unwrap()
+}
+
 impl DenseOps for Flex {
     fn dense(
         x: FloatTensor<Self>,
@@ -335,10 +341,6 @@ mod tests {
 
     fn t2(v: &[f32], rows: usize, device: &Device) -> Tensor<2> {
         Tensor::from_data(TensorData::new(v.to_vec(), [rows, v.len() / rows]), device)
-    }
-
-    fn vals<const D: usize>(t: Tensor<D>) -> Vec<f32> {
-        t.into_data().convert::<f32>().try_to_vec::<f32>().unwrap()
     }
 
     /// Forward values and all three gradients against burn's composed layer (matmul, add,

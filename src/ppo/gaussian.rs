@@ -4,6 +4,7 @@
 //! pass each way. Other backends use the composed form in `model::log_prob_entropy`.
 
 use super::dense::{flex_f32, host_f32};
+use super::model::HALF_LOG_2PI;
 use burn::backend::autodiff::checkpoint::base::Checkpointer;
 use burn::backend::autodiff::checkpoint::strategy::CheckpointStrategy;
 use burn::backend::autodiff::grads::Gradients;
@@ -12,8 +13,6 @@ use burn::backend::{
     Autodiff, Backend, Flex, TensorMetadata, backend_extension, tensor::FloatTensor,
 };
 use burn::prelude::*;
-
-const HALF_LOG_2PI: f32 = 0.918_938_5; // ½·ln(2π)
 
 /// The fused log-density (Flex only).
 #[backend_extension(Flex, Autodiff)]

@@ -364,17 +364,11 @@ pub fn ppo_loss_composed(
 
 #[cfg(test)]
 mod tests {
+    use super::super::dense::vals;
     use super::*;
 
     fn t(v: &[f32], device: &Device) -> Tensor<1> {
         Tensor::from_data(TensorData::new(v.to_vec(), [v.len()]), device)
-    }
-
-    fn vals(t: Tensor<1>) -> Vec<f32> {
-        t.into_data()
-            .convert::<f32>()
-            .try_into_vec::<f32>()
-            .unwrap()
     }
 
     /// The fused loss (Flex) and the composed one (burn's operations) on the same inputs.

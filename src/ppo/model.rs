@@ -124,6 +124,9 @@ impl NoisyLinear {
     }
 }
 
+/// ½·ln(2π), the Gaussian log-density's constant (one per action dimension).
+pub const HALF_LOG_2PI: f32 = 0.918_938_5;
+
 /// What the policy outputs for a batch (short-lived; never stored).
 #[allow(clippy::large_enum_variant)]
 pub enum PolicyHead {
@@ -301,7 +304,7 @@ pub fn log_prob_entropy(head: PolicyHead, actions: Tensor<2>) -> (Tensor<1>, Ten
             let ent = log_std
                 .clone()
                 .sum()
-                .add_scalar(a as f32 * (0.5 + 0.5 * (2.0 * std::f32::consts::PI).ln()))
+                .add_scalar(a as f32 * (0.5 + HALF_LOG_2PI))
                 .expand([b]);
             (
                 super::gaussian::gaussian_log_prob(mean, log_std, actions),
@@ -324,9 +327,8 @@ pub fn gaussian_log_prob_entropy_composed(
     let [b, a] = mean.dims();
     let log_std = log_std.unsqueeze_dim::<2>(0).expand([b, a]);
     let z = (actions - mean) / log_std.clone().exp();
-    let half_log_2pi = 0.5 * (2.0 * std::f32::consts::PI).ln();
-    let lp = (z.powi_scalar(2).mul_scalar(-0.5) - log_std.clone()).sub_scalar(half_log_2pi);
-    let ent = log_std.add_scalar(0.5 + half_log_2pi);
+    let lp = (z.powi_scalar(2).mul_scalar(-0.5) - log_std.clone()).sub_scalar(HALF_LOG_2PI);
+    let ent = log_std.add_scalar(0.5 + HALF_LOG_2PI);
     (
         lp.sum_dim(1).squeeze_dim::<1>(1),
         ent.sum_dim(1).squeeze_dim::<1>(1),
@@ -349,6 +351,7 @@ pub fn mlp_composed(layers: &[Linear], x: Tensor<2>, tanh_last: bool) -> Tensor<
 
 #[cfg(test)]
 mod tests {
+    use super::super::dense::vals;
     use super::*;
 
     #[test]
@@ -403,29 +406,14 @@ mod tests {
                 TensorData::new((0..b).map(|i| i as f32 - 2.0).collect::<Vec<f32>>(), [b]),
                 &device,
             );
-            let out = |t: Tensor<1>| {
-                t.into_data()
-                    .convert::<f32>()
-                    .try_into_vec::<f32>()
-                    .unwrap()
-            };
-            let (lpv, entv) = (out(lp.clone().detach()), out(ent.clone().detach()));
+            let (lpv, entv) = (vals(lp.clone().detach()), vals(ent.clone().detach()));
             let g = ((lp + ent * 0.5) * w).sum().backward();
-            let gm = mean
-                .grad(&g)
-                .unwrap()
-                .into_data()
-                .convert::<f32>()
-                .try_into_vec::<f32>()
-                .unwrap();
-            let gl = ls
-                .grad(&g)
-                .unwrap()
-                .into_data()
-                .convert::<f32>()
-                .try_into_vec::<f32>()
-                .unwrap();
-            [lpv, entv, gm, gl]
+            [
+                lpv,
+                entv,
+                vals(mean.grad(&g).unwrap()),
+                vals(ls.grad(&g).unwrap()),
+            ]
         };
         let (f, c) = (run(true), run(false));
         for k in 0..4 {
