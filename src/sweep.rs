@@ -20,6 +20,13 @@
 //! max_steps = 1000
 //! ```
 //!
+//! A second stage of a curriculum starts each run from the same-named run of a first sweep
+//! (`--init-from`; `{run}` is the cell's name without its env, `{env}` and `{seed}` its own):
+//!
+//! ```toml
+//! init_from = "results/stage1/MicroRTS-basesWorkers8x8-vs-RandomBiasedAI/{run}"
+//! ```
+//!
 //! Each cell of the grid gets a stable, readable name, e.g. `Hopper-v5/T512-e256/seed3`
 //! (fields given as lists of more than one value add `-field<value>`), and a fully resolved
 //! [`PpoConfig`] (env defaults or preset, then the cell's fields, validated).
@@ -42,6 +49,10 @@ pub struct Cell {
     /// The environment's keyword arguments (the sweep file's `[env_args]` table).
     #[serde(default, skip_serializing_if = "crate::env::EnvArgs::is_empty")]
     pub env_args: crate::env::EnvArgs,
+    /// The run whose trained policy this one starts from (the sweep file's `init_from`, its
+    /// placeholders filled in), as written there: relative paths are the caller's to resolve.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub init_from: Option<String>,
 }
 
 /// A grid: its cells and the combinations left out (ε > T).
@@ -52,7 +63,25 @@ pub struct Grid {
 }
 
 /// The keys a sweep file may hold besides the PpoConfig fields.
-const OWN_KEYS: [&str; 4] = ["env", "preset", "variant", "env_args"];
+const OWN_KEYS: [&str; 5] = ["env", "preset", "variant", "env_args", "init_from"];
+
+/// `init_from` with `{run}`, `{env}` and `{seed}` filled in for one cell.
+fn fill_init_from(template: &str, env: &str, run: &str, seed: &str) -> Result<String, String> {
+    let out = template
+        .replace("{run}", run)
+        .replace("{env}", env)
+        .replace("{seed}", seed);
+    if let Some(i) = out.find('{') {
+        let rest = &out[i..];
+        let end = rest.find('}').map_or(rest.len(), |j| j + 1);
+        return Err(format!(
+            "init_from: unknown placeholder `{}`: use {{run}} (the cell's name without its env, \
+             e.g. T512-e256/seed1), {{env}} or {{seed}}",
+            &rest[..end]
+        ));
+    }
+    Ok(out)
+}
 
 fn as_list(key: &str, v: &toml::Value) -> Result<Vec<toml::Value>, String> {
     match v {
@@ -113,6 +142,17 @@ pub fn expand(text_in: &str) -> Result<Grid, String> {
         Some(_) => {
             return Err(
                 "`env_args` is a table: write `[env_args]` and KEY = VALUE lines below".into(),
+            );
+        }
+    };
+    let init_from = match table.get("init_from") {
+        None => None,
+        Some(toml::Value::String(s)) if !s.trim().is_empty() => Some(s.clone()),
+        Some(_) => {
+            return Err(
+                "`init_from` is a path (a string): the run folder whose policy each cell \
+                 starts from, e.g. \"results/stage1/<env>/{run}\""
+                    .into(),
             );
         }
     };
@@ -263,7 +303,12 @@ pub fn expand(text_in: &str) -> Result<Grid, String> {
                         .find(|(k, _)| k == "seed")
                         .map(|(_, v)| v.clone())
                         .unwrap_or_else(|| base.seed.to_string());
-                    let name = format!("{env}/{name}/seed{seed}");
+                    let run = format!("{name}/seed{seed}");
+                    let init_from = match &init_from {
+                        Some(t) => Some(fill_init_from(t, env, &run, &seed)?),
+                        None => None,
+                    };
+                    let name = format!("{env}/{run}");
                     let fields_text = toml::to_string(&fields).map_err(|e| e.to_string())?;
                     let cfg = match base.merge_toml(&fields_text) {
                         Ok(c) => c,
@@ -290,6 +335,7 @@ pub fn expand(text_in: &str) -> Result<Grid, String> {
                         values,
                         config: cfg,
                         env_args: env_args.clone(),
+                        init_from,
                     });
                 }
             }
@@ -366,6 +412,43 @@ total_steps = 1000
         assert!(e.contains("every cell of the grid was skipped"), "{e}");
         let e = expand("horizon = 8").unwrap_err();
         assert!(e.contains("needs `env`"), "{e}");
+    }
+
+    #[test]
+    fn init_from_names_each_cells_first_stage_run() {
+        let g = expand(
+            r#"
+env = "CartPole-v1"
+horizon = 32
+partial = [16, "T"]
+seed = [1, 2]
+init_from = "stage1/Pendulum-v1/{run}-{seed}-{env}"
+"#,
+        )
+        .unwrap();
+        let from: Vec<_> = g
+            .cells
+            .iter()
+            .map(|c| c.init_from.clone().unwrap())
+            .collect();
+        assert_eq!(
+            from,
+            [
+                "stage1/Pendulum-v1/T32-e16/seed1-1-CartPole-v1",
+                "stage1/Pendulum-v1/T32-e16/seed2-2-CartPole-v1",
+                "stage1/Pendulum-v1/T32-e32/seed1-1-CartPole-v1",
+                "stage1/Pendulum-v1/T32-e32/seed2-2-CartPole-v1",
+            ]
+        );
+        assert!(
+            expand("env = \"CartPole-v1\"").unwrap().cells[0]
+                .init_from
+                .is_none()
+        );
+        let e = expand("env = \"CartPole-v1\"\ninit_from = \"a/{name}\"").unwrap_err();
+        assert!(e.contains("unknown placeholder `{name}`"), "{e}");
+        let e = expand("env = \"CartPole-v1\"\ninit_from = 3").unwrap_err();
+        assert!(e.contains("`init_from` is a path"), "{e}");
     }
 
     #[test]

@@ -180,6 +180,7 @@ total_steps = 2048
             seed: c.config.seed,
             skipped_minibatches: 0,
             dropped_events: 0,
+            init_from: None,
         };
         std::fs::write(
             run.join("summary.json"),

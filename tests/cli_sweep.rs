@@ -91,6 +91,66 @@ fn a_sweep_runs_resumes_and_reports() {
             );
         }
     }
+    // A second stage (a curriculum): each run starts from its same-named first-stage run.
+    let stage2 = dir.join("stage2.toml");
+    let write2 = |from: &str| {
+        std::fs::write(
+            &stage2,
+            format!(
+                "env = \"CartPole-v1\"\nhorizon = 32\npartial = [16, \"T\"]\nseed = [1, 2]\n\
+                 total_steps = 1000\ninit_from = \"{from}/{{run}}\"\n"
+            ),
+        )
+        .unwrap()
+    };
+    let out2 = dir.join("out2");
+    write2(&format!("{o}/CartPole-v1"));
+    let r = pgae(&[
+        "sweep",
+        stage2.to_str().unwrap(),
+        "--out",
+        out2.to_str().unwrap(),
+    ]);
+    assert!(r.status.success(), "{}", text(&r));
+    for run in ["T32-e16/seed1", "T32-e32/seed2"] {
+        let read = |d: &Path| -> serde_json::Value {
+            serde_json::from_str(
+                &std::fs::read_to_string(d.join("CartPole-v1").join(run).join("summary.json"))
+                    .unwrap(),
+            )
+            .unwrap()
+        };
+        let (first, second) = (read(&out), read(&out2));
+        let from = &second["init_from"];
+        assert_eq!(from["source"], format!("{o}/CartPole-v1/{run}"), "{second}");
+        assert_eq!(from["global_step"], first["total_steps"], "{run}");
+        assert_eq!(from["env_id"], "CartPole-v1");
+        assert!(
+            first.get("init_from").is_none(),
+            "stage 1 started from scratch"
+        );
+    }
+    let rep = pgae(&["report", out2.to_str().unwrap()]);
+    assert!(rep.status.success(), "{}", text(&rep));
+    let md2 = std::fs::read_to_string(out2.join("report.md")).unwrap();
+    assert!(md2.contains("Started from trained policies"), "{md2}");
+    // A first stage that is not there: refused before anything runs, with the fix.
+    write2(&format!("{o}/NoSuch"));
+    let out3 = dir.join("out3");
+    let r = pgae(&[
+        "sweep",
+        stage2.to_str().unwrap(),
+        "--out",
+        out3.to_str().unwrap(),
+    ]);
+    assert!(!r.status.success());
+    assert!(
+        text(&r).contains("run the first stage's sweep to the end first"),
+        "{}",
+        text(&r)
+    );
+    assert!(!out3.join("CartPole-v1").exists(), "nothing ran");
+
     // report.rrd: every configuration's mean and band and every run's curve, on env_step.
     #[cfg(feature = "rrd")]
     {

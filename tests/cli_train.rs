@@ -87,6 +87,58 @@ fn train_writes_the_run_folder_and_resume_continues_it() {
             .count()
             > rows
     );
+    // A new run from this run's policy (--init-from): recorded in its summary.
+    let warm = dir.join("warm");
+    let o = pgae(&[
+        "train",
+        "--init-from",
+        out.to_str().unwrap(),
+        "--total-steps",
+        "1000",
+        "--out",
+        warm.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(
+        text(&o).contains("starting from the policy of"),
+        "{}",
+        text(&o)
+    );
+    let w: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(warm.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(w["init_from"]["source"], out.to_str().unwrap());
+    assert_eq!(w["init_from"]["global_step"], summary["total_steps"]);
+    let o = pgae(&[
+        "train",
+        "--init-from",
+        dir.join("nothing").to_str().unwrap(),
+        "--out",
+        dir.join("warm2").to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert!(!o.status.success());
+    assert!(
+        text(&o).contains("name a finished run's folder"),
+        "{}",
+        text(&o)
+    );
+    let o = pgae(&[
+        "train",
+        "--env",
+        "Pendulum-v1",
+        "--init-from",
+        out.to_str().unwrap(),
+        "--out",
+        dir.join("warm3").to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert!(!o.status.success());
+    assert!(text(&o).contains("observation size 4 vs 3"), "{}", text(&o));
+    assert!(
+        !dir.join("warm3").exists(),
+        "no run folder for a run that cannot start"
+    );
     // Eval runs the saved policy.
     let o = pgae(&["eval", "--run", out.to_str().unwrap(), "--episodes", "2"]);
     assert!(o.status.success(), "{}", text(&o));

@@ -20,13 +20,18 @@ fn golden() -> Value {
     serde_json::from_str(&text).unwrap()
 }
 
-/// The bots of a recorded game.
+/// The opponents of a recorded game: its self-play games (two envs each, first), then its
+/// bots.
 fn golden_bots(game: &Value) -> Vec<Bot> {
-    game["bots"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|b| b.as_str().unwrap().parse().unwrap())
+    let selfplay = game["selfplay"].as_u64().unwrap_or(0) as usize;
+    std::iter::repeat_n(Bot::SelfPlay, selfplay)
+        .chain(
+            game["bots"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|b| b.as_str().unwrap().parse().unwrap()),
+        )
         .collect()
 }
 
@@ -116,10 +121,11 @@ fn games_match_gym_microrts_step_by_step() {
     for game in g["games"].as_array().unwrap() {
         let name = game["name"].as_str().unwrap();
         let bots = golden_bots(game);
-        let n = bots.len();
         let mut cfg = MicroRtsConfig::new(game["map"].as_str().unwrap(), bots);
         cfg.max_steps = game["max_steps"].as_u64().unwrap() as usize;
         let mut env = MicroRtsVecEnv::new(cfg).unwrap_or_else(|e| panic!("{e}"));
+        let n = env.num_envs();
+        assert_eq!(n, game["reset_obs"].as_array().unwrap().len(), "{name}");
         let cells = env.height() * env.width();
         assert_eq!(env.height(), game["height"].as_u64().unwrap() as usize);
         assert_eq!(env.width(), game["width"].as_u64().unwrap() as usize);
@@ -207,6 +213,12 @@ fn games_match_gym_microrts_step_by_step() {
                 "{terminations} / {truncations}"
             );
         }
+        if name == "8x8-selfplay" {
+            // Both players' views of one game (owners swapped) and a cut that ends it for
+            // both at once.
+            assert_ne!(game["reset_obs"][0], game["reset_obs"][1]);
+            assert!(truncations >= 2, "{truncations}");
+        }
     }
 }
 
@@ -288,6 +300,84 @@ fn one_game_per_env_through_vec_env_replays_the_recording() {
     use pgae::env::microrts::MicroRtsGame;
     use pgae::env::{Env, Parallelism, VecEnv};
     let g = golden();
+    for game in [&g["games"][0], &g["games"][2]] {
+        let name = game["name"].as_str().unwrap();
+        // One Env per game: a bot game seats one agent, a self-play game two.
+        let envs: Vec<Box<dyn Env>> = golden_bots(game)
+            .iter()
+            .map(|b| {
+                let mut cfg = MicroRtsConfig::new(game["map"].as_str().unwrap(), vec![*b]);
+                cfg.max_steps = game["max_steps"].as_u64().unwrap() as usize;
+                Box::new(MicroRtsGame::new(cfg).unwrap()) as Box<dyn Env>
+            })
+            .collect();
+        let mut v = VecEnv::from_envs(envs, Parallelism::Threads).unwrap();
+        let n = v.num_envs();
+        assert_eq!(n, game["reset_obs"].as_array().unwrap().len(), "{name}");
+        assert_eq!(
+            v.spec().action_space.flat_dim(),
+            game["height"].as_u64().unwrap() as usize
+                * game["width"].as_u64().unwrap() as usize
+                * 7
+        );
+        let obs = v.reset(Some(0)).unwrap().to_vec();
+        let cells = obs.len() / n / OBS_CHANNELS;
+        for e in 0..n {
+            assert_eq!(planes(&obs, e, cells), game["reset_obs"][e], "{name}");
+        }
+        let mut dones = 0;
+        for (t, step) in game["steps"].as_array().unwrap().iter().enumerate() {
+            let mut actions = vec![0f32; n * cells * 7];
+            for e in 0..n {
+                let want = golden_mask(step, e);
+                let mask = v.action_mask(e).expect("microRTS games have masks");
+                assert_eq!(
+                    mask_cells(mask, 0, cells),
+                    want,
+                    "{name}: mask, env {e}, step {t}"
+                );
+                for (c, a) in golden_actions(step, e) {
+                    let a = a.map(|x| x as f32);
+                    actions[(e * cells + c) * 7..][..7].copy_from_slice(&a);
+                }
+            }
+            let s = v.step(&actions, None).unwrap();
+            for e in 0..n {
+                assert_eq!(
+                    planes(s.obs, e, cells),
+                    step["obs"][e],
+                    "{name}: obs, env {e}, step {t}"
+                );
+                let done = step["done"][e].as_bool().unwrap();
+                assert_eq!(
+                    s.terminated[e] || s.truncated[e],
+                    done,
+                    "{name}: done, env {e}, step {t}"
+                );
+                let raw = &s.reward_terms[e * 6..(e + 1) * 6];
+                let want: Vec<f64> = step["raw_reward"][e]
+                    .as_array()
+                    .unwrap()
+                    .iter()
+                    .map(|x| x.as_f64().unwrap())
+                    .collect();
+                assert_eq!(raw, &want[..], "{name}: raw reward, env {e}, step {t}");
+                dones += done as usize;
+            }
+        }
+        assert!(dones >= 2, "{name}");
+        if name == "8x8-selfplay" {
+            // The seats of one game step together.
+            let mut active = vec![true; n];
+            active[1] = false;
+            let e = v
+                .step(&vec![0f32; n * cells * 7], Some(&active))
+                .err()
+                .unwrap()
+                .to_string();
+            assert!(e.contains("step them together"), "{e}");
+        }
+    }
     let game = &g["games"][0];
     let bots = golden_bots(game);
     let n = bots.len();
@@ -300,44 +390,8 @@ fn one_game_per_env_through_vec_env_replays_the_recording() {
         })
         .collect();
     let mut v = VecEnv::from_envs(envs, Parallelism::Threads).unwrap();
-    assert_eq!(
-        v.spec().action_space.flat_dim(),
-        game["height"].as_u64().unwrap() as usize * game["width"].as_u64().unwrap() as usize * 7
-    );
-    let obs = v.reset(Some(0)).unwrap().to_vec();
-    let cells = obs.len() / n / OBS_CHANNELS;
-    for e in 0..n {
-        assert_eq!(planes(&obs, e, cells), game["reset_obs"][e]);
-    }
-    let mut dones = 0;
-    for (t, step) in game["steps"].as_array().unwrap().iter().enumerate() {
-        let mut actions = vec![0f32; n * cells * 7];
-        for e in 0..n {
-            let want = golden_mask(step, e);
-            let mask = v.action_mask(e).expect("microRTS games have masks");
-            assert_eq!(mask_cells(mask, 0, cells), want, "mask, env {e}, step {t}");
-            for (c, a) in golden_actions(step, e) {
-                let a = a.map(|x| x as f32);
-                actions[(e * cells + c) * 7..][..7].copy_from_slice(&a);
-            }
-        }
-        let s = v.step(&actions, None).unwrap();
-        for e in 0..n {
-            assert_eq!(
-                planes(s.obs, e, cells),
-                step["obs"][e],
-                "obs, env {e}, step {t}"
-            );
-            let done = step["done"][e].as_bool().unwrap();
-            assert_eq!(
-                s.terminated[e] || s.truncated[e],
-                done,
-                "done, env {e}, step {t}"
-            );
-            dones += done as usize;
-        }
-    }
-    assert!(dones >= 2);
+    v.reset(Some(0)).unwrap();
+    let cells = v.obs().len() / n / OBS_CHANNELS;
     // A fractional or out-of-range component is refused with the space in the message.
     let mut bad = vec![0f32; n * cells * 7];
     bad[6] = 49.0;

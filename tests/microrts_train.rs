@@ -217,6 +217,58 @@ fn a_short_training_run_reports_games_and_the_board() {
     assert!(err.contains("other spaces"), "{err}");
 }
 
+/// Self-play beside a bot: a `SelfPlay` game seats the policy as both players (two envs of
+/// the trainer, stepped together), a WorkerRush game one; Algorithm 1 runs over the three,
+/// every seat's episodes end together at the cut, and evaluating on the self-play id itself
+/// is refused with the way to evaluate.
+#[test]
+fn self_play_games_train_beside_bot_games() {
+    let mut run = small_run();
+    run.env_id = "MicroRTS-basesWorkers8x8-vs-SelfPlay".into();
+    run.ppo.num_envs = 3;
+    run.env_args = EnvArgs::from([
+        ("max_steps".to_string(), "48".to_string()),
+        ("opponents".to_string(), "SelfPlay,WorkerRush".to_string()),
+    ]);
+    let mut t = Trainer::new(run.clone()).unwrap();
+    assert_eq!(t.vec_env().num_envs(), 3);
+    assert_eq!(
+        t.vec_env().envs().len(),
+        2,
+        "one self-play game, one bot game"
+    );
+    assert_eq!((t.vec_env().slot(1), t.vec_env().slot(2)), ((0, 1), (1, 0)));
+    let events = t.events();
+    let mut got = vec![];
+    loop {
+        let s = t.step_for(Duration::from_millis(200)).unwrap();
+        got.extend(events.drain());
+        if s == Status::Finished {
+            break;
+        }
+    }
+    let mut by_env = [0usize; 3];
+    for e in &got {
+        if let Event::Episode(ep) = e {
+            by_env[ep.env] += 1;
+            assert_eq!(ep.length, 48);
+            assert_eq!(ep.reward_terms.len(), 6);
+        }
+    }
+    assert!(by_env.iter().all(|n| *n >= 1), "{by_env:?}");
+    assert_eq!(by_env[0], by_env[1], "the players' episodes end together");
+    assert!(
+        got.iter()
+            .any(|e| matches!(e, Event::Iteration(m) if m.carried_samples > 0))
+    );
+    let err = t.evaluate(1, 1).unwrap_err().to_string();
+    assert!(err.contains("against bots"), "{err}");
+    // Seats fill whole games: 4 envs would leave half a self-play game.
+    run.ppo.num_envs = 4;
+    let err = Trainer::new(run).err().unwrap().to_string();
+    assert!(err.contains("give num_envs = 5 or 3"), "{err}");
+}
+
 /// The command line: train with environment arguments, then the win/tie/loss table.
 #[test]
 fn train_then_eval_vs_bots_writes_the_table() {

@@ -439,3 +439,66 @@ fn evaluation_runs_the_deterministic_policy() {
     assert_eq!(a.len(), 3);
     assert!(a.iter().all(|(r, l)| *r == *l as f64 && *l >= 1));
 }
+
+#[test]
+fn a_run_warm_started_from_a_trained_policy_acts_as_that_policy_and_trains_on() {
+    let mut src = Trainer::new(cartpole(1, 40_000)).unwrap();
+    run_to_end(&mut src);
+    let bytes = src.checkpoint_bytes().unwrap();
+    let trained = src.evaluate(5, 11).unwrap();
+    let mean = |eps: &[(f64, usize)]| eps.iter().map(|e| e.0).sum::<f64>() / eps.len() as f64;
+
+    let mut t = Trainer::new(cartpole(2, 4_000)).unwrap();
+    let fresh = t.evaluate(5, 11).unwrap();
+    assert!(
+        mean(&trained) > 3.0 * mean(&fresh),
+        "the source run learned ({} vs {})",
+        mean(&trained),
+        mean(&fresh)
+    );
+    t.warm_start(&bytes, "runs/src").unwrap();
+    // The same deterministic policy: the same evaluation episodes, step for step.
+    assert_eq!(t.evaluate(5, 11).unwrap(), trained);
+    let from = t.run_config().init_from.clone().unwrap();
+    assert_eq!(
+        (from.source.as_str(), from.env_id.as_str(), from.global_step),
+        ("runs/src", "CartPole-v1", src.global_step())
+    );
+    assert_eq!(
+        (t.global_step(), t.iteration()),
+        (0, 0),
+        "the new run's own counters"
+    );
+    // It trains on from there: its first episodes already score like the trained policy.
+    let history = metrics(&run_to_end(&mut t));
+    let first = history
+        .iter()
+        .find_map(|m| m.mean_return_last20)
+        .expect("episodes ended");
+    assert!(first > 3.0 * mean(&fresh), "first episodes {first}");
+    let lr = t.config().learning_rate;
+    assert!(
+        history[0].learning_rate > 0.9 * lr,
+        "its own schedule starts again at {lr}"
+    );
+    let e = t.warm_start(&bytes, "runs/src").unwrap_err().to_string();
+    assert!(e.contains("before its first step"), "{e}");
+
+    // What does not fit is refused with what differs.
+    let mut p = PpoConfig::for_env("Pendulum-v1");
+    p.num_envs = 1;
+    let mut t = Trainer::new(RunConfig::new("Pendulum-v1", p)).unwrap();
+    let e = t.warm_start(&bytes, "runs/src").unwrap_err().to_string();
+    assert!(
+        e.contains("policy for CartPole-v1") && e.contains("observation size 4 vs 3"),
+        "{e}"
+    );
+    let mut small = cartpole(3, 1_000);
+    small.ppo.hidden = 32;
+    let mut t = Trainer::new(small).unwrap();
+    let e = t.warm_start(&bytes, "runs/src").unwrap_err().to_string();
+    assert!(e.contains("hidden 64 vs 32"), "{e}");
+    let mut t = Trainer::new(cartpole(3, 1_000)).unwrap();
+    let e = t.warm_start(&bytes[..100], "x").unwrap_err().to_string();
+    assert!(e.contains("truncated"), "{e}");
+}

@@ -140,7 +140,7 @@ fn envs() -> anyhow::Result<()> {
     }
     #[cfg(feature = "microrts")]
     println!(
-        "{:<26} {:<32} {:<14} {:>7}  microRTS (Java engine of gym-microrts 0.6.0; gridnet policy, --preset microrts, --env-arg opponents|max_steps|reward_weights) [native only]\n{:<26} bots: {}",
+        "{:<26} {:<32} {:<14} {:>7}  microRTS (Java engine of gym-microrts 0.6.0; gridnet policy, --preset microrts, --env-arg opponents|max_steps|reward_weights) [native only]\n{:<26} bots: {}; SelfPlay (MicroRTS-<map>-vs-SelfPlay: the policy plays both players, two envs per game)",
         "MicroRTS-<map>-vs-<Bot>",
         "Box(0, 1, H·W·27)",
         "MultiDiscrete",

@@ -110,6 +110,7 @@ impl RunDir {
             seed: cfg.seed,
             skipped_minibatches: t.state().skipped,
             dropped_events,
+            init_from: t.run_config().init_from.clone(),
         };
         write_atomic(
             &self.summary(),
@@ -121,6 +122,37 @@ impl RunDir {
     pub fn write_error(&self, msg: &str) {
         let _ = write_atomic(&self.error(), msg.as_bytes());
     }
+}
+
+/// Loads the trained policy of `from` (a run folder or a checkpoint file) into the new run
+/// `t` ([`Trainer::warm_start`]).
+pub fn warm_start(t: &mut Trainer, from: &std::path::Path) -> Result<()> {
+    let file = if from.is_dir() {
+        RunDir::new(from).checkpoint()
+    } else {
+        from.to_path_buf()
+    };
+    let bytes = std::fs::read(&file).with_context(|| {
+        format!(
+            "--init-from {}: cannot read {}; name a finished run's folder (it holds {}) or its \
+             checkpoint file",
+            from.display(),
+            file.display(),
+            pgae::experiments::CHECKPOINT_FILE
+        )
+    })?;
+    t.warm_start(&bytes, &from.display().to_string())
+        .with_context(|| format!("--init-from {}", from.display()))?;
+    let i = t
+        .run_config()
+        .init_from
+        .as_ref()
+        .expect("set by warm_start");
+    println!(
+        "starting from the policy of {} ({} after {} steps)",
+        i.source, i.env_id, i.global_step
+    );
+    Ok(())
 }
 
 /// `runs/<env>-<seed>-<unix time>`.

@@ -39,6 +39,12 @@ pub struct TrainArgs {
     /// refused (the run keeps its own).
     #[arg(long, conflicts_with_all = ["preset", "config", "out", "env_arg"])]
     pub resume: Option<PathBuf>,
+    /// Start the new run from the trained policy of another run (its folder or its
+    /// checkpoint.pgae): networks, Adam state and normalizer statistics; everything else,
+    /// the learning-rate schedule included, is this run's. For a curriculum (one opponent, then
+    /// another) or fine-tuning; the spaces and the network fields must match.
+    #[arg(long, conflicts_with = "resume", value_name = "RUN")]
+    pub init_from: Option<PathBuf>,
     /// Write a checkpoint every this many iterations (0: only at the end and on Ctrl-C).
     #[arg(long, default_value_t = 20)]
     pub checkpoint_every: u64,
@@ -252,12 +258,18 @@ fn open_run(args: &TrainArgs) -> Result<(Trainer, RunDir, bool)> {
             dir.path.display()
         );
     }
-    dir.create(&toml::to_string(&cfg)?)?;
+    let config_toml = toml::to_string(&cfg)?;
     let mut run = RunConfig::new(&args.env, cfg);
     run.env_args = env_args;
     run.device = args.device;
     run.threads = args.threads.resolve(&args.env, run.ppo.num_envs);
-    Ok((Trainer::new(run)?, dir, false))
+    let mut t = Trainer::new(run)?;
+    if let Some(from) = &args.init_from {
+        run_dir::warm_start(&mut t, from)?;
+    }
+    // The folder only once the run can start.
+    dir.create(&config_toml)?;
+    Ok((t, dir, false))
 }
 
 pub fn run(args: TrainArgs) -> Result<()> {

@@ -231,6 +231,38 @@ pub trait Env: Send {
         &[]
     }
 
+    /// Agents that act in this env at once (self-play microRTS: 2, one per player; every
+    /// other env: 1). Each seat is its own slot of a [`VecEnv`], with its own observation,
+    /// action, mask, reward terms and episode. An env with several seats is reset with
+    /// `obs` holding every seat's observation, one after the other, and stepped with
+    /// [`Env::step_seats`]; its [`Env::step`] is refused.
+    fn seats(&self) -> usize {
+        1
+    }
+
+    /// One step of every seat: `actions[s]` is seat s's action, `obs` receives the seats'
+    /// next observations, `out` one transition per seat. A one-seat env's is [`Env::step`].
+    fn step_seats(
+        &mut self,
+        actions: &[Action],
+        obs: &mut [f32],
+        out: &mut Vec<Transition>,
+    ) -> Result<(), EnvError> {
+        out.clear();
+        out.push(self.step(actions[0], obs)?);
+        Ok(())
+    }
+
+    /// Seat `seat`'s [`Env::action_mask`].
+    fn seat_action_mask(&self, seat: usize) -> Option<&[i32]> {
+        if seat == 0 { self.action_mask() } else { None }
+    }
+
+    /// Seat `seat`'s [`Env::reward_terms`].
+    fn seat_reward_terms(&self, seat: usize) -> Option<&[f64]> {
+        if seat == 0 { self.reward_terms() } else { None }
+    }
+
     /// Everything needed to continue bit-for-bit after [`Env::restore`].
     fn snapshot(&self) -> EnvSnapshot;
 

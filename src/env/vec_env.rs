@@ -29,6 +29,10 @@ pub struct VecStep<'a> {
 
 pub struct VecEnv {
     envs: Vec<Box<dyn Env>>,
+    /// The first slot of each env (its seats are the next `seats()` slots), then the total.
+    first_slot: Vec<usize>,
+    /// Each slot's env and seat.
+    slots: Vec<(usize, usize)>,
     spec: EnvSpec,
     obs_dim: usize,
     act_dim: usize,
@@ -38,27 +42,86 @@ pub struct VecEnv {
     reward: Vec<f64>,
     terminated: Vec<bool>,
     truncated: Vec<bool>,
-    /// Reward terms per env (`max(terms, 1)` slots each, so the chunks are never empty).
+    /// Reward terms per slot (`max(terms, 1)` slots each, so the chunks are never empty).
     terms: Vec<f64>,
     term_names: &'static [&'static str],
 }
 
+/// What stepping one env gave: nothing (inactive), or one transition per seat.
+enum Stepped {
+    Idle,
+    One(Transition),
+    Seats(Vec<Transition>),
+}
+
+/// One slot's action values as the env's [`Action`]; a Discrete index must be a whole number.
+fn to_action<'b>(
+    act: &'b [f32],
+    discrete: bool,
+    multi: bool,
+    spec: &EnvSpec,
+) -> Result<Action<'b>, EnvError> {
+    Ok(if discrete {
+        let x = act[0];
+        if !(x >= 0.0 && x.fract() == 0.0) {
+            return Err(EnvError::BadAction {
+                env: spec.id.clone(),
+                expected: spec.action_space.to_string(),
+                got: format!("action {x}"),
+            });
+        }
+        Action::Discrete(x as usize)
+    } else if multi {
+        Action::MultiDiscrete(act)
+    } else {
+        Action::Continuous(act)
+    })
+}
+
+/// `data` cut into one chunk per env: `width × seats` values each.
+fn split_by<'a, T>(mut data: &'a mut [T], seats: &[usize], width: usize) -> Vec<&'a mut [T]> {
+    let mut out = Vec::with_capacity(seats.len());
+    for &s in seats {
+        let (head, rest) = data.split_at_mut(s * width);
+        out.push(head);
+        data = rest;
+    }
+    out
+}
+
 impl VecEnv {
-    /// `n` copies of `gymnasium.make(id)`.
+    /// `n` slots of `gymnasium.make(id)`: n copies, or n / 2 games of a two-seat (self-play)
+    /// env.
     pub fn make(id: &str, n: usize, parallelism: Parallelism) -> Result<Self, EnvError> {
         Self::make_with(id, n, parallelism, &super::EnvArgs::new())
     }
 
-    /// `n` copies of `gymnasium.make(id, **args)` (copy i built with index i).
+    /// `n` slots of `gymnasium.make(id, **args)` (copy i built with index i): copies are made
+    /// until their seats fill the `n` slots.
     pub fn make_with(
         id: &str,
         n: usize,
         parallelism: Parallelism,
         args: &super::EnvArgs,
     ) -> Result<Self, EnvError> {
-        let envs = (0..n)
-            .map(|i| super::make_with(id, args, i))
-            .collect::<Result<Vec<_>, _>>()?;
+        let mut envs = Vec::new();
+        let mut seats = 0;
+        while seats < n {
+            let env = super::make_with(id, args, envs.len())?;
+            seats += env.seats();
+            envs.push(env);
+        }
+        if seats != n {
+            return Err(EnvError::Backend {
+                env: id.to_string(),
+                reason: format!(
+                    "{n} envs do not fill whole games: the last game seats {} agents \
+                     (self-play games seat two); give num_envs = {seats} or {}",
+                    envs.last().map_or(1, |e| e.seats()),
+                    seats - envs.last().map_or(1, |e| e.seats())
+                ),
+            });
+        }
         Self::from_envs(envs, parallelism)
     }
 
@@ -71,12 +134,21 @@ impl VecEnv {
             })?
             .spec()
             .clone();
-        let n = envs.len();
+        let mut first_slot = Vec::with_capacity(envs.len() + 1);
+        let mut slots = Vec::new();
+        for (j, e) in envs.iter().enumerate() {
+            first_slot.push(slots.len());
+            slots.extend((0..e.seats()).map(|s| (j, s)));
+        }
+        first_slot.push(slots.len());
+        let n = slots.len();
         let obs_dim = spec.observation_space.flat_dim();
         let act_dim = spec.action_space.flat_dim();
         let term_names = envs[0].reward_term_names();
         Ok(Self {
             envs,
+            first_slot,
+            slots,
             spec,
             obs_dim,
             act_dim,
@@ -108,8 +180,9 @@ impl VecEnv {
     pub fn spec(&self) -> &EnvSpec {
         &self.spec
     }
+    /// Slots: the agents stepped together (one per env, two per self-play game).
     pub fn num_envs(&self) -> usize {
-        self.envs.len()
+        self.slots.len()
     }
     pub fn obs_dim(&self) -> usize {
         self.obs_dim
@@ -120,11 +193,17 @@ impl VecEnv {
     pub fn obs(&self) -> &[f32] {
         &self.obs
     }
-    /// Env `i`'s mask of valid action values now ([`Env::action_mask`]; `None` for unmasked
-    /// spaces). After an auto-reset it is the new episode's.
+    /// Slot `i`'s mask of valid action values now ([`Env::seat_action_mask`]; `None` for
+    /// unmasked spaces). After an auto-reset it is the new episode's.
     pub fn action_mask(&self, i: usize) -> Option<&[i32]> {
-        self.envs[i].action_mask()
+        let (j, seat) = self.slots[i];
+        self.envs[j].seat_action_mask(seat)
     }
+    /// Slot `i`'s env and seat in it.
+    pub fn slot(&self, i: usize) -> (usize, usize) {
+        self.slots[i]
+    }
+    /// The environments (fewer than the slots where a game seats several agents).
     pub fn envs(&self) -> &[Box<dyn Env>] {
         &self.envs
     }
@@ -132,25 +211,31 @@ impl VecEnv {
         &mut self.envs
     }
 
+    fn seats(&self) -> Vec<usize> {
+        self.first_slot.windows(2).map(|w| w[1] - w[0]).collect()
+    }
+
     /// Resets every copy; with `Some(seed)` copy i is seeded with `seed + i` (Gymnasium's
     /// vector envs do the same).
     pub fn reset(&mut self, seed: Option<u64>) -> Result<&[f32], EnvError> {
-        let d = self.obs_dim;
-        for (i, (env, obs)) in self.envs.iter_mut().zip(self.obs.chunks_mut(d)).enumerate() {
+        let seats = self.seats();
+        let chunks = split_by(&mut self.obs, &seats, self.obs_dim);
+        for (i, (env, obs)) in self.envs.iter_mut().zip(chunks).enumerate() {
             env.reset(seed.map(|s| s.wrapping_add(i as u64)), obs)?;
         }
         Ok(&self.obs)
     }
 
-    /// Steps every copy whose `active` flag is set (all when `None`) with its action from
+    /// Steps every slot whose `active` flag is set (all when `None`) with its action from
     /// `actions` (`num_envs × act_dim` values; a Discrete action is its index as f32).
-    /// Inactive copies keep their state, observation and flags of the last step.
+    /// Inactive slots keep their state, observation and flags of the last step. The seats
+    /// of one game are stepped together: all active or none.
     pub fn step(
         &mut self,
         actions: &[f32],
         active: Option<&[bool]>,
     ) -> Result<VecStep<'_>, EnvError> {
-        let n = self.envs.len();
+        let n = self.slots.len();
         if actions.len() != n * self.act_dim {
             return Err(EnvError::BadAction {
                 env: self.spec.id.clone(),
@@ -162,71 +247,112 @@ impl VecEnv {
         let discrete = matches!(self.spec.action_space, Space::Discrete(_));
         let multi = matches!(self.spec.action_space, Space::MultiDiscrete(_));
         let k = self.term_names.len();
-        let one = |i: usize,
+        let first_slot = &self.first_slot;
+        let one = |j: usize,
                    env: &mut Box<dyn Env>,
                    obs: &mut [f32],
                    fin: &mut [f32],
                    terms: &mut [f64]|
-         -> Result<Option<Transition>, EnvError> {
-            if active.is_some_and(|m| !m[i]) {
-                return Ok(None);
-            }
-            let act = &actions[i * a..(i + 1) * a];
-            let action = if discrete {
-                let x = act[0];
-                if !(x >= 0.0 && x.fract() == 0.0) {
-                    return Err(EnvError::BadAction {
+         -> Result<Stepped, EnvError> {
+            let (s0, s1) = (first_slot[j], first_slot[j + 1]);
+            if let Some(m) = active {
+                let on = m[s0..s1].iter().filter(|x| **x).count();
+                if on == 0 {
+                    return Ok(Stepped::Idle);
+                }
+                if on != s1 - s0 {
+                    return Err(EnvError::Backend {
                         env: env.spec().id.clone(),
-                        expected: env.spec().action_space.to_string(),
-                        got: format!("action {x}"),
+                        reason: format!(
+                            "slots {s0}..{s1} are the seats of one game: step them together"
+                        ),
                     });
                 }
-                Action::Discrete(x as usize)
-            } else if multi {
-                Action::MultiDiscrete(act)
-            } else {
-                Action::Continuous(act)
-            };
-            let t = env.step(action, obs)?;
-            if k > 0
-                && let Some(x) = env.reward_terms()
-            {
-                terms[..k].copy_from_slice(&x[..k]);
             }
-            if t.done() {
+            let action = |i: usize, spec: &EnvSpec| {
+                to_action(&actions[i * a..(i + 1) * a], discrete, multi, spec)
+            };
+            if s1 - s0 == 1 {
+                let act = action(s0, env.spec())?;
+                let t = env.step(act, obs)?;
+                if k > 0
+                    && let Some(x) = env.reward_terms()
+                {
+                    terms[..k].copy_from_slice(&x[..k]);
+                }
+                if t.done() {
+                    fin.copy_from_slice(obs);
+                    env.reset(None, obs)?;
+                }
+                return Ok(Stepped::One(t));
+            }
+            let acts = (s0..s1)
+                .map(|i| action(i, env.spec()))
+                .collect::<Result<Vec<_>, _>>()?;
+            let mut out = Vec::with_capacity(s1 - s0);
+            env.step_seats(&acts, obs, &mut out)?;
+            if k > 0 {
+                for (seat, t) in terms.chunks_mut(k).enumerate() {
+                    if let Some(x) = env.seat_reward_terms(seat) {
+                        t.copy_from_slice(&x[..k]);
+                    }
+                }
+            }
+            let done = out.iter().filter(|t| t.done()).count();
+            if done == out.len() {
                 fin.copy_from_slice(obs);
                 env.reset(None, obs)?;
+            } else if done > 0 {
+                return Err(EnvError::Backend {
+                    env: env.spec().id.clone(),
+                    reason: "one seat's episode ended without the others'".into(),
+                });
             }
-            Ok(Some(t))
+            Ok(Stepped::Seats(out))
         };
-        let results: Vec<Result<Option<Transition>, EnvError>> = match self.parallelism {
+        let seats = self.seats();
+        let kw = k.max(1);
+        let obs = split_by(&mut self.obs, &seats, d);
+        let fin = split_by(&mut self.final_obs, &seats, d);
+        let terms = split_by(&mut self.terms, &seats, kw);
+        let results: Vec<Result<Stepped, EnvError>> = match self.parallelism {
             #[cfg(not(target_arch = "wasm32"))]
             Parallelism::Threads => {
                 use rayon::prelude::*;
                 self.envs
                     .par_iter_mut()
-                    .zip(self.obs.par_chunks_mut(d))
-                    .zip(self.final_obs.par_chunks_mut(d))
-                    .zip(self.terms.par_chunks_mut(k.max(1)))
+                    .zip(obs)
+                    .zip(fin)
+                    .zip(terms)
                     .enumerate()
-                    .map(|(i, (((env, obs), fin), terms))| one(i, env, obs, fin, terms))
+                    .map(|(j, (((env, obs), fin), terms))| one(j, env, obs, fin, terms))
                     .collect()
             }
             _ => self
                 .envs
                 .iter_mut()
-                .zip(self.obs.chunks_mut(d))
-                .zip(self.final_obs.chunks_mut(d))
-                .zip(self.terms.chunks_mut(k.max(1)))
+                .zip(obs)
+                .zip(fin)
+                .zip(terms)
                 .enumerate()
-                .map(|(i, (((env, obs), fin), terms))| one(i, env, obs, fin, terms))
+                .map(|(j, (((env, obs), fin), terms))| one(j, env, obs, fin, terms))
                 .collect(),
         };
-        for (i, r) in results.into_iter().enumerate() {
-            if let Some(t) = r? {
+        for (j, r) in results.into_iter().enumerate() {
+            let base = self.first_slot[j];
+            let mut put = |i: usize, t: &Transition| {
                 self.reward[i] = t.reward;
                 self.terminated[i] = t.terminated;
                 self.truncated[i] = t.truncated;
+            };
+            match r? {
+                Stepped::Idle => {}
+                Stepped::One(t) => put(base, &t),
+                Stepped::Seats(ts) => {
+                    for (s, t) in ts.iter().enumerate() {
+                        put(base + s, t);
+                    }
+                }
             }
         }
         Ok(VecStep {

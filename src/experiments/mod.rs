@@ -89,6 +89,9 @@ pub struct Summary {
     pub seed: u64,
     pub skipped_minibatches: u64,
     pub dropped_events: u64,
+    /// The trained policy the run started from (`--init-from`), if any.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub init_from: Option<crate::trainer::InitFrom>,
 }
 
 impl Summary {

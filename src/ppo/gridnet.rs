@@ -170,7 +170,22 @@ impl Gridnet {
 /// `[B, C, 78]`, `actions` `[B, C, 7]` (component values). Masked logits are set to −1e8
 /// before each component's softmax (a cell with nothing valid is uniform: its log-prob is a
 /// constant that cancels in the PPO ratio); masked entries add nothing to the entropy.
+///
+/// On Flex devices this is one fused operation (`ppo::masked`); elsewhere burn's composed
+/// operations ([`masked_log_prob_entropy_composed`], the reference it is tested against).
 pub fn masked_log_prob_entropy(
+    logits: Tensor<3>,
+    mask: Tensor<3>,
+    actions: Tensor<3, Int>,
+) -> (Tensor<1>, Tensor<1>) {
+    if super::dense::is_flex(&logits.device()) {
+        return super::masked::masked_head(logits, mask, actions.float());
+    }
+    masked_log_prob_entropy_composed(logits, mask, actions)
+}
+
+/// [`masked_log_prob_entropy`] from burn's own operations.
+pub fn masked_log_prob_entropy_composed(
     logits: Tensor<3>,
     mask: Tensor<3>,
     actions: Tensor<3, Int>,

@@ -10,6 +10,8 @@ pub mod gaussian;
 #[cfg(not(target_arch = "wasm32"))]
 pub mod gridnet;
 pub mod loss;
+#[cfg(not(target_arch = "wasm32"))]
+pub mod masked;
 pub mod model;
 pub mod normalize;
 

@@ -145,6 +145,79 @@ impl Trainer {
         Self::load_checkpoint(bytes, CommandSender::default(), EventQueue::new(64), false)
     }
 
+    /// Starts this new run from the trained policy of another run's checkpoint (a curriculum:
+    /// first one opponent, then another; fine-tuning on a variant of the task). Taken from the
+    /// checkpoint: the networks, their Adam state, the NoisyLinear noise and the statistics of
+    /// the observation and reward normalizers. Kept from this run: its hyperparameters (the
+    /// learning-rate schedule starts again from `learning_rate`), environments, seed,
+    /// counters, buffer and bias measurements. As Stable-Baselines3's `PPO.load(path,
+    /// env=new_env)` followed by `learn()`. The observation and action spaces and the
+    /// network's fields (`hidden`, `layers`, `noisy`) and `norm_obs` must be the checkpoint's; anything else
+    /// is refused with what differs. Only before the first step.
+    pub fn warm_start(&mut self, bytes: &[u8], source: &str) -> Result<(), TrainError> {
+        if self.state.global_step > 0 || self.state.iteration > 0 {
+            return Err(TrainError::Checkpoint(
+                "a policy can only be loaded into a run before its first step".into(),
+            ));
+        }
+        let (saved, model, optim) = parse_checkpoint(bytes)?;
+        let (from, to) = (&saved.state.run, &self.state.run);
+        let (b, nb) = (&saved.state.buffer, &self.state.buffer);
+        let mut differs = Vec::new();
+        for (what, a, c) in [
+            ("observation size", b.obs_dim, nb.obs_dim),
+            ("action size", b.act_dim, nb.act_dim),
+            ("action mask size", b.mask_dim, nb.mask_dim),
+        ] {
+            if a != c {
+                differs.push(format!("{what} {a} vs {c}"));
+            }
+        }
+        if from.ppo.norm_obs != to.ppo.norm_obs {
+            differs.push(format!(
+                "norm_obs {} vs {}",
+                from.ppo.norm_obs, to.ppo.norm_obs
+            ));
+        }
+        if nb.mask_dim == 0 {
+            for (what, a, c) in [
+                ("hidden", from.ppo.hidden, to.ppo.hidden),
+                ("layers", from.ppo.layers, to.ppo.layers),
+                ("noisy", from.ppo.noisy as usize, to.ppo.noisy as usize),
+            ] {
+                if a != c {
+                    differs.push(format!("{what} {a} vs {c}"));
+                }
+            }
+        }
+        let mismatch = |why: String| {
+            TrainError::Checkpoint(format!(
+                "{source} holds a policy for {} that does not fit this run on {} ({why}): \
+                 start from a run with the same spaces and network fields, or train from scratch",
+                from.env_id, to.env_id
+            ))
+        };
+        if !differs.is_empty() {
+            return Err(mismatch(differs.join(", ")));
+        }
+        self.agent.load_bytes(model, optim).map_err(mismatch)?;
+        self.agent.noise = saved.noise;
+        let s = &mut self.state;
+        // The normalizers keep their statistics; this run's current observations are
+        // normalized again with them (what the policy was trained on).
+        s.obs_norm.stats = saved.state.obs_norm.stats;
+        s.rew_norm.stats = saved.state.rew_norm.stats;
+        let mut obs = self.envs.obs().to_vec();
+        s.obs_norm.apply(&mut obs);
+        s.obs = obs;
+        s.run.init_from = Some(super::InitFrom {
+            source: source.to_string(),
+            env_id: from.env_id.clone(),
+            global_step: saved.state.global_step,
+        });
+        Ok(())
+    }
+
     /// The run configuration a checkpoint holds (to show or check before loading it).
     pub fn checkpoint_run_config(bytes: &[u8]) -> Result<RunConfig, TrainError> {
         Ok(parse_checkpoint(bytes)?.0.state.run)
@@ -169,7 +242,7 @@ impl Trainer {
         if b.obs_dim != t.state.buffer.obs_dim
             || (restore_envs
                 && (b.num_envs != t.state.buffer.num_envs
-                    || saved.envs.len() != t.config().num_envs))
+                    || saved.envs.len() != t.envs.envs().len()))
         {
             return Err(bad("the saved buffer does not fit the environment"));
         }

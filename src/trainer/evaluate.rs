@@ -42,6 +42,13 @@ impl Trainer {
         deterministic: bool,
     ) -> Result<Vec<EvalEpisode>, TrainError> {
         let mut env = crate::env::make_with(env_id, env_args, 0)?;
+        if env.seats() > 1 {
+            return Err(TrainError::Config(format!(
+                "{env_id} seats {} agents (self-play): evaluate the policy against bots \
+                 instead (microRTS: `pgae eval --run R --vs WorkerRush,CoacAI`)",
+                env.seats()
+            )));
+        }
         let (ours, theirs) = (self.envs.spec(), env.spec());
         if ours.observation_space.flat_dim() != theirs.observation_space.flat_dim()
             || ours.action_space != theirs.action_space

@@ -60,6 +60,20 @@ pub struct RunConfig {
     /// max_steps, reward_weights).
     #[serde(default, skip_serializing_if = "crate::env::EnvArgs::is_empty")]
     pub env_args: crate::env::EnvArgs,
+    /// Where the policy started, when the run began from another run's trained policy
+    /// ([`Trainer::warm_start`], `--init-from`) instead of a fresh initialization.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub init_from: Option<InitFrom>,
+}
+
+/// The trained policy a run started from ([`Trainer::warm_start`]).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct InitFrom {
+    /// The checkpoint as the caller named it (a run folder or a file).
+    pub source: String,
+    /// The environment that policy was trained on, and for how many steps.
+    pub env_id: String,
+    pub global_step: u64,
 }
 
 fn default_bias_cap() -> usize {
@@ -75,6 +89,7 @@ impl RunConfig {
             threads: false,
             bias_episode_cap: default_bias_cap(),
             env_args: Default::default(),
+            init_from: None,
         }
     }
 }

@@ -30,6 +30,10 @@ GAMES = [
          max_steps=400, steps=600, seed=1),
     dict(name="16x16", map="maps/16x16/basesWorkers16x16.xml", bots=["LightRush", "WorkerRush"],
          max_steps=2000, steps=200, seed=2),
+    # Self-play: one game the agent plays as both players (envs 0 and 1, player 0 then
+    # player 1), beside a bot env (env 2), as gym-microrts orders them; cut at 300 steps.
+    dict(name="8x8-selfplay", map="maps/8x8/basesWorkers8x8.xml", selfplay=1, bots=["WorkerRush"],
+         max_steps=300, steps=450, seed=3),
 ]
 
 
@@ -57,7 +61,8 @@ def mask_hex(bits):
 
 def play(g):
     rng = np.random.RandomState(g["seed"])
-    env = MicroRTSGridModeVecEnv(num_selfplay_envs=0, num_bot_envs=len(g["bots"]),
+    env = MicroRTSGridModeVecEnv(num_selfplay_envs=2 * g.get("selfplay", 0),
+                                 num_bot_envs=len(g["bots"]),
                                  max_steps=g["max_steps"], ai2s=[BOTS[b] for b in g["bots"]],
                                  map_paths=[g["map"]],
                                  reward_weight=np.array([10.0, 1.0, 1.0, 0.2, 1.0, 4.0]))
@@ -104,4 +109,5 @@ if __name__ == "__main__":
     for g in games:
         dones = sum(sum(s["done"]) for s in g["steps"])
         wins = sum(1 for s in g["steps"] for r in s["raw_reward"] if r[0] != 0)
-        print(f"{g['name']}: {len(g['steps'])} steps x {len(g['bots'])} envs, {dones} dones, {wins} decided")
+        envs = 2 * g.get("selfplay", 0) + len(g["bots"])
+        print(f"{g['name']}: {len(g['steps'])} steps x {envs} envs, {dones} dones, {wins} decided")

@@ -114,6 +114,23 @@ pub fn report(args: ReportArgs) -> Result<()> {
         let by_cfg: ByConfig = exp.by_config(env);
         let runs: Vec<&Run> = by_cfg.values().flatten().copied().collect();
         writeln!(md, "## {env}\n")?;
+        let warm: Vec<String> = runs
+            .iter()
+            .filter_map(|r| {
+                let i = r.summary.init_from.as_ref()?;
+                Some(format!(
+                    "{} from {} ({}, {} steps)",
+                    r.name, i.source, i.env_id, i.global_step
+                ))
+            })
+            .collect();
+        if !warm.is_empty() {
+            writeln!(
+                md,
+                "Started from trained policies (`init_from`), not from scratch: {}.\n",
+                warm.join("; ")
+            )?;
+        }
         writeln!(
             md,
             "| configuration | seeds | done | steps | final return (mean ± 95 % CI) | IQM [95 % CI] | deterministic eval (mean ± 95 % CI) | mean \\|B_t\\| |"

@@ -115,6 +115,29 @@ fn prepare(file: &Path, dir: &Path, force: bool) -> Result<Grid> {
         std::fs::read_to_string(file).with_context(|| format!("reading {}", file.display()))?;
     let grid =
         pgae::sweep::expand(&text).map_err(|e| anyhow::anyhow!("{}: {e}", file.display()))?;
+    // A curriculum's second stage: every cell's first-stage run must be there before any
+    // starts. Relative paths are the caller's working folder's (local jobs inherit it, Slurm
+    // tasks start in the submitting folder).
+    for c in &grid.cells {
+        if let Some(from) = &c.init_from {
+            let p = Path::new(from);
+            let ckpt = if p.is_dir() {
+                p.join(pgae::experiments::CHECKPOINT_FILE)
+            } else {
+                p.to_path_buf()
+            };
+            if !ckpt.is_file() {
+                bail!(
+                    "{}: {} starts from {from}, which holds no {} (seen from {}): run the first \
+                     stage's sweep to the end first (its runs keep their checkpoints)",
+                    file.display(),
+                    c.name,
+                    pgae::experiments::CHECKPOINT_FILE,
+                    std::env::current_dir()?.display()
+                );
+            }
+        }
+    }
     let old = dir.join(SWEEP_FILE);
     if let Ok(prev) = std::fs::read_to_string(&old)
         && prev != text
@@ -327,7 +350,11 @@ fn train_cell(cell: &Cell, rd: &RunDir, marker: &Path) -> Result<()> {
         // One core per run: the sweep runs several at a time.
         let mut run = RunConfig::new(&cell.env, cell.config.clone());
         run.env_args = cell.env_args.clone();
-        Trainer::new(run)?
+        let mut t = Trainer::new(run)?;
+        if let Some(from) = &cell.init_from {
+            super::run_dir::warm_start(&mut t, Path::new(from))?;
+        }
+        t
     };
     std::fs::write(marker, owner_tag())?;
     t.checkpoint_path = Some(rd.checkpoint());

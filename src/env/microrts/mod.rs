@@ -74,6 +74,8 @@ pub enum Bot {
     Droplet,
     Mayari,
     GuidedRojoA3N,
+    /// Not a bot: the policy plays both sides of the game (two envs, one per player).
+    SelfPlay,
 }
 
 impl Bot {
@@ -108,6 +110,7 @@ impl Bot {
             Bot::Droplet => "Droplet",
             Bot::Mayari => "Mayari",
             Bot::GuidedRojoA3N => "GuidedRojoA3N",
+            Bot::SelfPlay => "SelfPlay",
         }
     }
 
@@ -127,6 +130,7 @@ impl Bot {
             Bot::Droplet => "GNS/Droplet",
             Bot::Mayari => "mayariBot/mayari",
             Bot::GuidedRojoA3N => "ai/competition/GRojoA3N/GuidedRojoA3N",
+            Bot::SelfPlay => unreachable!("self-play games have no bot class"),
         }
     }
 
@@ -148,10 +152,12 @@ impl std::str::FromStr for Bot {
     fn from_str(s: &str) -> Result<Self, String> {
         Bot::ALL
             .into_iter()
+            .chain([Bot::SelfPlay])
             .find(|b| b.name().eq_ignore_ascii_case(s))
             .ok_or_else(|| {
                 format!(
-                    "unknown microRTS bot `{s}`; the bots are {}",
+                    "unknown microRTS bot `{s}`; the bots are {}, or SelfPlay (the policy \
+                     plays both sides)",
                     Bot::ALL.map(|b| b.name()).join(", ")
                 )
             })
@@ -189,7 +195,9 @@ pub struct MicroRtsConfig {
     /// A map name (`basesWorkers16x16`: looked up under `maps/`) or a path relative to the
     /// engine folder (`maps/16x16/basesWorkers16x16.xml`).
     pub map: String,
-    /// The bot each env plays against; its length is the number of envs.
+    /// The bot each env plays against, in order; a [`Bot::SelfPlay`] entry is one game the
+    /// policy plays against itself, two envs (player 0, then player 1), placed before the
+    /// bot envs (the engine's order).
     pub opponents: Vec<Bot>,
     pub max_steps: usize,
     pub reward_weights: [f64; 6],
@@ -468,7 +476,8 @@ pub fn jni_call_seconds(iters: usize) -> Result<f64, EnvError> {
     .map_err(|e| java_err("microRTS", "JNI round trip", e))
 }
 
-/// N microRTS games against bots, stepped together by the engine.
+/// N microRTS games against bots (and self-play games, two envs each), stepped together by
+/// the engine.
 pub struct MicroRtsVecEnv {
     config: MicroRtsConfig,
     id: String,
@@ -489,6 +498,8 @@ pub struct MicroRtsVecEnv {
     terminated: Vec<bool>,
     truncated: Vec<bool>,
     episode_steps: Vec<usize>,
+    /// Envs that play as player 1 (the second seat of each self-play game).
+    player1: Vec<bool>,
     needs_reset: bool,
     closed: bool,
 }
@@ -569,7 +580,20 @@ impl MicroRtsVecEnv {
     /// Starts the JVM (first use), finds the map and builds the games; [`Self::reset`] next.
     pub fn new(config: MicroRtsConfig) -> Result<Self, EnvError> {
         let id = config.id();
-        let n = config.opponents.len();
+        // Self-play games first (two envs each: player 0, then player 1), as the engine
+        // orders them; then one env per bot.
+        let games = config
+            .opponents
+            .iter()
+            .filter(|b| **b == Bot::SelfPlay)
+            .count();
+        let bots: Vec<Bot> = config
+            .opponents
+            .iter()
+            .copied()
+            .filter(|b| *b != Bot::SelfPlay)
+            .collect();
+        let n = 2 * games + bots.len();
         if n == 0 {
             return Err(EnvError::Backend {
                 env: id,
@@ -626,8 +650,12 @@ impl MicroRtsVecEnv {
                     let rf = env.new_object(c, jni_sig!("()V"), &[])?;
                     rfs.set_element(env, i, &rf)?;
                 }
-                let ais = env.new_object_array(n as i32, jni_str!("ai/core/AI"), JObject::null())?;
-                for (i, bot) in config.opponents.iter().enumerate() {
+                let ais = env.new_object_array(
+                    bots.len() as i32,
+                    jni_str!("ai/core/AI"),
+                    JObject::null(),
+                )?;
+                for (i, bot) in bots.iter().enumerate() {
                     let class = jni::strings::JNIString::from(bot.class());
                     let ai = if bot.no_arg() {
                         env.new_object(&class, jni_sig!("()V"), &[])?
@@ -649,8 +677,8 @@ impl MicroRtsVecEnv {
                     jni_str!("tests/JNIGridnetSharedMemVecClient"),
                     jni_sig!("(III[Lai/rewardfunction/RewardFunctionInterface;Ljava/lang/String;Ljava/lang/String;[Lai/core/AI;Lrts/units/UnitTypeTable;ZLjava/nio/IntBuffer;Ljava/nio/IntBuffer;Ljava/nio/IntBuffer;I)V"),
                     &[
-                        JValue::Int(0),
-                        JValue::Int(n as i32),
+                        JValue::Int(2 * games as i32),
+                        JValue::Int(bots.len() as i32),
                         JValue::Int(config.max_steps as i32),
                         JValue::Object(&rfs),
                         JValue::Object(&jroot),
@@ -686,14 +714,16 @@ impl MicroRtsVecEnv {
             terminated: vec![false; n],
             truncated: vec![false; n],
             episode_steps: vec![0; n],
+            player1: (0..n).map(|e| e < 2 * games && e % 2 == 1).collect(),
             needs_reset: true,
             closed: false,
             config,
         })
     }
 
+    /// Envs: two per self-play game (first), one per bot.
     pub fn num_envs(&self) -> usize {
-        self.config.opponents.len()
+        self.reward.len()
     }
     pub fn height(&self) -> usize {
         self.height
@@ -870,10 +900,12 @@ impl MicroRtsVecEnv {
     /// engine's buffer itself (0/1), read in place.
     fn decode(&mut self) {
         const OFFSETS: [usize; 5] = [0, 5, 10, 13, 21];
-        for (src, dst) in self
+        let cells = self.height * self.width;
+        for (i, (src, dst)) in self
             .obs_raw
             .chunks_exact(OBS_CHANNELS)
             .zip(self.obs.chunks_exact_mut(OBS_CHANNELS))
+            .enumerate()
         {
             let src: &[i32; OBS_CHANNELS] = src.try_into().expect("27 channels");
             let dst: &mut [f32; OBS_CHANNELS] = dst.try_into().expect("27 channels");
@@ -887,6 +919,11 @@ impl MicroRtsVecEnv {
                 if any == 0 {
                     dst[o] = 1.0;
                 }
+            }
+            // gym-microrts' quirk, kept for parity: seen as player 1, a resource (unit type
+            // 0, plane value 1) shows owner 1 ("self") where the shared-memory client gives 0.
+            if self.player1[i / cells] && dst[14] == 1.0 {
+                dst[10..13].copy_from_slice(&[0.0, 1.0, 0.0]);
             }
         }
         for (m, s) in self
@@ -945,7 +982,8 @@ pub struct MicroRtsGame {
 }
 
 impl MicroRtsGame {
-    /// `config` with exactly one opponent.
+    /// `config` with exactly one opponent: one game against a bot, or one self-play game
+    /// ([`Bot::SelfPlay`]: two seats, player 0 and player 1).
     pub fn new(config: MicroRtsConfig) -> Result<Self, EnvError> {
         if config.opponents.len() != 1 {
             return Err(EnvError::Backend {
@@ -968,7 +1006,8 @@ impl MicroRtsGame {
             reward_threshold: None,
             grid: Some([inner.height(), inner.width(), OBS_CHANNELS]),
         };
-        let actions = vec![0; inner.height() * inner.width() * ACTION_COMPONENTS.len()];
+        let actions =
+            vec![0; inner.num_envs() * inner.height() * inner.width() * ACTION_COMPONENTS.len()];
         Ok(MicroRtsGame {
             inner,
             spec,
@@ -987,43 +1026,105 @@ impl MicroRtsGame {
     }
 }
 
-impl Env for MicroRtsGame {
-    fn spec(&self) -> &EnvSpec {
-        &self.spec
+impl MicroRtsGame {
+    /// `obs`/`actions` of one seat's share of the engine's buffers.
+    fn seat_len(&self) -> usize {
+        self.inner.height() * self.inner.width()
     }
 
-    fn reset(&mut self, _seed: Option<u64>, obs: &mut [f32]) -> Result<(), EnvError> {
-        obs.copy_from_slice(self.inner.reset()?);
-        Ok(())
+    fn transition(&self, seat: usize) -> Transition {
+        Transition {
+            reward: self.inner.reward[seat],
+            terminated: self.inner.terminated[seat],
+            truncated: self.inner.truncated[seat],
+        }
     }
 
-    fn step(&mut self, action: Action, obs: &mut [f32]) -> Result<Transition, EnvError> {
-        let Action::MultiDiscrete(a) = action else {
+    /// Seat `seat`'s action into the engine's action buffer.
+    fn put_action(&mut self, seat: usize, action: &Action) -> Result<(), EnvError> {
+        let Action::MultiDiscrete(a) = *action else {
             return Err(EnvError::BadAction {
                 env: self.spec.id.clone(),
                 expected: self.spec.action_space.to_string(),
                 got: format!("{action:?}").chars().take(60).collect(),
             });
         };
-        super::check_action(&self.spec, &action)?;
-        for (d, x) in self.actions.iter_mut().zip(a) {
+        super::check_action(&self.spec, action)?;
+        let k = self.seat_len() * ACTION_COMPONENTS.len();
+        for (d, x) in self.actions[seat * k..(seat + 1) * k].iter_mut().zip(a) {
             *d = *x as i32;
+        }
+        Ok(())
+    }
+}
+
+impl Env for MicroRtsGame {
+    fn spec(&self) -> &EnvSpec {
+        &self.spec
+    }
+
+    /// Every seat's first observation (self-play: player 0's, then player 1's).
+    fn reset(&mut self, _seed: Option<u64>, obs: &mut [f32]) -> Result<(), EnvError> {
+        obs.copy_from_slice(self.inner.reset()?);
+        Ok(())
+    }
+
+    fn step(&mut self, action: Action, obs: &mut [f32]) -> Result<Transition, EnvError> {
+        if self.seats() > 1 {
+            return Err(EnvError::Backend {
+                env: self.spec.id.clone(),
+                reason: "a self-play game steps both players at once (Env::step_seats)".into(),
+            });
+        }
+        self.put_action(0, &action)?;
+        let s = self.inner.step(&self.actions)?;
+        obs.copy_from_slice(s.obs);
+        Ok(self.transition(0))
+    }
+
+    fn seats(&self) -> usize {
+        self.inner.num_envs()
+    }
+
+    fn step_seats(
+        &mut self,
+        actions: &[Action],
+        obs: &mut [f32],
+        out: &mut Vec<Transition>,
+    ) -> Result<(), EnvError> {
+        let seats = self.seats();
+        if actions.len() != seats {
+            return Err(EnvError::BadAction {
+                env: self.spec.id.clone(),
+                expected: format!("one action per seat ({seats})"),
+                got: format!("{} actions", actions.len()),
+            });
+        }
+        for (seat, a) in actions.iter().enumerate() {
+            self.put_action(seat, a)?;
         }
         let s = self.inner.step(&self.actions)?;
         obs.copy_from_slice(s.obs);
-        Ok(Transition {
-            reward: s.reward[0],
-            terminated: s.terminated[0],
-            truncated: s.truncated[0],
-        })
+        out.clear();
+        out.extend((0..seats).map(|seat| self.transition(seat)));
+        Ok(())
     }
 
     fn action_mask(&self) -> Option<&[i32]> {
-        Some(self.inner.mask())
+        self.seat_action_mask(0)
+    }
+
+    fn seat_action_mask(&self, seat: usize) -> Option<&[i32]> {
+        let k = self.seat_len() * MASK_DIM;
+        self.inner.mask().get(seat * k..(seat + 1) * k)
     }
 
     fn reward_terms(&self) -> Option<&[f64]> {
-        Some(&self.inner.raw_reward[0])
+        self.seat_reward_terms(0)
+    }
+
+    fn seat_reward_terms(&self, seat: usize) -> Option<&[f64]> {
+        self.inner.raw_reward.get(seat).map(|r| &r[..])
     }
 
     fn render_state(&self) -> Option<RenderState> {
