@@ -310,33 +310,60 @@ impl VecEnv {
             }
             Ok(Stepped::Seats(out))
         };
-        let seats = self.seats();
         let kw = k.max(1);
-        let obs = split_by(&mut self.obs, &seats, d);
-        let fin = split_by(&mut self.final_obs, &seats, d);
-        let terms = split_by(&mut self.terms, &seats, kw);
-        let results: Vec<Result<Stepped, EnvError>> = match self.parallelism {
-            #[cfg(not(target_arch = "wasm32"))]
-            Parallelism::Threads => {
-                use rayon::prelude::*;
-                self.envs
-                    .par_iter_mut()
+        let results: Vec<Result<Stepped, EnvError>> = if self.slots.len() == self.envs.len() {
+            // One seat per env (every env but self-play): fixed-size chunks, no allocation.
+            match self.parallelism {
+                #[cfg(not(target_arch = "wasm32"))]
+                Parallelism::Threads => {
+                    use rayon::prelude::*;
+                    self.envs
+                        .par_iter_mut()
+                        .zip(self.obs.par_chunks_mut(d))
+                        .zip(self.final_obs.par_chunks_mut(d))
+                        .zip(self.terms.par_chunks_mut(kw))
+                        .enumerate()
+                        .map(|(j, (((env, obs), fin), terms))| one(j, env, obs, fin, terms))
+                        .collect()
+                }
+                _ => self
+                    .envs
+                    .iter_mut()
+                    .zip(self.obs.chunks_mut(d))
+                    .zip(self.final_obs.chunks_mut(d))
+                    .zip(self.terms.chunks_mut(kw))
+                    .enumerate()
+                    .map(|(j, (((env, obs), fin), terms))| one(j, env, obs, fin, terms))
+                    .collect(),
+            }
+        } else {
+            let seats = self.seats();
+            let obs = split_by(&mut self.obs, &seats, d);
+            let fin = split_by(&mut self.final_obs, &seats, d);
+            let terms = split_by(&mut self.terms, &seats, kw);
+            match self.parallelism {
+                #[cfg(not(target_arch = "wasm32"))]
+                Parallelism::Threads => {
+                    use rayon::prelude::*;
+                    self.envs
+                        .par_iter_mut()
+                        .zip(obs)
+                        .zip(fin)
+                        .zip(terms)
+                        .enumerate()
+                        .map(|(j, (((env, obs), fin), terms))| one(j, env, obs, fin, terms))
+                        .collect()
+                }
+                _ => self
+                    .envs
+                    .iter_mut()
                     .zip(obs)
                     .zip(fin)
                     .zip(terms)
                     .enumerate()
                     .map(|(j, (((env, obs), fin), terms))| one(j, env, obs, fin, terms))
-                    .collect()
+                    .collect(),
             }
-            _ => self
-                .envs
-                .iter_mut()
-                .zip(obs)
-                .zip(fin)
-                .zip(terms)
-                .enumerate()
-                .map(|(j, (((env, obs), fin), terms))| one(j, env, obs, fin, terms))
-                .collect(),
         };
         for (j, r) in results.into_iter().enumerate() {
             let base = self.first_slot[j];
