@@ -293,25 +293,30 @@ fn every_bot_starts_and_plays() {
     }
 }
 
+/// One `MicroRtsGame` per game of a recording (a bot game seats one agent, a self-play game
+/// two) in pgae's `VecEnv`.
+fn games_vec_env(game: &Value) -> pgae::env::VecEnv {
+    use pgae::env::microrts::MicroRtsGame;
+    use pgae::env::{Env, Parallelism, VecEnv};
+    let envs: Vec<Box<dyn Env>> = golden_bots(game)
+        .iter()
+        .map(|b| {
+            let mut cfg = MicroRtsConfig::new(game["map"].as_str().unwrap(), vec![*b]);
+            cfg.max_steps = game["max_steps"].as_u64().unwrap() as usize;
+            Box::new(MicroRtsGame::new(cfg).unwrap()) as Box<dyn Env>
+        })
+        .collect();
+    VecEnv::from_envs(envs, Parallelism::Threads).unwrap()
+}
+
 #[test]
 fn one_game_per_env_through_vec_env_replays_the_recording() {
     // The same recorded games, each env its own engine client (`MicroRtsGame`, what
     // `env::make("MicroRTS-…")` builds) stepped by pgae's VecEnv with its auto-reset.
-    use pgae::env::microrts::MicroRtsGame;
-    use pgae::env::{Env, Parallelism, VecEnv};
     let g = golden();
     for game in [&g["games"][0], &g["games"][2]] {
         let name = game["name"].as_str().unwrap();
-        // One Env per game: a bot game seats one agent, a self-play game two.
-        let envs: Vec<Box<dyn Env>> = golden_bots(game)
-            .iter()
-            .map(|b| {
-                let mut cfg = MicroRtsConfig::new(game["map"].as_str().unwrap(), vec![*b]);
-                cfg.max_steps = game["max_steps"].as_u64().unwrap() as usize;
-                Box::new(MicroRtsGame::new(cfg).unwrap()) as Box<dyn Env>
-            })
-            .collect();
-        let mut v = VecEnv::from_envs(envs, Parallelism::Threads).unwrap();
+        let mut v = games_vec_env(game);
         let n = v.num_envs();
         assert_eq!(n, game["reset_obs"].as_array().unwrap().len(), "{name}");
         assert_eq!(
@@ -378,18 +383,8 @@ fn one_game_per_env_through_vec_env_replays_the_recording() {
             assert!(e.contains("step them together"), "{e}");
         }
     }
-    let game = &g["games"][0];
-    let bots = golden_bots(game);
-    let n = bots.len();
-    let envs: Vec<Box<dyn Env>> = bots
-        .iter()
-        .map(|b| {
-            let mut cfg = MicroRtsConfig::new(game["map"].as_str().unwrap(), vec![*b]);
-            cfg.max_steps = game["max_steps"].as_u64().unwrap() as usize;
-            Box::new(MicroRtsGame::new(cfg).unwrap()) as Box<dyn Env>
-        })
-        .collect();
-    let mut v = VecEnv::from_envs(envs, Parallelism::Threads).unwrap();
+    let mut v = games_vec_env(&g["games"][0]);
+    let n = v.num_envs();
     v.reset(Some(0)).unwrap();
     let cells = v.obs().len() / n / OBS_CHANNELS;
     // A fractional or out-of-range component is refused with the space in the message.

@@ -109,6 +109,19 @@ fn the_samplers_log_probs_are_the_updates() {
     }
 }
 
+/// Trains `t` to its budget; every event it sent.
+fn train_to_end(t: &mut Trainer) -> Vec<Event> {
+    let events = t.events();
+    let mut got = vec![];
+    loop {
+        let s = t.step_for(Duration::from_millis(200)).unwrap();
+        got.extend(events.drain());
+        if s == Status::Finished {
+            return got;
+        }
+    }
+}
+
 fn small_run() -> RunConfig {
     let ppo = PpoConfig {
         num_envs: 2,
@@ -132,15 +145,7 @@ fn small_run() -> RunConfig {
 fn a_short_training_run_reports_games_and_the_board() {
     let mut t = Trainer::new(small_run()).unwrap();
     t.render_every = 10;
-    let events = t.events();
-    let mut got = vec![];
-    loop {
-        let s = t.step_for(Duration::from_millis(200)).unwrap();
-        got.extend(events.drain());
-        if s == Status::Finished {
-            break;
-        }
-    }
+    let got = train_to_end(&mut t);
     let episodes: Vec<_> = got
         .iter()
         .filter_map(|e| match e {
@@ -238,15 +243,7 @@ fn self_play_games_train_beside_bot_games() {
         "one self-play game, one bot game"
     );
     assert_eq!((t.vec_env().slot(1), t.vec_env().slot(2)), ((0, 1), (1, 0)));
-    let events = t.events();
-    let mut got = vec![];
-    loop {
-        let s = t.step_for(Duration::from_millis(200)).unwrap();
-        got.extend(events.drain());
-        if s == Status::Finished {
-            break;
-        }
-    }
+    let got = train_to_end(&mut t);
     let mut by_env = [0usize; 3];
     for e in &got {
         if let Event::Episode(ep) = e {
