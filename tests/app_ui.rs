@@ -218,7 +218,9 @@ fn experiments_cell_reads_a_sweep_and_opens_a_run_in_the_notebook() {
     )
     .unwrap();
 
-    let mut app = PgaeApp::new(Settings::default());
+    // Paused: a training run's growing plots would move the cells between the frame a node's
+    // place is read and the frame its click lands (a click then missed, seen once in CI).
+    let mut app = PgaeApp::new_paused(Settings::default());
     app.open_experiment(&dir);
     // Tall enough that the last cell is on screen (clicks land where a node is drawn).
     let mut h = Harness::builder()
