@@ -124,14 +124,19 @@ impl RunDir {
     }
 }
 
+/// The checkpoint a path names: a run folder's `checkpoint.pgae`, or the file itself.
+pub fn checkpoint_of(path: &std::path::Path) -> PathBuf {
+    if path.is_dir() {
+        RunDir::new(path).checkpoint()
+    } else {
+        path.to_path_buf()
+    }
+}
+
 /// Loads the trained policy of `from` (a run folder or a checkpoint file) into the new run
 /// `t` ([`Trainer::warm_start`]).
 pub fn warm_start(t: &mut Trainer, from: &std::path::Path) -> Result<()> {
-    let file = if from.is_dir() {
-        RunDir::new(from).checkpoint()
-    } else {
-        from.to_path_buf()
-    };
+    let file = checkpoint_of(from);
     let bytes = std::fs::read(&file).with_context(|| {
         format!(
             "--init-from {}: cannot read {}; name a finished run's folder (it holds {}) or its \

@@ -31,8 +31,6 @@ pub struct VecEnv {
     envs: Vec<Box<dyn Env>>,
     /// The first slot of each env (its seats are the next `seats()` slots), then the total.
     first_slot: Vec<usize>,
-    /// Each slot's env and seat.
-    slots: Vec<(usize, usize)>,
     spec: EnvSpec,
     obs_dim: usize,
     act_dim: usize,
@@ -135,20 +133,18 @@ impl VecEnv {
             .spec()
             .clone();
         let mut first_slot = Vec::with_capacity(envs.len() + 1);
-        let mut slots = Vec::new();
-        for (j, e) in envs.iter().enumerate() {
-            first_slot.push(slots.len());
-            slots.extend((0..e.seats()).map(|s| (j, s)));
+        let mut n = 0;
+        for e in &envs {
+            first_slot.push(n);
+            n += e.seats();
         }
-        first_slot.push(slots.len());
-        let n = slots.len();
+        first_slot.push(n);
         let obs_dim = spec.observation_space.flat_dim();
         let act_dim = spec.action_space.flat_dim();
         let term_names = envs[0].reward_term_names();
         Ok(Self {
             envs,
             first_slot,
-            slots,
             spec,
             obs_dim,
             act_dim,
@@ -182,7 +178,7 @@ impl VecEnv {
     }
     /// Slots: the agents stepped together (one per env, two per self-play game).
     pub fn num_envs(&self) -> usize {
-        self.slots.len()
+        self.first_slot[self.envs.len()]
     }
     pub fn obs_dim(&self) -> usize {
         self.obs_dim
@@ -196,12 +192,14 @@ impl VecEnv {
     /// Slot `i`'s mask of valid action values now ([`Env::seat_action_mask`]; `None` for
     /// unmasked spaces). After an auto-reset it is the new episode's.
     pub fn action_mask(&self, i: usize) -> Option<&[i32]> {
-        let (j, seat) = self.slots[i];
+        let (j, seat) = self.slot(i);
         self.envs[j].seat_action_mask(seat)
     }
     /// Slot `i`'s env and seat in it.
     pub fn slot(&self, i: usize) -> (usize, usize) {
-        self.slots[i]
+        assert!(i < self.num_envs(), "slot {i} of {}", self.num_envs());
+        let j = self.first_slot.partition_point(|&s| s <= i) - 1;
+        (j, i - self.first_slot[j])
     }
     /// The environments (fewer than the slots where a game seats several agents).
     pub fn envs(&self) -> &[Box<dyn Env>] {
@@ -235,7 +233,7 @@ impl VecEnv {
         actions: &[f32],
         active: Option<&[bool]>,
     ) -> Result<VecStep<'_>, EnvError> {
-        let n = self.slots.len();
+        let n = self.num_envs();
         if actions.len() != n * self.act_dim {
             return Err(EnvError::BadAction {
                 env: self.spec.id.clone(),
@@ -311,7 +309,7 @@ impl VecEnv {
             Ok(Stepped::Seats(out))
         };
         let kw = k.max(1);
-        let results: Vec<Result<Stepped, EnvError>> = if self.slots.len() == self.envs.len() {
+        let results: Vec<Result<Stepped, EnvError>> = if self.num_envs() == self.envs.len() {
             // One seat per env (every env but self-play): fixed-size chunks, no allocation.
             match self.parallelism {
                 #[cfg(not(target_arch = "wasm32"))]

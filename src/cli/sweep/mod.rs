@@ -119,23 +119,17 @@ fn prepare(file: &Path, dir: &Path, force: bool) -> Result<Grid> {
     // starts. Relative paths are the caller's working folder's (local jobs inherit it, Slurm
     // tasks start in the submitting folder).
     for c in &grid.cells {
-        if let Some(from) = &c.init_from {
-            let p = Path::new(from);
-            let ckpt = if p.is_dir() {
-                p.join(pgae::experiments::CHECKPOINT_FILE)
-            } else {
-                p.to_path_buf()
-            };
-            if !ckpt.is_file() {
-                bail!(
-                    "{}: {} starts from {from}, which holds no {} (seen from {}): run the first \
+        if let Some(from) = &c.init_from
+            && !super::run_dir::checkpoint_of(Path::new(from)).is_file()
+        {
+            bail!(
+                "{}: {} starts from {from}, which holds no {} (seen from {}): run the first \
                      stage's sweep to the end first (its runs keep their checkpoints)",
-                    file.display(),
-                    c.name,
-                    pgae::experiments::CHECKPOINT_FILE,
-                    std::env::current_dir()?.display()
-                );
-            }
+                file.display(),
+                c.name,
+                pgae::experiments::CHECKPOINT_FILE,
+                std::env::current_dir()?.display()
+            );
         }
     }
     let old = dir.join(SWEEP_FILE);
