@@ -66,7 +66,7 @@ fn scalar_baseline(p: &GaeParams, n: usize, rows: usize, d: &Data, out: &mut [f3
             };
             let cont = if t == rows - 1 { 0.0 } else { nd };
             let delta = d.reward[i] + p.gamma * nt * d.next_value[i] - d.value[i];
-            last = delta + p.gamma * p.lambda * cont * last;
+            last = delta + p.gamma * p.gae_lambda * cont * last;
             out[i] = last;
         }
     }
@@ -77,7 +77,7 @@ const SHAPES: [(usize, usize); 3] = [(2048, 1), (128, 32), (1024, 64)];
 fn bench(c: &mut Criterion) {
     let p = GaeParams {
         gamma: 0.99,
-        lambda: 0.95,
+        gae_lambda: 0.95,
         bootstrap: Bootstrap::Value,
     };
     let mut g = c.benchmark_group("truncated_gae");

@@ -1,7 +1,7 @@
 //! `cargo bench --bench update`: one PPO minibatch step of the MLP actor-critic (the
 //! `--preset cleanrl` shape: Hopper's 11 observations, 3 actions, two 64-unit tanh layers,
 //! minibatches of 64, value clipping, gradient clipping at 0.5), as pgae trains it (the fused
-//! operations of `ppo::dense`, `ppo::gaussian`, `ppo::loss` and `ppo::adam`) beside the same
+//! operations of `ppo::fused::dense`, `ppo::fused::gaussian`, `ppo::fused::loss` and `ppo::fused::adam`) beside the same
 //! step from burn's own composed operations and `Adam` (pgae's update before them), in the
 //! same process on the same data. Prints µs per minibatch and the ratio; also the tanh kernel
 //! against libm's `tanhf`.
@@ -9,8 +9,8 @@
 use burn::module::{Module, ModuleVisitor, Param};
 use burn::optim::{AdamConfig, GradientsParams};
 use burn::prelude::*;
-use pgae::ppo::dense::tanh_in_place;
-use pgae::ppo::loss::{LossCoefs, ppo_loss_composed};
+use pgae::ppo::fused::dense::tanh_in_place;
+use pgae::ppo::fused::loss::{LossCoefs, ppo_loss_composed};
 use pgae::ppo::model::{ActionKind, ActorCritic, gaussian_log_prob_entropy_composed, mlp_composed};
 use pgae::ppo::{Agent, DeviceKind, TrainBatch};
 use std::hint::black_box;

@@ -7,7 +7,7 @@
 //! `pgae gridnet SIZE×SIZE minibatch M: X ms per sample (median of REPS)`; DEVICE as
 //! `pgae train --device` (flex, or ndarray in a build with that feature).
 
-use pgae::ppo::loss::LossCoefs;
+use pgae::ppo::fused::loss::LossCoefs;
 use pgae::ppo::model::ActionKind;
 use pgae::ppo::{Agent, DeviceKind, TrainBatch};
 use rand::{Rng, SeedableRng};

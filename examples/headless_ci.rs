@@ -51,7 +51,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     println!(
         "CartPole-v1, T = {}, ε = {}: {} steps, {} episodes, mean return of the last 20: {:.1}",
         trainer.config().horizon,
-        trainer.epsilon(),
+        trainer.partial(),
         trainer.global_step(),
         trainer.episodes(),
         trainer.mean_return_last(20).unwrap_or(f64::NAN)

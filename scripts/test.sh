@@ -2,7 +2,9 @@
 # The test command of the README: sets up what the tests need on a fresh machine (Debian's
 # Mesa, Xvfb, chromium and OpenJDK 17; MuJoCo 3.17.0 into vendor/mujoco; the microRTS engine into
 # vendor/microrts), then runs every test target
-# with every feature (unit, integration, UI, doc, and each bench once as a smoke test), the
+# with every feature (unit, integration, UI, doc, and each bench once as a smoke test; the
+# integration tests are one test crate, tests/integration), after checking that this build
+# reuses every dependency the main command built (scripts/check-build-once.sh), the
 # headless CI example end to end, `pgae sweep --backend slurm` on a one-node Slurm cluster
 # (scripts/test-slurm.sh), and the browser build in headless chromium, and closes with
 # one line: "summary: N passed, M failed".
@@ -17,6 +19,7 @@ features="${PGAE_TEST_FEATURES:-mujoco,microrts}"
 export PGAE_TEST_FEATURES="$features"
 log=$(mktemp)
 trap 'rm -f "$log"' EXIT
+bash scripts/check-build-once.sh 2>&1 | tee -a "$log" || true
 cargo test --release --features "$features" --all-targets "$@" 2>&1 | tee -a "$log"
 cargo test --release --features "$features" --doc 2>&1 | tee -a "$log"
 cargo run --release --features "$features" --example headless_ci -- "${TMPDIR:-/tmp}/pgae_headless_ci.rrd"

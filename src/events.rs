@@ -7,29 +7,23 @@
 //! Nothing here depends on the trainer, so telemetry depends on this module only.
 
 use crate::env::RenderState;
-use crate::gae::{AutoChoice, BiasSample, BiasSummary, Bootstrap, PartialRule};
+use crate::gae::{AutoChoice, BiasSample, BiasSummary, Bootstrap};
+use crate::ppo::PpoOverrides;
 use serde::{Deserialize, Serialize};
 use std::collections::VecDeque;
 use std::sync::{Arc, Mutex};
 
 /// Requests to a running trainer. All take effect at the next rollout boundary.
+// A few commands per session: their size does not matter, the plain `Set(overrides)` does.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub enum Command {
-    /// Set T and ε together (1 ≤ ε ≤ T). Carried samples beyond the new T are dropped.
-    SetWindow {
-        horizon: usize,
-        partial: PartialRule,
-    },
-    SetHorizon(usize),
-    /// A fixed ε, or `auto`.
-    SetPartial(PartialRule),
-    /// τ of the `auto` rule.
-    SetAutoTau(f64),
-    SetGamma(f32),
-    SetLambda(f32),
-    SetLearningRate(f32),
-    SetClipCoef(f32),
-    SetEntCoef(f32),
+    /// Change hyperparameters: the fields that are set, applied as a config file or a flag
+    /// is ([`crate::ppo::PpoConfig::with`]: ε follows T, `partial = "T"` is T), validated
+    /// together. A new T drops the carried samples beyond it. Fields the run is built from
+    /// (`num_envs`, `hidden`, `layers`, `noisy`, `norm_obs`, `norm_reward`, `seed`) are
+    /// refused: they need a new run.
+    Set(PpoOverrides),
     Pause,
     Resume,
     /// Run one iteration, then pause.
@@ -61,7 +55,8 @@ pub struct RolloutEvent {
     /// ε of this window.
     pub partial: usize,
     pub gamma: f32,
-    pub lambda: f32,
+    #[serde(alias = "lambda")]
+    pub gae_lambda: f32,
     pub bootstrap: Bootstrap,
     /// The environment's reward (before normalization).
     pub raw_reward: Vec<f64>,
@@ -169,6 +164,8 @@ impl Outcome {
 }
 
 /// What the trainer reports.
+// `Ack` carries its command (see Command); acks are as rare as commands.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub enum Event {
     Ack(Ack),

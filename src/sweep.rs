@@ -32,7 +32,7 @@
 //! [`PpoConfig`] (env defaults or preset, then the cell's fields, validated).
 
 use crate::gae::PartialRule;
-use crate::ppo::{PpoConfig, Preset};
+use crate::ppo::{PpoConfig, PpoOverrides, Preset};
 use serde::{Deserialize, Serialize};
 
 /// One run of a sweep.
@@ -60,10 +60,123 @@ pub struct Cell {
 pub struct Grid {
     pub cells: Vec<Cell>,
     pub skipped: Vec<String>,
+    /// The question the sweep was declared to answer (`[study]`), if any.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub study: Option<Study>,
+}
+
+/// A sweep's pre-declared question (the sweep file's `[study]` table): which metric, which
+/// arms against which baseline, which test at which level, corrected over which family.
+/// `pgae report` reports its outcome first, in words, and everything else as exploratory.
+///
+/// ```toml
+/// [study]
+/// hypothesis = "each ε < T gives a higher final return than ε = T"
+/// metric = "final_return"    # final_return | eval_return | win_rate
+/// compare = "partial"        # the grid key whose values are the arms
+/// baseline = "T"             # the arm every other is compared with ("T": ε = T)
+/// test = "paired_t"          # paired_t | wilcoxon (seed-matched) | welch (unpaired)
+/// alpha = 0.05
+/// correction = "holm"        # over every comparison of the study: holm | none
+/// ```
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Study {
+    pub hypothesis: String,
+    #[serde(default = "Study::default_metric")]
+    pub metric: StudyMetric,
+    #[serde(default = "Study::default_compare")]
+    pub compare: String,
+    #[serde(default = "Study::default_baseline")]
+    pub baseline: String,
+    #[serde(default = "Study::default_test")]
+    pub test: StudyTest,
+    #[serde(default = "Study::default_alpha")]
+    pub alpha: f64,
+    #[serde(default = "Study::default_correction")]
+    pub correction: Correction,
+}
+
+/// What a study compares per run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum StudyMetric {
+    /// Mean return of the last 20 training episodes.
+    FinalReturn,
+    /// Mean return of `pgae sweep eval`'s deterministic episodes (`eval.json`).
+    EvalReturn,
+    /// Games won of the last 100 at the run's end (envs with games).
+    WinRate,
+}
+
+/// The pre-declared test.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum StudyTest {
+    /// Paired t-test over seed-matched pairs.
+    PairedT,
+    /// Wilcoxon's signed-rank test over seed-matched pairs.
+    Wilcoxon,
+    /// Welch's unequal-variance t-test (unpaired).
+    Welch,
+}
+
+/// The multiple-comparison correction over the study's family.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Correction {
+    Holm,
+    None,
+}
+
+impl Study {
+    fn default_metric() -> StudyMetric {
+        StudyMetric::FinalReturn
+    }
+    fn default_compare() -> String {
+        "partial".into()
+    }
+    fn default_baseline() -> String {
+        "T".into()
+    }
+    fn default_test() -> StudyTest {
+        StudyTest::PairedT
+    }
+    fn default_alpha() -> f64 {
+        0.05
+    }
+    fn default_correction() -> Correction {
+        Correction::Holm
+    }
+
+    fn parse(table: &toml::Table) -> Result<Option<Study>, String> {
+        let Some(v) = table.get("study") else {
+            return Ok(None);
+        };
+        let study: Study = v.clone().try_into().map_err(|e: toml::de::Error| {
+            format!(
+                "[study]: {e} (fields: hypothesis, metric = final_return|eval_return|win_rate, \
+                 compare, baseline, test = paired_t|wilcoxon|welch, alpha, correction = holm|none)"
+            )
+        })?;
+        if !(study.alpha > 0.0 && study.alpha < 1.0) {
+            return Err(format!(
+                "[study] alpha = {} must lie in (0, 1)",
+                study.alpha
+            ));
+        }
+        if study.compare != "partial" && !table.contains_key(&study.compare) {
+            return Err(format!(
+                "[study] compare = \"{}\" is not a key of the sweep file: name the key whose values are the arms",
+                study.compare
+            ));
+        }
+        Ok(Some(study))
+    }
 }
 
 /// The keys a sweep file may hold besides the PpoConfig fields.
-const OWN_KEYS: [&str; 5] = ["env", "preset", "variant", "env_args", "init_from"];
+const OWN_KEYS: [&str; 6] = ["env", "preset", "variant", "env_args", "init_from", "study"];
 
 /// `init_from` with `{run}`, `{env}` and `{seed}` filled in for one cell.
 fn fill_init_from(template: &str, env: &str, run: &str, seed: &str) -> Result<String, String> {
@@ -103,240 +216,27 @@ fn text(v: &toml::Value) -> String {
 /// Parses a sweep file and expands its grid. Every error names the key and the fix.
 pub fn expand(text_in: &str) -> Result<Grid, String> {
     let table: toml::Table = toml::from_str(text_in).map_err(|e| e.to_string())?;
-    let known: Vec<String> = toml::Table::try_from(PpoConfig::default())
-        .map_err(|e| e.to_string())?
-        .keys()
-        .cloned()
-        .collect();
-    for k in table.keys() {
-        if !OWN_KEYS.contains(&k.as_str()) && !known.contains(k) {
-            return Err(format!(
-                "unknown key `{k}` in the sweep file: use env, preset, or a field of `pgae train --help` ({})",
-                known.join(", ")
-            ));
-        }
-    }
-    let envs = as_list(
-        "env",
-        table
-            .get("env")
-            .ok_or("the sweep file needs `env` (an environment id or a list of them)")?,
-    )?;
-    let registry: Vec<&str> = crate::env::registry().iter().map(|e| e.id).collect();
-    let mut env_ids = vec![];
-    for e in &envs {
-        let id = e
-            .as_str()
-            .ok_or_else(|| format!("`env` values are strings, got {e}"))?;
-        // microRTS ids name a map and a bot: any pair, checked when the run starts.
-        if !registry.contains(&id) && !id.starts_with("MicroRTS-") {
-            return Err(format!(
-                "unknown environment `{id}` in the sweep file; `pgae envs` lists this build's"
-            ));
-        }
-        env_ids.push(id.to_string());
-    }
-    let env_args: crate::env::EnvArgs = match table.get("env_args") {
-        None => Default::default(),
-        Some(toml::Value::Table(t)) => t.iter().map(|(k, v)| (k.clone(), text(v))).collect(),
-        Some(_) => {
-            return Err(
-                "`env_args` is a table: write `[env_args]` and KEY = VALUE lines below".into(),
-            );
-        }
+    let known = field_names()?;
+    check_keys(&table, &known)?;
+    let file = SweepFile {
+        envs: env_ids(&table)?,
+        presets: presets(&table)?,
+        variants: variants(&table, &known)?,
+        lists: grid_lists(&table, &known)?,
+        env_args: env_args(&table)?,
+        init_from: init_from(&table)?,
     };
-    let init_from = match table.get("init_from") {
-        None => None,
-        Some(toml::Value::String(s)) if !s.trim().is_empty() => Some(s.clone()),
-        Some(_) => {
-            return Err(
-                "`init_from` is a path (a string): the run folder whose policy each cell \
-                 starts from, e.g. \"results/stage1/<env>/{run}\""
-                    .into(),
-            );
-        }
-    };
-    let presets: Vec<Option<Preset>> = match table.get("preset") {
-        None => vec![None],
-        Some(v) => as_list("preset", v)?
-            .iter()
-            .map(|p| {
-                let s = p
-                    .as_str()
-                    .ok_or_else(|| format!("`preset` values are strings, got {p}"))?;
-                if s == "default" || s == "env" {
-                    Ok(None)
-                } else {
-                    s.parse().map(Some)
-                }
-            })
-            .collect::<Result<_, String>>()?,
-    };
-    let variants: Vec<(String, toml::Table)> = match table.get("variant") {
-        None => vec![(String::new(), toml::Table::new())],
-        Some(toml::Value::Table(t)) if t.is_empty() => {
-            return Err("`[variant]` has no variants: add `[variant.NAME]` tables or remove it".into());
-        }
-        Some(toml::Value::Table(t)) => t
-            .iter()
-            .map(|(name, v)| {
-                let fields = v.as_table().ok_or_else(|| {
-                    format!("variant `{name}` is not a table: write `[variant.{name}]` and its fields below")
-                })?;
-                if let Some(k) = fields.keys().find(|k| !known.contains(k)) {
-                    return Err(format!(
-                        "unknown field `{k}` in variant `{name}`: use a field of `pgae train --help`"
-                    ));
-                }
-                if let Some(k) = fields.keys().find(|k| table.contains_key(*k)) {
-                    return Err(format!(
-                        "`{k}` is set both by variant `{name}` and at the top of the sweep file: keep one"
-                    ));
-                }
-                if name.is_empty() || name.contains(['/', '\\', ' ']) {
-                    return Err(format!("variant name `{name}` cannot name a folder: use letters, digits, - or _"));
-                }
-                Ok((name.clone(), fields.clone()))
-            })
-            .collect::<Result<_, String>>()?,
-        Some(_) => return Err("`variant` is a table of tables: `[variant.NAME]`".into()),
-    };
-    // The other keys in a fixed order: horizon, partial, the rest as in PpoConfig, seed last.
-    let (first, last) = (["horizon", "partial"], ["seed"]);
-    let middle = known
-        .iter()
-        .map(String::as_str)
-        .filter(|k| !first.contains(k) && !last.contains(k));
-    let keys: Vec<String> = first
-        .into_iter()
-        .chain(middle)
-        .chain(last)
-        .filter(|k| table.contains_key(*k))
-        .map(str::to_string)
-        .collect();
-    let lists: Vec<(String, Vec<toml::Value>)> = keys
-        .iter()
-        .map(|k| Ok((k.clone(), as_list(k, &table[k])?)))
-        .collect::<Result<_, String>>()?;
-    let multi = |k: &str| lists.iter().any(|(key, l)| key == k && l.len() > 1);
     let mut grid = Grid {
         cells: vec![],
         skipped: vec![],
+        study: Study::parse(&table)?,
     };
-    for env in &env_ids {
-        for preset in &presets {
-            for (variant, variant_fields) in &variants {
-                let mut combos: Vec<Vec<(String, toml::Value)>> = vec![vec![]];
-                for (k, list) in &lists {
-                    combos = combos
-                        .into_iter()
-                        .flat_map(|c| {
-                            list.iter().map(move |v| {
-                                let mut c = c.clone();
-                                c.push((k.clone(), v.clone()));
-                                c
-                            })
-                        })
-                        .collect();
-                }
-                for combo in combos {
-                    let base = match preset {
-                        Some(p) => PpoConfig::preset(*p),
-                        None => PpoConfig::for_env(env),
-                    };
-                    let base = if variant_fields.is_empty() {
-                        base
-                    } else {
-                        // Plain PPO stays plain PPO when a variant changes T alone.
-                        let mut f = variant_fields.clone();
-                        if base.partial == base.horizon
-                            && f.contains_key("horizon")
-                            && !f.contains_key("partial")
-                        {
-                            f.insert("partial".into(), f["horizon"].clone());
-                        }
-                        let text = toml::to_string(&f).map_err(|e| e.to_string())?;
-                        base.merge_toml(&text)
-                            .map_err(|e| format!("variant `{variant}`: {e}"))?
-                    };
-                    let horizon = combo
-                        .iter()
-                        .find(|(k, _)| k == "horizon")
-                        .and_then(|(_, v)| v.as_integer())
-                        .map(|h| h as usize)
-                        .unwrap_or(base.horizon);
-                    let mut fields = toml::Table::new();
-                    let mut values = vec![];
-                    for (k, v) in &combo {
-                        let v = if k == "partial" && v.as_str() == Some("T") {
-                            toml::Value::Integer(horizon as i64)
-                        } else {
-                            v.clone()
-                        };
-                        values.push((k.clone(), text(&v)));
-                        fields.insert(k.clone(), v);
-                    }
-                    // A cell without `partial` keeps plain PPO at its T.
-                    if !fields.contains_key("partial") && base.partial == base.horizon {
-                        fields.insert("partial".into(), toml::Value::Integer(horizon as i64));
-                    }
-                    let partial_text = fields
-                        .get("partial")
-                        .map(text)
-                        .unwrap_or_else(|| base.partial.to_string());
-                    let mut name = format!("T{horizon}-e{partial_text}");
-                    if !variant.is_empty() {
-                        name = format!("{variant}-{name}");
-                        values.insert(0, ("variant".to_string(), variant.clone()));
-                    }
-                    if presets.len() > 1 {
-                        let p = preset.map_or_else(|| "default".to_string(), |p| p.to_string());
-                        name = format!("{p}-{name}");
-                    }
-                    for (k, v) in &values {
-                        if !["horizon", "partial", "seed"].contains(&k.as_str()) && multi(k) {
-                            name.push_str(&format!("-{k}{v}"));
-                        }
-                    }
-                    let seed = values
-                        .iter()
-                        .find(|(k, _)| k == "seed")
-                        .map(|(_, v)| v.clone())
-                        .unwrap_or_else(|| base.seed.to_string());
-                    let run = format!("{name}/seed{seed}");
-                    let init_from = match &init_from {
-                        Some(t) => Some(fill_init_from(t, env, &run, &seed)?),
-                        None => None,
-                    };
-                    let name = format!("{env}/{run}");
-                    let fields_text = toml::to_string(&fields).map_err(|e| e.to_string())?;
-                    let cfg = match base.merge_toml(&fields_text) {
-                        Ok(c) => c,
-                        Err(e) => return Err(format!("{name}: {e}")),
-                    };
-                    if let PartialRule::Fixed(e) = cfg.partial
-                        && e > cfg.horizon
-                    {
-                        grid.skipped
-                            .push(format!("{name} (ε = {e} > T = {})", cfg.horizon));
-                        continue;
-                    }
-                    cfg.validate().map_err(|e| format!("{name}: {e}"))?;
-                    // `partial = [128, "T"]` at T = 128 names one run twice: run it once.
-                    if grid.cells.iter().any(|c| c.name == name && c.config == cfg) {
-                        grid.skipped.push(format!("{name} (listed twice: ε = T)"));
-                        continue;
-                    }
-                    grid.cells.push(Cell {
-                        index: grid.cells.len(),
-                        name,
-                        env: env.clone(),
-                        preset: *preset,
-                        values,
-                        config: cfg,
-                        env_args: env_args.clone(),
-                        init_from,
-                    });
+    for env in &file.envs {
+        for preset in &file.presets {
+            for (variant, variant_fields) in &file.variants {
+                let base = PpoConfig::base(env, *preset).with(variant_fields);
+                for combo in combos(&file.lists) {
+                    file.add_cell(&mut grid, env, *preset, variant, &base, &combo)?;
                 }
             }
         }
@@ -356,6 +256,256 @@ pub fn expand(text_in: &str) -> Result<Grid, String> {
         ));
     }
     Ok(grid)
+}
+
+/// A sweep file's parts, each checked.
+struct SweepFile {
+    envs: Vec<String>,
+    presets: Vec<Option<Preset>>,
+    /// `(name, fields)`; one unnamed, empty variant when the file has none.
+    variants: Vec<(String, PpoOverrides)>,
+    /// The grid's keys with their values, horizon and partial first, seed last.
+    lists: Vec<(String, Vec<toml::Value>)>,
+    env_args: crate::env::EnvArgs,
+    init_from: Option<String>,
+}
+
+impl SweepFile {
+    /// Whether `key` takes more than one value (it then shows in the cell names).
+    fn multi(&self, key: &str) -> bool {
+        self.lists.iter().any(|(k, l)| k == key && l.len() > 1)
+    }
+
+    /// Resolves one combination of values over `base` and adds it as a cell, or to the
+    /// skipped list (ε > T; the same run listed twice).
+    fn add_cell(
+        &self,
+        grid: &mut Grid,
+        env: &str,
+        preset: Option<Preset>,
+        variant: &str,
+        base: &PpoConfig,
+        combo: &[(String, toml::Value)],
+    ) -> Result<(), String> {
+        let fields: toml::Table = combo.iter().cloned().collect();
+        let overrides = PpoOverrides::from_table(&fields).map_err(|e| format!("{env}: {e}"))?;
+        let cfg = base.with(&overrides);
+        // The cell's values as text; `partial = "T"` as the number it stands for.
+        let mut values: Vec<(String, String)> = combo
+            .iter()
+            .map(|(k, v)| match k.as_str() {
+                "partial" => (k.clone(), cfg.partial.to_string()),
+                _ => (k.clone(), text(v)),
+            })
+            .collect();
+        let mut name = format!("T{}-e{}", cfg.horizon, cfg.partial);
+        if !variant.is_empty() {
+            name = format!("{variant}-{name}");
+            values.insert(0, ("variant".to_string(), variant.to_string()));
+        }
+        if self.presets.len() > 1 {
+            let p = preset.map_or_else(|| "default".to_string(), |p| p.to_string());
+            name = format!("{p}-{name}");
+        }
+        for (k, v) in &values {
+            if !["horizon", "partial", "seed"].contains(&k.as_str()) && self.multi(k) {
+                name.push_str(&format!("-{k}{v}"));
+            }
+        }
+        let seed = cfg.seed.to_string();
+        let run = format!("{name}/seed{seed}");
+        let init_from = match &self.init_from {
+            Some(t) => Some(fill_init_from(t, env, &run, &seed)?),
+            None => None,
+        };
+        let name = format!("{env}/{run}");
+        if let PartialRule::Fixed(e) = cfg.partial
+            && e > cfg.horizon
+        {
+            grid.skipped
+                .push(format!("{name} (ε = {e} > T = {})", cfg.horizon));
+            return Ok(());
+        }
+        cfg.validate().map_err(|e| format!("{name}: {e}"))?;
+        // `partial = [128, "T"]` at T = 128 names one run twice: run it once.
+        if grid.cells.iter().any(|c| c.name == name && c.config == cfg) {
+            grid.skipped.push(format!("{name} (listed twice: ε = T)"));
+            return Ok(());
+        }
+        grid.cells.push(Cell {
+            index: grid.cells.len(),
+            name,
+            env: env.to_string(),
+            preset,
+            values,
+            config: cfg,
+            env_args: self.env_args.clone(),
+            init_from,
+        });
+        Ok(())
+    }
+}
+
+/// The PpoConfig fields, by name.
+fn field_names() -> Result<Vec<String>, String> {
+    Ok(toml::Table::try_from(PpoConfig::default())
+        .map_err(|e| e.to_string())?
+        .keys()
+        .cloned()
+        .collect())
+}
+
+fn check_keys(table: &toml::Table, known: &[String]) -> Result<(), String> {
+    match table
+        .keys()
+        .find(|k| !OWN_KEYS.contains(&k.as_str()) && !known.contains(k))
+    {
+        Some(k) => Err(format!(
+            "unknown key `{k}` in the sweep file: use env, preset, or a field of `pgae train --help` ({})",
+            known.join(", ")
+        )),
+        None => Ok(()),
+    }
+}
+
+fn env_ids(table: &toml::Table) -> Result<Vec<String>, String> {
+    let envs = as_list(
+        "env",
+        table
+            .get("env")
+            .ok_or("the sweep file needs `env` (an environment id or a list of them)")?,
+    )?;
+    let registry: Vec<&str> = crate::env::registry().iter().map(|e| e.id).collect();
+    envs.iter()
+        .map(|e| {
+            let id = e
+                .as_str()
+                .ok_or_else(|| format!("`env` values are strings, got {e}"))?;
+            // microRTS ids name a map and a bot: any pair, checked when the run starts.
+            if !registry.contains(&id) && !id.starts_with("MicroRTS-") {
+                return Err(format!(
+                    "unknown environment `{id}` in the sweep file; `pgae envs` lists this build's"
+                ));
+            }
+            Ok(id.to_string())
+        })
+        .collect()
+}
+
+fn env_args(table: &toml::Table) -> Result<crate::env::EnvArgs, String> {
+    match table.get("env_args") {
+        None => Ok(Default::default()),
+        Some(toml::Value::Table(t)) => Ok(t.iter().map(|(k, v)| (k.clone(), text(v))).collect()),
+        Some(_) => {
+            Err("`env_args` is a table: write `[env_args]` and KEY = VALUE lines below".into())
+        }
+    }
+}
+
+fn init_from(table: &toml::Table) -> Result<Option<String>, String> {
+    match table.get("init_from") {
+        None => Ok(None),
+        Some(toml::Value::String(s)) if !s.trim().is_empty() => Ok(Some(s.clone())),
+        Some(_) => Err(
+            "`init_from` is a path (a string): the run folder whose policy each cell \
+             starts from, e.g. \"results/stage1/<env>/{run}\""
+                .into(),
+        ),
+    }
+}
+
+fn presets(table: &toml::Table) -> Result<Vec<Option<Preset>>, String> {
+    let Some(v) = table.get("preset") else {
+        return Ok(vec![None]);
+    };
+    as_list("preset", v)?
+        .iter()
+        .map(|p| {
+            let s = p
+                .as_str()
+                .ok_or_else(|| format!("`preset` values are strings, got {p}"))?;
+            if s == "default" || s == "env" {
+                Ok(None)
+            } else {
+                s.parse().map(Some)
+            }
+        })
+        .collect()
+}
+
+fn variants(table: &toml::Table, known: &[String]) -> Result<Vec<(String, PpoOverrides)>, String> {
+    let t = match table.get("variant") {
+        None => return Ok(vec![(String::new(), PpoOverrides::default())]),
+        Some(toml::Value::Table(t)) if t.is_empty() => {
+            return Err(
+                "`[variant]` has no variants: add `[variant.NAME]` tables or remove it".into(),
+            );
+        }
+        Some(toml::Value::Table(t)) => t,
+        Some(_) => return Err("`variant` is a table of tables: `[variant.NAME]`".into()),
+    };
+    t.iter()
+        .map(|(name, v)| {
+            let fields = v.as_table().ok_or_else(|| {
+                format!("variant `{name}` is not a table: write `[variant.{name}]` and its fields below")
+            })?;
+            if let Some(k) = fields.keys().find(|k| !known.contains(k)) {
+                return Err(format!(
+                    "unknown field `{k}` in variant `{name}`: use a field of `pgae train --help`"
+                ));
+            }
+            if let Some(k) = fields.keys().find(|k| table.contains_key(*k)) {
+                return Err(format!(
+                    "`{k}` is set both by variant `{name}` and at the top of the sweep file: keep one"
+                ));
+            }
+            if name.is_empty() || name.contains(['/', '\\', ' ']) {
+                return Err(format!(
+                    "variant name `{name}` cannot name a folder: use letters, digits, - or _"
+                ));
+            }
+            let o = PpoOverrides::from_table(fields).map_err(|e| format!("variant `{name}`: {e}"))?;
+            Ok((name.clone(), o))
+        })
+        .collect()
+}
+
+/// The grid's keys in a fixed order (horizon, partial, the rest as in PpoConfig, seed last),
+/// each with its list of values.
+fn grid_lists(
+    table: &toml::Table,
+    known: &[String],
+) -> Result<Vec<(String, Vec<toml::Value>)>, String> {
+    let (first, last) = (["horizon", "partial"], ["seed"]);
+    let middle = known
+        .iter()
+        .map(String::as_str)
+        .filter(|k| !first.contains(k) && !last.contains(k));
+    first
+        .into_iter()
+        .chain(middle)
+        .chain(last)
+        .filter(|k| table.contains_key(*k))
+        .map(|k| Ok((k.to_string(), as_list(k, &table[k])?)))
+        .collect()
+}
+
+/// Every combination of one value per key, the last key varying fastest.
+fn combos(lists: &[(String, Vec<toml::Value>)]) -> Vec<Vec<(String, toml::Value)>> {
+    let mut out: Vec<Vec<(String, toml::Value)>> = vec![vec![]];
+    for (k, list) in lists {
+        out = out
+            .into_iter()
+            .flat_map(|c| {
+                list.iter().map(move |v| {
+                    let mut c = c.clone();
+                    c.push((k.clone(), v.clone()));
+                    c
+                })
+            })
+            .collect();
+    }
+    out
 }
 
 #[cfg(test)]

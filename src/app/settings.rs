@@ -21,7 +21,8 @@ pub struct Settings {
     /// τ of the `auto` rule.
     pub auto_tau: f32,
     pub gamma: f32,
-    pub lambda: f32,
+    #[serde(alias = "lambda")]
+    pub gae_lambda: f32,
     pub learning_rate: f32,
     pub ent_coef: f32,
     /// Bias plot on a log scale.
@@ -48,7 +49,7 @@ impl Settings {
             auto: c.partial == PartialRule::Auto,
             auto_tau: c.auto_tau,
             gamma: c.gamma,
-            lambda: c.gae_lambda,
+            gae_lambda: c.gae_lambda,
             learning_rate: c.learning_rate,
             ent_coef: c.ent_coef,
             log_scale: false,
@@ -74,7 +75,7 @@ impl Settings {
             partial: Some(self.partial_rule(horizon)),
             auto_tau: Some(self.auto_tau),
             gamma: Some(self.gamma),
-            gae_lambda: Some(self.lambda),
+            gae_lambda: Some(self.gae_lambda),
             learning_rate: Some(self.learning_rate),
             ent_coef: Some(self.ent_coef),
             total_steps: Some(1_000_000_000),
@@ -102,12 +103,12 @@ impl Settings {
         self.auto = c.partial == PartialRule::Auto;
         self.auto_tau = c.auto_tau;
         self.gamma = c.gamma;
-        self.lambda = c.gae_lambda;
+        self.gae_lambda = c.gae_lambda;
         self.learning_rate = c.learning_rate;
         self.ent_coef = c.ent_coef;
     }
 
-    /// `#env=CartPole-v1&horizon=32&partial=16&gamma=0.98&lambda=0.8&seed=1&preset=paper`
+    /// `#env=CartPole-v1&horizon=32&partial=16&gamma=0.98&gae_lambda=0.8&seed=1&preset=paper`
     /// (the names of the config fields and flags; `partial=auto&auto_tau=0.1` for `auto`).
     pub fn to_hash(&self) -> String {
         let partial = if self.auto {
@@ -116,8 +117,8 @@ impl Settings {
             self.partial.to_string()
         };
         let mut s = format!(
-            "env={}&horizon={}&partial={partial}&gamma={}&lambda={}&seed={}",
-            self.env_id, self.horizon, self.gamma, self.lambda, self.seed
+            "env={}&horizon={}&partial={partial}&gamma={}&gae_lambda={}&seed={}",
+            self.env_id, self.horizon, self.gamma, self.gae_lambda, self.seed
         );
         if let Some(p) = self.preset {
             s.push_str(&format!("&preset={p}"));
@@ -168,8 +169,8 @@ impl Settings {
         if let Some(g) = num("gamma").filter(|g| (0.0..=1.0).contains(g)) {
             s.gamma = g as f32;
         }
-        if let Some(l) = num("lambda").filter(|l| (0.0..=1.0).contains(l)) {
-            s.lambda = l as f32;
+        if let Some(l) = either("gae_lambda", "lambda").filter(|l| (0.0..=1.0).contains(l)) {
+            s.gae_lambda = l as f32;
         }
         Some(s)
     }

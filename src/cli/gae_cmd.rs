@@ -12,9 +12,9 @@ pub struct GaeArgs {
     /// Discount factor γ in [0, 1].
     #[arg(long, default_value_t = 0.99)]
     pub gamma: f32,
-    /// GAE λ in [0, 1].
-    #[arg(long, default_value_t = 0.95)]
-    pub lambda: f32,
+    /// GAE λ in [0, 1] (`--lambda` is the older spelling).
+    #[arg(long, alias = "lambda", default_value_t = 0.95)]
+    pub gae_lambda: f32,
     /// Rollout length T: the number of steps in each window.
     #[arg(long, short = 'T', default_value_t = 128)]
     pub horizon: usize,
@@ -107,9 +107,9 @@ fn cell(x: Option<f32>) -> String {
 }
 
 pub fn run(args: GaeArgs) -> Result<()> {
-    let params = GaeParams::new(args.gamma, args.lambda, args.bootstrap)?;
-    let epsilon = args.partial.unwrap_or(args.horizon);
-    gae::validate_window(args.horizon, epsilon)?;
+    let params = GaeParams::new(args.gamma, args.gae_lambda, args.bootstrap)?;
+    let partial = args.partial.unwrap_or(args.horizon);
+    gae::validate_window(args.horizon, partial)?;
     let cols = match &args.input {
         None => read_csv(std::io::stdin().lock())?,
         Some(p) if p.as_os_str() == "-" => read_csv(std::io::stdin().lock())?,
@@ -126,7 +126,7 @@ pub fn run(args: GaeArgs) -> Result<()> {
             args.horizon
         );
     }
-    let reports = gae::analyze(&params, &cols.steps(), args.horizon, epsilon)?;
+    let reports = gae::analyze(&params, &cols.steps(), args.horizon, partial)?;
     let stdout = std::io::stdout();
     let mut out = std::io::BufWriter::new(stdout.lock());
     writeln!(

@@ -28,6 +28,12 @@ pub enum Command {
     Gae(gae_cmd::GaeArgs),
     /// List the environments of this build with their spaces and time limits.
     Envs,
+    /// Print the named presets (`--preset`) as their TOML files, comments and all; with a
+    /// name, that one only.
+    Presets {
+        /// paper, cleanrl, authors or microrts (default: all).
+        name: Option<pgae::ppo::Preset>,
+    },
     /// Train PPO with partial GAE; writes metrics.csv, summary.json and checkpoints.
     Train(Box<train::TrainArgs>),
     /// Run a trained policy deterministically and report its returns.
@@ -72,6 +78,7 @@ pub fn main() -> ExitCode {
     let result = match cli.command {
         Some(Command::Gae(args)) => gae_cmd::run(args),
         Some(Command::Envs) => envs(),
+        Some(Command::Presets { name }) => presets(name),
         Some(Command::Train(args)) => train::run(*args),
         Some(Command::Eval(args)) => eval::eval(args),
         Some(Command::Bench(args)) => bench::bench(*args),
@@ -112,6 +119,15 @@ fn app(_args: AppArgs) -> anyhow::Result<()> {
         "this build has no app (built without the `app` feature); see `pgae --help`".into(),
     )
     .into())
+}
+
+fn presets(name: Option<pgae::ppo::Preset>) -> anyhow::Result<()> {
+    for p in pgae::ppo::Preset::ALL {
+        if name.is_none_or(|n| n == p) {
+            println!("# --preset {p} (configs/presets/{p}.toml)\n{}", p.toml());
+        }
+    }
+    Ok(())
 }
 
 fn envs() -> anyhow::Result<()> {

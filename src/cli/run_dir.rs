@@ -105,7 +105,7 @@ impl RunDir {
             wall_s: wall,
             sps: t.global_step() as f64 / wall.max(1e-9),
             horizon: cfg.horizon,
-            partial: t.epsilon(),
+            partial: t.partial(),
             partial_rule: cfg.partial.to_string(),
             seed: cfg.seed,
             skipped_minibatches: t.state().skipped,

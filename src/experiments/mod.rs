@@ -13,6 +13,7 @@
 //! * pending: nothing yet.
 
 pub mod stats;
+pub mod study;
 
 use crate::gae::BiasSummary;
 use crate::sweep::Grid;
@@ -190,6 +191,10 @@ pub struct Run {
     /// The ε rule as written in the grid (`256`, `512` for ε = T = 512, `auto`).
     pub partial: String,
     pub seed: u64,
+    /// The cell's grid values by key (`horizon`, `partial`, `seed`, …), as text.
+    pub values: Vec<(String, String)>,
+    /// The cell's preset, or empty for the environment's defaults.
+    pub preset: String,
     pub path: PathBuf,
     pub summary: Summary,
     /// Mean return of the last 20 episodes by env step (metrics.csv).
@@ -212,7 +217,7 @@ impl Run {
         self.win_curve.last().map(|p| p.1)
     }
     /// ε as a heat map column: `T` for plain PPO (ε = T), else the rule as written.
-    pub fn epsilon_label(&self) -> String {
+    pub fn partial_label(&self) -> String {
         if self.partial == self.horizon.to_string() {
             "T".into()
         } else {
@@ -275,6 +280,8 @@ impl Experiment {
                 horizon: c.config.horizon,
                 partial: c.config.partial.to_string(),
                 seed: c.config.seed,
+                values: c.values.clone(),
+                preset: c.preset.map(|p| p.to_string()).unwrap_or_default(),
                 path,
                 summary,
                 curve,
@@ -362,7 +369,7 @@ pub fn mean_curve(rs: &[&Run], points: usize, kind: CurveKind) -> Vec<(f64, f64,
 #[derive(Debug, Clone, PartialEq)]
 pub struct HeatMap {
     pub horizons: Vec<usize>,
-    pub epsilons: Vec<String>,
+    pub partials: Vec<String>,
     /// (row, column) → (mean final return, number of runs with a final return).
     pub cells: BTreeMap<(usize, usize), (f64, usize)>,
 }
@@ -373,23 +380,23 @@ impl HeatMap {
         let mut horizons: Vec<usize> = runs.iter().map(|r| r.horizon).collect();
         horizons.sort();
         horizons.dedup();
-        let mut epsilons: Vec<String> = runs.iter().map(|r| r.epsilon_label()).collect();
-        epsilons.sort_by_key(|e| {
+        let mut partials: Vec<String> = runs.iter().map(|r| r.partial_label()).collect();
+        partials.sort_by_key(|e| {
             (
                 e == "T",
                 e == "auto",
                 e.parse::<usize>().unwrap_or(usize::MAX),
             )
         });
-        epsilons.dedup();
-        if horizons.len() < 2 && epsilons.len() < 2 {
+        partials.dedup();
+        if horizons.len() < 2 && partials.len() < 2 {
             return None;
         }
         let mut vals: BTreeMap<(usize, usize), Vec<f64>> = BTreeMap::new();
         for r in runs {
             if let Some(f) = r.final_return() {
                 let i = horizons.iter().position(|t| *t == r.horizon)?;
-                let j = epsilons.iter().position(|e| *e == r.epsilon_label())?;
+                let j = partials.iter().position(|e| *e == r.partial_label())?;
                 vals.entry((i, j)).or_default().push(f);
             }
         }
@@ -399,7 +406,7 @@ impl HeatMap {
             .collect();
         Some(Self {
             horizons,
-            epsilons,
+            partials,
             cells,
         })
     }
@@ -414,7 +421,7 @@ impl HeatMap {
     /// The configuration name of cell (row, column) for `env`, as the sweep names it.
     pub fn config_of<'a>(&self, runs: &[&'a Run], row: usize, col: usize) -> Option<&'a str> {
         runs.iter()
-            .find(|r| r.horizon == self.horizons[row] && r.epsilon_label() == self.epsilons[col])
+            .find(|r| r.horizon == self.horizons[row] && r.partial_label() == self.partials[col])
             .map(|r| r.config.as_str())
     }
 }

@@ -27,8 +27,8 @@ pub use bias::{
     BiasSample, BiasSummary, PositionStats, position_stats, summarize, summarize_stats,
 };
 pub use partial::{
-    AUTO_MIN_SAMPLES, AutoChoice, EpsilonRule, PartialRule, StepReport, Window, analyze,
-    auto_choice, epsilon_min, partial_windows, partial_windows_with, used_len,
+    AUTO_MIN_SAMPLES, AutoChoice, PartialRule, PartialSchedule, StepReport, Window, analyze,
+    auto_choice, partial_min, partial_windows, partial_windows_with, used_len,
 };
 
 /// What the last step of a rollout window bootstraps from when the episode goes on.
@@ -67,14 +67,14 @@ impl std::fmt::Display for Bootstrap {
 pub enum GaeError {
     #[error("gamma must be in [0, 1], got {0}")]
     Gamma(f32),
-    #[error("lambda must be in [0, 1], got {0}")]
+    #[error("gae_lambda (λ) must be in [0, 1], got {0}")]
     Lambda(f32),
     #[error("horizon T must be at least 1, got {0}")]
     Horizon(usize),
     #[error(
-        "partial parameter epsilon must satisfy 1 <= epsilon <= T, got epsilon = {epsilon} with T = {horizon}; lower epsilon (--partial) or raise T (--horizon)"
+        "ε: partial must satisfy 1 <= partial <= T, got partial = {partial} with T = {horizon}; lower --partial or raise --horizon (or give --partial T)"
     )]
-    Partial { epsilon: usize, horizon: usize },
+    Partial { partial: usize, horizon: usize },
     #[error("number of environments must be at least 1, got {0}")]
     Envs(usize),
     #[error(
@@ -101,7 +101,8 @@ pub enum GaeError {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct GaeParams {
     pub gamma: f32,
-    pub lambda: f32,
+    #[serde(alias = "lambda")]
+    pub gae_lambda: f32,
     pub bootstrap: Bootstrap,
 }
 
@@ -109,17 +110,17 @@ impl Default for GaeParams {
     fn default() -> Self {
         Self {
             gamma: 0.99,
-            lambda: 0.95,
+            gae_lambda: 0.95,
             bootstrap: Bootstrap::Value,
         }
     }
 }
 
 impl GaeParams {
-    pub fn new(gamma: f32, lambda: f32, bootstrap: Bootstrap) -> Result<Self, GaeError> {
+    pub fn new(gamma: f32, gae_lambda: f32, bootstrap: Bootstrap) -> Result<Self, GaeError> {
         let p = Self {
             gamma,
-            lambda,
+            gae_lambda,
             bootstrap,
         };
         p.validate()?;
@@ -130,20 +131,20 @@ impl GaeParams {
         if !(0.0..=1.0).contains(&self.gamma) {
             return Err(GaeError::Gamma(self.gamma));
         }
-        if !(0.0..=1.0).contains(&self.lambda) {
-            return Err(GaeError::Lambda(self.lambda));
+        if !(0.0..=1.0).contains(&self.gae_lambda) {
+            return Err(GaeError::Lambda(self.gae_lambda));
         }
         Ok(())
     }
 }
 
 /// Checks 1 ≤ ε ≤ T.
-pub fn validate_window(horizon: usize, epsilon: usize) -> Result<(), GaeError> {
+pub fn validate_window(horizon: usize, partial: usize) -> Result<(), GaeError> {
     if horizon == 0 {
         return Err(GaeError::Horizon(horizon));
     }
-    if epsilon == 0 || epsilon > horizon {
-        return Err(GaeError::Partial { epsilon, horizon });
+    if partial == 0 || partial > horizon {
+        return Err(GaeError::Partial { partial, horizon });
     }
     Ok(())
 }
@@ -261,7 +262,7 @@ impl<'a> Steps<'a> {
 /// not depend on each other, so it vectorizes; a single env is a plain scalar recursion.
 fn gae_block(
     gamma: f32,
-    lambda: f32,
+    gae_lambda: f32,
     bootstrap: Bootstrap,
     n_envs: usize,
     s: &Steps,
@@ -274,7 +275,7 @@ fn gae_block(
     if rows == 0 {
         return true;
     }
-    let c = gamma * lambda;
+    let c = gamma * gae_lambda;
     let boot = |te: bool, tr: bool| -> f32 {
         let b = match bootstrap {
             Bootstrap::Value => !te,
@@ -385,7 +386,7 @@ pub fn truncated_gae_batch_into(
     }
     if !gae_block(
         params.gamma,
-        params.lambda,
+        params.gae_lambda,
         params.bootstrap,
         n_envs,
         steps,
@@ -438,12 +439,12 @@ mod tests {
     }
 
     #[test]
-    fn rejects_epsilon_above_horizon() {
+    fn rejects_partial_above_horizon() {
         let e = validate_window(4, 5).unwrap_err();
         assert_eq!(
             e,
             GaeError::Partial {
-                epsilon: 5,
+                partial: 5,
                 horizon: 4
             }
         );

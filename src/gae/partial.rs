@@ -10,11 +10,11 @@ use serde::{Deserialize, Serialize};
 /// window's k-th step. ε = T (= `done.len()`) is plain PPO.
 pub fn used_len(
     done: impl DoubleEndedIterator<Item = bool> + ExactSizeIterator,
-    epsilon: usize,
+    partial: usize,
 ) -> usize {
     let n = done.len();
     let last_end = done.rev().position(|d| d).map(|back| n - back);
-    epsilon.max(last_end.unwrap_or(0))
+    partial.max(last_end.unwrap_or(0))
 }
 
 /// One rollout window of a single environment: the steps `[start, start + horizon)` are in it,
@@ -43,20 +43,24 @@ pub fn partial_windows(
     terminated: &[bool],
     truncated: &[bool],
     horizon: usize,
-    epsilon: usize,
+    partial: usize,
 ) -> Result<Vec<Window>, GaeError> {
-    validate_window(horizon, epsilon)?;
-    partial_windows_with(terminated, truncated, &EpsilonRule::fixed(horizon, epsilon))
+    validate_window(horizon, partial)?;
+    partial_windows_with(
+        terminated,
+        truncated,
+        &PartialSchedule::fixed(horizon, partial),
+    )
 }
 
 /// [`partial_windows`] with the ε of `rule` (its T is the window length).
 pub fn partial_windows_with(
     terminated: &[bool],
     truncated: &[bool],
-    rule: &EpsilonRule,
+    rule: &PartialSchedule,
 ) -> Result<Vec<Window>, GaeError> {
     let horizon = rule.horizon;
-    validate_window(horizon, rule.epsilon())?;
+    validate_window(horizon, rule.partial())?;
     if terminated.len() != truncated.len() {
         return Err(GaeError::Length {
             name: "truncated",
@@ -102,11 +106,11 @@ pub fn analyze(
     params: &GaeParams,
     steps: &Steps,
     horizon: usize,
-    epsilon: usize,
+    partial: usize,
 ) -> Result<Vec<StepReport>, GaeError> {
     params.validate()?;
     steps.validate()?;
-    let windows = partial_windows(steps.terminated, steps.truncated, horizon, epsilon)?;
+    let windows = partial_windows(steps.terminated, steps.truncated, horizon, partial)?;
     let full = full_gae(params, steps)?;
     let mut reports: Vec<StepReport> = (0..steps.len())
         .map(|t| StepReport {
@@ -124,7 +128,7 @@ pub fn analyze(
         let win = steps.slice(w.start, w.end());
         gae_block(
             params.gamma,
-            params.lambda,
+            params.gae_lambda,
             params.bootstrap,
             1,
             &win,
@@ -142,12 +146,16 @@ pub fn analyze(
     Ok(reports)
 }
 
-/// How ε is chosen: a fixed number of steps, or `auto` (from the measured bias, see
-/// [`EpsilonRule::observe`]). In TOML and on the command line: `partial = 256` or
-/// `partial = "auto"`.
+/// How ε is chosen: a fixed number of steps, `T` (ε = T, plain PPO, following T when T
+/// changes), or `auto` (from the measured bias, see [`PartialSchedule::observe`]). In TOML and
+/// on the command line: `partial = 256`, `partial = "T"` or `partial = "auto"`.
+///
+/// `Full` is a spelling, not a state: resolving a configuration
+/// ([`crate::ppo::PpoConfig::with`]) turns it into `Fixed(T)`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum PartialRule {
     Fixed(usize),
+    Full,
     Auto,
 }
 
@@ -168,13 +176,21 @@ impl PartialRule {
     pub fn fixed(&self) -> Option<usize> {
         match self {
             PartialRule::Fixed(e) => Some(*e),
-            PartialRule::Auto => None,
+            PartialRule::Full | PartialRule::Auto => None,
         }
     }
 
-    /// The ε a run starts with: the fixed one, or T (plain PPO) for `auto`.
+    /// The ε a run starts with: the fixed one, or T (plain PPO) for `T` and `auto`.
     pub fn initial(&self, horizon: usize) -> usize {
         self.fixed().unwrap_or(horizon)
+    }
+
+    /// `T` as the number it stands for at window length `horizon`; other rules as they are.
+    pub fn at(self, horizon: usize) -> Self {
+        match self {
+            PartialRule::Full => PartialRule::Fixed(horizon),
+            other => other,
+        }
     }
 
     /// Checks 1 ≤ ε ≤ T for a fixed rule.
@@ -187,6 +203,7 @@ impl std::fmt::Display for PartialRule {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
             PartialRule::Fixed(e) => write!(f, "{e}"),
+            PartialRule::Full => f.write_str("T"),
             PartialRule::Auto => f.write_str("auto"),
         }
     }
@@ -199,6 +216,9 @@ impl std::str::FromStr for PartialRule {
         if s.eq_ignore_ascii_case("auto") {
             return Ok(PartialRule::Auto);
         }
+        if s == "T" || s == "t" {
+            return Ok(PartialRule::Full);
+        }
         if let Some((rule, tau)) = s.split_once(':')
             && rule.eq_ignore_ascii_case("auto")
         {
@@ -207,7 +227,9 @@ impl std::str::FromStr for PartialRule {
             ));
         }
         s.parse::<usize>().map(PartialRule::Fixed).map_err(|_| {
-            format!("partial must be a number of steps (1 ≤ ε ≤ T) or `auto`, got `{s}`")
+            format!(
+                "partial must be a number of steps (1 ≤ ε ≤ T), `T` (ε = T: plain PPO) or `auto`, got `{s}`"
+            )
         })
     }
 }
@@ -216,6 +238,7 @@ impl Serialize for PartialRule {
     fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
         match self {
             PartialRule::Fixed(e) => s.serialize_u64(*e as u64),
+            PartialRule::Full => s.serialize_str("T"),
             PartialRule::Auto => s.serialize_str("auto"),
         }
     }
@@ -227,7 +250,7 @@ impl<'de> Deserialize<'de> for PartialRule {
         impl serde::de::Visitor<'_> for V {
             type Value = PartialRule;
             fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
-                f.write_str("a number of steps or \"auto\"")
+                f.write_str("a number of steps, \"T\" or \"auto\"")
             }
             fn visit_u64<E: serde::de::Error>(self, v: u64) -> Result<PartialRule, E> {
                 Ok(PartialRule::Fixed(v as usize))
@@ -252,7 +275,8 @@ pub const AUTO_MIN_SAMPLES: u64 = super::bias::MIN_SAMPLES;
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct AutoChoice {
     /// The ε for the next window.
-    pub epsilon: usize,
+    #[serde(alias = "epsilon")]
+    pub partial: usize,
     /// τ · std of the used advantages: the largest |B_t| the rule accepts.
     pub threshold: f64,
     /// Estimated |B_t| by position: measured where a position has at least
@@ -269,11 +293,12 @@ pub struct AutoChoice {
 /// The ε rule in effect during a run, with the state of an adaptive rule (saved in
 /// checkpoints, so a resumed run chooses exactly as the uninterrupted one).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct EpsilonRule {
+pub struct PartialSchedule {
     pub rule: PartialRule,
     pub horizon: usize,
     /// ε of the next window.
-    pub epsilon: usize,
+    #[serde(alias = "epsilon")]
+    pub partial: usize,
     /// `auto`: τ, the accepted |B_t| as a multiple of the std of the used advantages.
     pub tau: f64,
     /// `auto`: the smallest ε it chooses (0: T/8).
@@ -282,12 +307,12 @@ pub struct EpsilonRule {
     pub last: Option<AutoChoice>,
 }
 
-impl EpsilonRule {
+impl PartialSchedule {
     pub fn new(rule: PartialRule, horizon: usize, tau: f64, min: usize) -> Self {
         Self {
             rule,
             horizon,
-            epsilon: rule.initial(horizon).min(horizon),
+            partial: rule.initial(horizon).min(horizon),
             tau,
             min,
             last: None,
@@ -295,17 +320,17 @@ impl EpsilonRule {
     }
 
     /// A fixed ε.
-    pub fn fixed(horizon: usize, epsilon: usize) -> Self {
-        Self::new(PartialRule::Fixed(epsilon), horizon, 0.0, 0)
+    pub fn fixed(horizon: usize, partial: usize) -> Self {
+        Self::new(PartialRule::Fixed(partial), horizon, 0.0, 0)
     }
 
-    pub fn epsilon(&self) -> usize {
-        self.epsilon
+    pub fn partial(&self) -> usize {
+        self.partial
     }
 
     /// The smallest ε `auto` chooses: `min`, or T/8 (at least 1).
-    pub fn epsilon_min(&self) -> usize {
-        epsilon_min(self.horizon, self.min)
+    pub fn partial_min(&self) -> usize {
+        partial_min(self.horizon, self.min)
     }
 
     /// Steps of a window trained on: max(ε, last episode end + 1).
@@ -313,7 +338,7 @@ impl EpsilonRule {
         &self,
         done: impl DoubleEndedIterator<Item = bool> + ExactSizeIterator,
     ) -> usize {
-        used_len(done, self.epsilon)
+        used_len(done, self.partial)
     }
 
     /// After an update: an adaptive rule chooses the next ε from the measured bias (`bias`:
@@ -326,29 +351,29 @@ impl EpsilonRule {
     /// Until some position has [`AUTO_MIN_SAMPLES`] samples, ε = T.
     pub fn observe(&mut self, bias: &BiasSummary, adv_std: f64) -> usize {
         if self.rule != PartialRule::Auto {
-            return self.epsilon;
+            return self.partial;
         }
         let choice = auto_choice(
             bias,
             self.horizon,
             self.tau * adv_std.max(0.0),
-            self.epsilon,
-            self.epsilon_min(),
+            self.partial,
+            self.partial_min(),
         );
-        self.epsilon = choice.epsilon;
+        self.partial = choice.partial;
         self.last = Some(choice);
-        self.epsilon
+        self.partial
     }
 }
 
 /// The smallest ε `auto` chooses at window length `horizon`: `min`, or T/8 when `min` is 0
 /// (at least 1, at most T).
-pub fn epsilon_min(horizon: usize, min: usize) -> usize {
+pub fn partial_min(horizon: usize, min: usize) -> usize {
     let m = if min == 0 { horizon / 8 } else { min };
     m.clamp(1, horizon)
 }
 
-/// The `auto` rule as a pure function (see [`EpsilonRule::observe`]).
+/// The `auto` rule as a pure function (see [`PartialSchedule::observe`]).
 pub fn auto_choice(
     bias: &BiasSummary,
     horizon: usize,
@@ -357,7 +382,7 @@ pub fn auto_choice(
     min: usize,
 ) -> AutoChoice {
     let mut c = AutoChoice {
-        epsilon: horizon,
+        partial: horizon,
         threshold,
         estimate: vec![0.0; horizon],
         measured: vec![false; horizon],
@@ -408,7 +433,7 @@ pub fn auto_choice(
     let min = min.clamp(1, horizon);
     let lo = current.div_ceil(2).max(min);
     let hi = (current * 2).min(horizon).max(lo);
-    c.epsilon = star.clamp(min, horizon).clamp(lo, hi);
+    c.partial = star.clamp(min, horizon).clamp(lo, hi);
     c
 }
 
@@ -447,15 +472,15 @@ mod tests {
     }
 
     #[test]
-    fn auto_on_eq19_decay_gives_the_hand_computed_epsilon() {
+    fn auto_on_eq19_decay_gives_the_hand_computed_partial() {
         // |B_t| = (γλ)^(T−1−t) with γλ = 0.99·0.95 = 0.9405, T = 64, σ(Â) = 1, τ = 0.1.
         // |B_t| ≤ 0.1 ⇔ T−1−t ≥ ln 0.1 / ln 0.9405 = 37.54 ⇔ t ≤ 25.46: positions 0..=25, ε = 26.
         let gl = 0.99f64 * 0.95;
         let b: Vec<Option<f64>> = (0..64).map(|t| Some(gl.powi(63 - t))).collect();
         let s = profile(&b, 50, gl);
         assert!((s.fitted_decay.unwrap() - gl).abs() < 1e-9);
-        let mut r = EpsilonRule::new(PartialRule::Auto, 64, 0.1, 0);
-        r.epsilon = 32;
+        let mut r = PartialSchedule::new(PartialRule::Auto, 64, 0.1, 0);
+        r.partial = 32;
         assert_eq!(r.observe(&s, 1.0), 26);
         let c = r.last.clone().unwrap();
         assert!(c.ready && (c.threshold - 0.1).abs() < 1e-12);
@@ -466,8 +491,8 @@ mod tests {
     fn auto_waits_for_episodes_and_extrapolates_empty_positions() {
         let gl = 0.9f64;
         // No samples at all: ε stays T.
-        let mut r = EpsilonRule::new(PartialRule::Auto, 32, 0.1, 0);
-        assert_eq!(r.epsilon(), 32);
+        let mut r = PartialSchedule::new(PartialRule::Auto, 32, 0.1, 0);
+        assert_eq!(r.partial(), 32);
         assert_eq!(r.observe(&profile(&[None; 32], 0, gl), 1.0), 32);
         assert!(!r.last.as_ref().unwrap().ready);
         // Too few samples (below AUTO_MIN_SAMPLES) count as none.
@@ -491,7 +516,7 @@ mod tests {
         // A noisy spike early counts (the running maximum), so ε stops before it.
         let mut spiky = part.clone();
         spiky[3] = Some(1.0);
-        r.epsilon = 8;
+        r.partial = 8;
         assert_eq!(
             r.observe(&profile(&spiky, 40, gl), 0.5),
             4,
@@ -504,7 +529,7 @@ mod tests {
         let gl = 0.95f64;
         let b: Vec<Option<f64>> = (0..64).map(|t| Some(gl.powi(63 - t))).collect();
         let s = profile(&b, 50, gl);
-        let mut r = EpsilonRule::new(PartialRule::Auto, 64, 0.0, 0);
+        let mut r = PartialSchedule::new(PartialRule::Auto, 64, 0.0, 0);
         // τ = 0: every |B| exceeds 0; from T the first step can only halve.
         assert_eq!(r.observe(&s, 1.0), 32);
         assert_eq!(r.observe(&s, 1.0), 16);
@@ -517,10 +542,10 @@ mod tests {
         assert_eq!(r.observe(&s, 1.0), 64);
         assert_eq!(r.observe(&s, 1.0), 64);
         // A fixed rule never moves.
-        let mut f = EpsilonRule::fixed(64, 10);
+        let mut f = PartialSchedule::fixed(64, 10);
         assert_eq!(f.observe(&s, 1.0), 10);
         // The window rule itself.
-        let r = EpsilonRule::fixed(4, 2);
+        let r = PartialSchedule::fixed(4, 2);
         assert_eq!(r.used_len([false, false, true, false].into_iter()), 3);
     }
 

@@ -1,55 +1,18 @@
-//! The learner: the actor-critic on burn's autodiff device, Adam, acting on the validation
-//! copy of the model (no autodiff graph), and one minibatch step of PPO.
+//! The learner: the network on burn's autodiff device, Adam, acting on the validation copy
+//! of the model (no autodiff graph), and one minibatch step of PPO. What differs between
+//! networks (how a head samples, what a step differentiates) is behind [`Policy`].
 
-use super::adam::FusedAdam;
+pub use super::device::DeviceKind;
+use super::fused::adam::FusedAdam;
+use super::fused::loss::{LossCoefs, LossOutput, LossTargets, ppo_loss};
 #[cfg(not(target_arch = "wasm32"))]
-use super::gridnet::{CELL_LOGITS, Gridnet, masked_log_prob_entropy, sample_masked};
-use super::loss::{LossCoefs, LossOutput, LossTargets, ppo_loss};
-use super::model::{
-    ActionKind, ActorCritic, HALF_LOG_2PI, LayerNoise, PolicyHead, log_prob_entropy, normal,
-};
+use super::gridnet::Gridnet;
+use super::model::{ActionKind, ActorCritic, LayerNoise};
+use super::policy::{Ctx, Policy, TrainTerms};
 use burn::module::{Module, ModuleVisitor, Param};
 use burn::optim::GradientsParams;
 use burn::prelude::*;
 use rand::Rng;
-
-/// Which burn device runs the networks.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "lowercase")]
-#[cfg_attr(not(target_arch = "wasm32"), derive(clap::ValueEnum))]
-pub enum DeviceKind {
-    /// burn's pure-Rust CPU backend (the successor of burn-ndarray).
-    #[default]
-    Flex,
-    /// The deprecated burn-ndarray backend (cargo feature `ndarray`).
-    Ndarray,
-    /// burn's wgpu backend (cargo feature `wgpu`, native): the default GPU through Vulkan, Metal
-    /// or DX12 (`CUBECL_WGPU_DEFAULT_DEVICE` picks another, e.g. `Cpu` for Mesa's lavapipe).
-    /// pgae's fused MLP operations are Flex-only: here the model runs on burn's composed ops.
-    Wgpu,
-}
-
-impl DeviceKind {
-    pub fn device(&self) -> Result<Device, String> {
-        match self {
-            DeviceKind::Flex => Ok(Device::flex()),
-            // Deprecated by burn in favour of flex; offered because users name it.
-            #[cfg(feature = "ndarray")]
-            #[allow(deprecated)]
-            DeviceKind::Ndarray => Ok(Device::ndarray()),
-            #[cfg(not(feature = "ndarray"))]
-            DeviceKind::Ndarray => {
-                Err("this build has no ndarray backend; rebuild with `--features ndarray`".into())
-            }
-            #[cfg(all(feature = "wgpu", not(target_arch = "wasm32")))]
-            DeviceKind::Wgpu => Ok(Device::wgpu(burn::tensor::DeviceKind::DefaultDevice)),
-            #[cfg(not(all(feature = "wgpu", not(target_arch = "wasm32"))))]
-            DeviceKind::Wgpu => Err(
-                "this build has no wgpu backend; rebuild natively with `--features wgpu`".into(),
-            ),
-        }
-    }
-}
 
 /// The batch one update trains on (flat, sample-major).
 #[derive(Debug, Clone, Default)]
@@ -94,63 +57,57 @@ enum Net {
     Grid(Gridnet),
 }
 
-impl Net {
-    fn valid(&self) -> Net {
-        match self {
-            Net::Mlp(m) => Net::Mlp(m.valid()),
+/// `body` with `m` bound to the network inside `net`, whichever it is.
+macro_rules! each_net {
+    ($net:expr, $m:ident => $body:expr) => {
+        match $net {
+            Net::Mlp($m) => $body,
             #[cfg(not(target_arch = "wasm32"))]
-            Net::Grid(g) => Net::Grid(g.valid()),
+            Net::Grid($m) => $body,
         }
+    };
+}
+
+/// `Net` of the same kind holding `body`'s network (`m` bound to the one inside `net`).
+macro_rules! map_net {
+    ($net:expr, $m:ident => $body:expr) => {
+        match $net {
+            Net::Mlp($m) => Net::Mlp($body),
+            #[cfg(not(target_arch = "wasm32"))]
+            Net::Grid($m) => Net::Grid($body),
+        }
+    };
+}
+
+impl Net {
+    fn policy(&self) -> &dyn Policy {
+        each_net!(self, m => m as &dyn Policy)
+    }
+
+    fn valid(&self) -> Net {
+        map_net!(self, m => m.valid())
     }
 
     fn visit<V: ModuleVisitor>(&self, v: &mut V) {
-        match self {
-            Net::Mlp(m) => m.visit(v),
-            #[cfg(not(target_arch = "wasm32"))]
-            Net::Grid(g) => g.visit(v),
-        }
+        each_net!(self, m => m.visit(v))
     }
 
     fn grads(&self, loss: Tensor<1>) -> GradientsParams {
-        match self {
-            Net::Mlp(m) => GradientsParams::from_grads(loss.backward(), m),
-            #[cfg(not(target_arch = "wasm32"))]
-            Net::Grid(g) => GradientsParams::from_grads(loss.backward(), g),
-        }
+        each_net!(self, m => GradientsParams::from_grads(loss.backward(), m))
     }
 
     fn step(self, optim: &mut burn::optim::ModuleOptimizer, lr: f64, g: GradientsParams) -> Net {
-        match self {
-            Net::Mlp(m) => Net::Mlp(optim.step(lr, m, g)),
-            #[cfg(not(target_arch = "wasm32"))]
-            Net::Grid(n) => Net::Grid(optim.step(lr, n, g)),
-        }
+        map_net!(self, m => optim.step(lr, m, g))
     }
 
     fn to_bytes(&self) -> Result<Vec<u8>, String> {
-        let b = match self {
-            Net::Mlp(m) => m.clone().into_record().into_bytes(),
-            #[cfg(not(target_arch = "wasm32"))]
-            Net::Grid(g) => g.clone().into_record().into_bytes(),
-        };
+        let b = each_net!(self, m => m.clone().into_record().into_bytes());
         b.map(|b| b.to_vec()).map_err(|e| e.to_string())
     }
 
     fn load(&self, rec: burn::store::ModuleRecord) -> Result<Net, String> {
         let e = |e: burn::store::RecordError| format!("model weights: {e}");
-        Ok(match self {
-            Net::Mlp(m) => Net::Mlp(m.clone().try_load_record(rec).map_err(e)?),
-            #[cfg(not(target_arch = "wasm32"))]
-            Net::Grid(g) => Net::Grid(g.clone().try_load_record(rec).map_err(e)?),
-        })
-    }
-
-    fn mlp(&self) -> &ActorCritic {
-        match self {
-            Net::Mlp(m) => m,
-            #[cfg(not(target_arch = "wasm32"))]
-            Net::Grid(_) => unreachable!("the MLP paths are only taken for MLP action kinds"),
-        }
+        Ok(map_net!(self, m => m.clone().try_load_record(rec).map_err(e)?))
     }
 }
 
@@ -257,13 +214,18 @@ impl Agent {
         })
     }
 
-    fn t2(&self, v: &[f32], cols: usize, train: bool) -> Tensor<2> {
-        let d = if train {
-            &self.train_device
-        } else {
-            &self.device
-        };
-        Tensor::from_data(TensorData::new(v.to_vec(), [v.len() / cols, cols]), d)
+    /// The policy call's context: the acting device (`train`: the autodiff one).
+    fn cx(&self, train: bool) -> Ctx<'_> {
+        Ctx {
+            device: if train {
+                &self.train_device
+            } else {
+                &self.device
+            },
+            obs_dim: self.obs_dim,
+            kind: self.kind,
+            noise: &self.noise,
+        }
     }
 
     pub fn act_dim(&self) -> usize {
@@ -283,64 +245,6 @@ impl Agent {
         }
     }
 
-    /// Rows per forward pass of the gridnet outside training (bounds the activations' memory).
-    #[cfg(not(target_arch = "wasm32"))]
-    const GRID_CHUNK: usize = 256;
-
-    #[cfg(not(target_arch = "wasm32"))]
-    fn t4(&self, v: &[f32], train: bool) -> Tensor<4> {
-        let ActionKind::Gridnet { height, width } = self.kind else {
-            unreachable!()
-        };
-        let d = if train {
-            &self.train_device
-        } else {
-            &self.device
-        };
-        let rows = v.len() / self.obs_dim;
-        Tensor::from_data(
-            TensorData::new(v.to_vec(), [rows, height, width, super::gridnet::CHANNELS]),
-            d,
-        )
-    }
-
-    /// Masks as the 0/1 floats and actions as the integers the gridnet loss takes.
-    #[cfg(not(target_arch = "wasm32"))]
-    fn grid_targets(
-        &self,
-        masks: &[u8],
-        actions: &[f32],
-        train: bool,
-    ) -> (Tensor<3>, Tensor<3, Int>) {
-        let d = if train {
-            &self.train_device
-        } else {
-            &self.device
-        };
-        let cells = self.mask_dim() / CELL_LOGITS;
-        let rows = actions.len() / self.act_dim();
-        let m: Vec<f32> = masks.iter().map(|x| *x as f32).collect();
-        let a: Vec<i32> = actions.iter().map(|x| *x as i32).collect();
-        (
-            Tensor::from_data(TensorData::new(m, [rows, cells, CELL_LOGITS]), d),
-            Tensor::from_data(TensorData::new(a, [rows, cells, 7]), d),
-        )
-    }
-
-    fn vec(t: Tensor<2>) -> Vec<f32> {
-        t.into_data()
-            .convert::<f32>()
-            .try_into_vec::<f32>()
-            .expect("f32 tensor")
-    }
-
-    fn vec1(t: Tensor<1>) -> Vec<f32> {
-        t.into_data()
-            .convert::<f32>()
-            .try_into_vec::<f32>()
-            .expect("f32 tensor")
-    }
-
     /// Samples actions for a batch of observations (`rows × obs_dim`): returns the actions
     /// (`rows × act_dim`, indices as floats for Discrete and grids) and their
     /// log-probabilities. `deterministic` takes the mode (argmax / mean) instead. `masks`
@@ -353,94 +257,9 @@ impl Agent {
         rng: &mut impl Rng,
         deterministic: bool,
     ) -> (Vec<f32>, Vec<f32>) {
-        let rows = obs.len() / self.obs_dim;
-        #[cfg(not(target_arch = "wasm32"))]
-        if let Net::Grid(g) = &self.valid {
-            let md = self.mask_dim();
-            let all;
-            let masks = match masks {
-                Some(m) => m,
-                None => {
-                    all = vec![1u8; rows * md];
-                    &all
-                }
-            };
-            let a = self.act_dim();
-            let mut actions = vec![0f32; rows * a];
-            let mut lps = Vec::with_capacity(rows);
-            for r0 in (0..rows).step_by(Self::GRID_CHUNK) {
-                let r1 = (r0 + Self::GRID_CHUNK).min(rows);
-                let (logits, _) =
-                    g.forward(self.t4(&obs[r0 * self.obs_dim..r1 * self.obs_dim], false));
-                let logits: Vec<f32> = logits
-                    .into_data()
-                    .convert::<f32>()
-                    .try_into_vec::<f32>()
-                    .expect("f32 tensor");
-                for r in r0..r1 {
-                    let lp = sample_masked(
-                        &logits[(r - r0) * md..][..md],
-                        &masks[r * md..][..md],
-                        rng,
-                        deterministic,
-                        &mut actions[r * a..][..a],
-                    );
-                    lps.push(lp as f32);
-                }
-            }
-            return (actions, lps);
-        }
-        let _ = masks;
-        let x = self.t2(obs, self.obs_dim, false);
-        match self.valid.mlp().policy(x, &self.noise, self.kind) {
-            PolicyHead::Categorical(logp) => {
-                let n = logp.dims()[1];
-                let logp = Self::vec(logp);
-                let mut actions = Vec::with_capacity(rows);
-                let mut lps = Vec::with_capacity(rows);
-                for r in 0..rows {
-                    let row = &logp[r * n..(r + 1) * n];
-                    let a = if deterministic {
-                        row.iter()
-                            .enumerate()
-                            .fold(0, |best, (i, v)| if *v > row[best] { i } else { best })
-                    } else {
-                        let u: f32 = rng.random();
-                        let mut acc = 0.0;
-                        let mut pick = n - 1;
-                        for (i, lp) in row.iter().enumerate() {
-                            acc += lp.exp();
-                            if u < acc {
-                                pick = i;
-                                break;
-                            }
-                        }
-                        pick
-                    };
-                    actions.push(a as f32);
-                    lps.push(row[a]);
-                }
-                (actions, lps)
-            }
-            PolicyHead::Gaussian { mean, log_std } => {
-                let a = mean.dims()[1];
-                let mean = Self::vec(mean);
-                let log_std = Self::vec1(log_std);
-                let mut actions = Vec::with_capacity(rows * a);
-                let mut lps = Vec::with_capacity(rows);
-                for r in 0..rows {
-                    let mut lp = 0.0;
-                    for j in 0..a {
-                        let z = if deterministic { 0.0 } else { normal(rng) };
-                        let act = mean[r * a + j] + log_std[j].exp() * z;
-                        actions.push(act);
-                        lp += -0.5 * z * z - log_std[j] - HALF_LOG_2PI;
-                    }
-                    lps.push(lp);
-                }
-                (actions, lps)
-            }
-        }
+        self.valid
+            .policy()
+            .act(self.cx(false), obs, masks, rng, deterministic)
     }
 
     /// V(s) for `rows × obs_dim` observations, on the validation model.
@@ -448,48 +267,18 @@ impl Agent {
         if obs.is_empty() {
             return vec![];
         }
-        match &self.valid {
-            Net::Mlp(m) => Self::vec1(m.value(self.t2(obs, self.obs_dim, false))),
-            #[cfg(not(target_arch = "wasm32"))]
-            Net::Grid(g) => obs
-                .chunks(Self::GRID_CHUNK * self.obs_dim)
-                .flat_map(|c| Self::vec1(g.value(self.t4(c, false))))
-                .collect(),
-        }
+        self.valid.policy().values(self.cx(false), obs)
     }
 
     /// log π(a|s) under the current policy (for `recompute_logprob`); `masks` as in
     /// [`Agent::act`] (`rows × mask_dim`, empty for policies without masks).
-    #[cfg_attr(target_arch = "wasm32", allow(unused_variables))]
     pub fn log_probs(&self, obs: &[f32], actions: &[f32], masks: &[u8]) -> Vec<f32> {
         if obs.is_empty() {
             return vec![];
         }
-        match &self.valid {
-            Net::Mlp(m) => {
-                let head = m.policy(self.t2(obs, self.obs_dim, false), &self.noise, self.kind);
-                let (lp, _) = log_prob_entropy(head, self.t2(actions, self.act_dim(), false));
-                Self::vec1(lp)
-            }
-            #[cfg(not(target_arch = "wasm32"))]
-            Net::Grid(g) => {
-                let (d, a, md) = (self.obs_dim, self.act_dim(), self.mask_dim());
-                let rows = obs.len() / d;
-                let mut out = Vec::with_capacity(rows);
-                for r0 in (0..rows).step_by(Self::GRID_CHUNK) {
-                    let r1 = (r0 + Self::GRID_CHUNK).min(rows);
-                    let (logits, _) = g.forward(self.t4(&obs[r0 * d..r1 * d], false));
-                    let (m, acts) = self.grid_targets(
-                        &masks[r0 * md..r1 * md],
-                        &actions[r0 * a..r1 * a],
-                        false,
-                    );
-                    let (lp, _) = masked_log_prob_entropy(logits, m, acts);
-                    out.extend(Self::vec1(lp));
-                }
-                out
-            }
-        }
+        self.valid
+            .policy()
+            .log_probs(self.cx(false), obs, actions, masks)
     }
 
     /// One PPO step on the samples `idx` of `batch`. Returns `None` (and leaves the model
@@ -521,27 +310,21 @@ impl Agent {
             let std = (adv.iter().map(|x| (x - mean).powi(2)).sum::<f32>() / (n - 1.0)).sqrt();
             adv.iter_mut().for_each(|x| *x = (*x - mean) / (std + 1e-8));
         }
-        let (new_lp, entropy, new_v) = match &self.model {
-            Net::Mlp(m) => {
-                let obs = self.t2(&gather(&batch.obs, d), d, true);
-                let actions = self.t2(&gather(&batch.actions, a), a, true);
-                let head = m.policy(obs.clone(), &self.noise, self.kind);
-                let (lp, ent) = log_prob_entropy(head, actions);
-                (lp, ent, m.value(obs))
-            }
-            #[cfg(not(target_arch = "wasm32"))]
-            Net::Grid(g) => {
-                let md = self.mask_dim();
-                let mut masks = Vec::with_capacity(idx.len() * md);
-                for &i in idx {
-                    masks.extend_from_slice(&batch.masks[i * md..(i + 1) * md]);
-                }
-                let (logits, v) = g.forward(self.t4(&gather(&batch.obs, d), true));
-                let (m, acts) = self.grid_targets(&masks, &gather(&batch.actions, a), true);
-                let (lp, ent) = masked_log_prob_entropy(logits, m, acts);
-                (lp, ent, v)
-            }
-        };
+        let md = self.mask_dim();
+        let mut masks = Vec::with_capacity(idx.len() * md);
+        for &i in idx {
+            masks.extend_from_slice(&batch.masks[i * md..(i + 1) * md]);
+        }
+        let TrainTerms {
+            log_prob: new_lp,
+            entropy,
+            value: new_v,
+        } = self.model.policy().train_terms(
+            self.cx(true),
+            &gather(&batch.obs, d),
+            &gather(&batch.actions, a),
+            &masks,
+        );
         let LossOutput {
             loss,
             loss_value,

@@ -20,8 +20,10 @@ macro_rules! ppo_config {
             }
         }
 
-        /// [`PpoConfig`] with every field optional: what a command line or a UI changes.
+        /// [`PpoConfig`] with every field optional: what a command line, a config file, a sweep
+        /// cell or a UI changes (applied by [`PpoConfig::with`]).
         #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+        #[serde(deny_unknown_fields)]
         #[cfg_attr(not(target_arch = "wasm32"), derive(clap::Args))]
         pub struct PpoOverrides {
             $(
@@ -32,9 +34,17 @@ macro_rules! ppo_config {
         }
 
         impl PpoOverrides {
-            /// Writes every field that is set into `config`.
-            pub fn apply(&self, config: &mut PpoConfig) {
+            /// Writes every field that is set into `config` (no ε-follows-T rule: that is
+            /// [`PpoConfig::with`]).
+            fn apply(&self, config: &mut PpoConfig) {
                 $( if let Some(v) = &self.$name { config.$name = v.clone(); } )*
+            }
+
+            /// The names of the fields that are set, in [`PpoConfig`]'s order.
+            pub fn names(&self) -> Vec<&'static str> {
+                let mut out = vec![];
+                $( if self.$name.is_some() { out.push(stringify!($name)); } )*
+                out
             }
         }
     };
@@ -47,8 +57,8 @@ ppo_config! {
     horizon: usize = 128,
     /// Partial parameter ε (1 ≤ ε ≤ T): train on the first ε advantages of a window, carry the
     /// other T−ε samples into the next window (all steps up to an episode end are used). ε = T is
-    /// plain PPO. `auto`: chosen after every update from the measured bias (see --auto-tau;
-    /// `--partial auto:0.2` sets τ as well).
+    /// plain PPO: `T` says so whatever T is. `auto`: chosen after every update from the
+    /// measured bias (see --auto-tau; `--partial auto:0.2` sets τ as well).
     partial: PartialRule = PartialRule::Fixed(128),
     /// `--partial auto`: the next ε is the longest prefix of the window whose estimated |B_t|
     /// stays ≤ τ · std of the used advantages.
@@ -106,29 +116,41 @@ ppo_config! {
     seed: u64 = 1,
 }
 
-/// Named hyperparameter sets.
+/// Named hyperparameter sets, kept as data: `configs/presets/<name>.toml` (fields over
+/// [`PpoConfig::default`], or over another preset named by `base`), compiled in by build.rs;
+/// `pgae presets` prints them. Each file's comment says where its values come from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 #[cfg_attr(not(target_arch = "wasm32"), derive(clap::ValueEnum))]
 pub enum Preset {
-    /// The paper's MuJoCo setting: γ 0.99, λ 0.95, clip 0.2, vf 1, lr 2.5e-4, 32 envs,
-    /// 2 epochs, 64 hidden, no value clipping, no advantage normalization, T = 512, ε = 256.
+    /// The paper's MuJoCo setting (configs/presets/paper.toml).
     Paper,
-    /// CleanRL's `ppo_continuous_action.py` defaults.
+    /// CleanRL's `ppo_continuous_action.py` defaults (configs/presets/cleanrl.toml).
     Cleanrl,
-    /// The paper authors' MuJoCo script (`ubiquition/drl`, `ppo_mujoco_normal_share_gae.py`)
-    /// as far as pgae's knobs reach: 8 envs, T = 512, ε = 384, 10 epochs of minibatches of
-    /// ≈128 (24 per batch of 8 × 384), advantage normalization, value coefficient 4, entropy
-    /// 0.01, no gradient clipping, NoisyLinear head, no observation normalization, lr 2.5e-4.
-    /// Not reproduced: ReLU layers with a tanh mean, log-std initialised at −0.5, minibatches
-    /// taken in order, and their mixed per-dimension/product ratio loss with a ratio cap of 4.
+    /// The paper authors' MuJoCo script, as far as pgae's knobs reach
+    /// (configs/presets/authors.toml).
     Authors,
-    /// gym-microrts' reference gridnet agent (`ppo_gridnet.py`): 24 envs, T = 256, ε = T,
-    /// 4 minibatches, 4 epochs, lr 2.5e-4 annealed, clip 0.1 (value loss clipped too),
-    /// entropy 0.01, value 0.5, gradient norm 0.5, advantage normalization, no observation
-    /// or reward normalization, 100M steps. The policy is the gridnet (the MLP fields
-    /// `hidden`, `layers`, `noisy` do not apply).
+    /// gym-microrts' reference gridnet agent `ppo_gridnet.py` (configs/presets/microrts.toml).
     Microrts,
+}
+
+impl Preset {
+    pub const ALL: [Preset; 4] = [
+        Preset::Paper,
+        Preset::Cleanrl,
+        Preset::Authors,
+        Preset::Microrts,
+    ];
+
+    /// The preset's file as written (comments included): its documentation.
+    pub fn toml(self) -> &'static str {
+        match self {
+            Preset::Paper => include_str!("../../configs/presets/paper.toml"),
+            Preset::Cleanrl => include_str!("../../configs/presets/cleanrl.toml"),
+            Preset::Authors => include_str!("../../configs/presets/authors.toml"),
+            Preset::Microrts => include_str!("../../configs/presets/microrts.toml"),
+        }
+    }
 }
 
 impl std::fmt::Display for Preset {
@@ -145,15 +167,12 @@ impl std::fmt::Display for Preset {
 impl std::str::FromStr for Preset {
     type Err = String;
     fn from_str(s: &str) -> Result<Self, String> {
-        match s {
-            "paper" => Ok(Preset::Paper),
-            "cleanrl" => Ok(Preset::Cleanrl),
-            "authors" => Ok(Preset::Authors),
-            "microrts" => Ok(Preset::Microrts),
-            _ => Err(format!(
-                "unknown preset `{s}`: use `paper`, `authors`, `cleanrl` or `microrts`"
-            )),
-        }
+        Preset::ALL
+            .into_iter()
+            .find(|p| p.to_string() == s)
+            .ok_or_else(|| {
+                format!("unknown preset `{s}`: use `paper`, `authors`, `cleanrl` or `microrts`")
+            })
     }
 }
 
@@ -163,97 +182,67 @@ impl std::str::FromStr for Preset {
 /// use the `cleanrl` preset, microRTS ids (`MicroRTS-…`) the `microrts` one.
 pub const ENV_CONFIGS_JSON: &str = include_str!(concat!(env!("OUT_DIR"), "/env_configs.json"));
 
+/// `configs/presets/*.toml` as build.rs compiled them: `{"<preset>": {field: value, …}, …}`
+/// (a `base` already resolved).
+pub const PRESETS_JSON: &str = include_str!(concat!(env!("OUT_DIR"), "/presets.json"));
+
+/// The fields of one entry of a compiled JSON object of configs.
+fn compiled(all: &str, key: &str) -> Option<PpoOverrides> {
+    let all: serde_json::Map<String, serde_json::Value> =
+        serde_json::from_str(all).expect("build.rs writes a JSON object");
+    let fields = all.get(key)?;
+    Some(serde_json::from_value(fields.clone()).unwrap_or_else(|e| panic!("configs: `{key}`: {e}")))
+}
+
+impl PpoOverrides {
+    /// A TOML table of fields (any subset). An unknown field is refused by name.
+    pub fn from_toml(text: &str) -> Result<Self, String> {
+        toml::from_str(text).map_err(|e| e.to_string())
+    }
+
+    /// A TOML table already parsed (a sweep file's cell or variant).
+    pub fn from_table(table: &toml::Table) -> Result<Self, String> {
+        toml::Value::Table(table.clone())
+            .try_into()
+            .map_err(|e: toml::de::Error| e.to_string())
+    }
+}
+
 impl PpoConfig {
     pub fn preset(p: Preset) -> Self {
-        match p {
-            Preset::Paper => PpoConfig {
-                num_envs: 32,
-                horizon: 512,
-                partial: PartialRule::Fixed(256),
-                bootstrap: Bootstrap::Zero,
-                learning_rate: 2.5e-4,
-                anneal_lr: false,
-                update_epochs: 2,
-                clip_vloss: false,
-                vf_coef: 1.0,
-                norm_adv: false,
-                noisy: true,
-                ..PpoConfig::default()
-            },
-            Preset::Cleanrl => PpoConfig {
-                num_envs: 1,
-                horizon: 2048,
-                partial: PartialRule::Fixed(2048),
-                norm_obs: true,
-                norm_reward: true,
-                ..PpoConfig::default()
-            },
-            Preset::Authors => PpoConfig {
-                num_envs: 8,
-                horizon: 512,
-                partial: PartialRule::Fixed(384),
-                update_epochs: 10,
-                num_minibatches: 24,
-                norm_adv: true,
-                vf_coef: 4.0,
-                ent_coef: 0.01,
-                max_grad_norm: 0.0,
-                noisy: true,
-                ..PpoConfig::preset(Preset::Paper)
-            },
-            Preset::Microrts => PpoConfig {
-                num_envs: 24,
-                horizon: 256,
-                partial: PartialRule::Fixed(256),
-                learning_rate: 2.5e-4,
-                anneal_lr: true,
-                update_epochs: 4,
-                num_minibatches: 4,
-                clip_coef: 0.1,
-                clip_vloss: true,
-                vf_coef: 0.5,
-                ent_coef: 0.01,
-                max_grad_norm: 0.5,
-                norm_adv: true,
-                norm_obs: false,
-                norm_reward: false,
-                noisy: false,
-                total_steps: 100_000_000,
-                ..PpoConfig::default()
-            },
-        }
+        let fields =
+            compiled(PRESETS_JSON, &p.to_string()).expect("build.rs compiles every preset");
+        PpoConfig::default().with(&fields)
     }
 
     /// Hyperparameters tuned for one environment (its `configs/<id>.toml`), used when no
     /// preset is given.
     pub fn for_env(id: &str) -> Self {
-        let all: serde_json::Map<String, serde_json::Value> =
-            serde_json::from_str(ENV_CONFIGS_JSON).expect("build.rs writes a JSON object");
-        match all.get(id) {
-            Some(fields) => PpoConfig::default()
-                .merge_json(fields)
-                .unwrap_or_else(|e| panic!("configs/{id}.toml: {e}")),
+        match compiled(ENV_CONFIGS_JSON, id) {
+            Some(fields) => PpoConfig::default().with(&fields),
             None if id.starts_with("MicroRTS-") => PpoConfig::preset(Preset::Microrts),
             None => PpoConfig::preset(Preset::Cleanrl),
         }
     }
 
-    /// A JSON object of fields over `self` (as [`PpoConfig::merge_toml`]).
-    fn merge_json(&self, fields: &serde_json::Value) -> Result<Self, String> {
-        let mut base = serde_json::to_value(self).map_err(|e| e.to_string())?;
-        let (Some(b), Some(f)) = (base.as_object_mut(), fields.as_object()) else {
-            return Err("a config is a table of fields".into());
-        };
-        for (k, v) in f {
-            b.insert(k.clone(), v.clone());
+    /// `self` with the fields that `o` sets: the one way a hyperparameter changes, for
+    /// presets, config files, flags, sweep cells and variants, and the app's commands to a
+    /// running trainer. ε follows T: a change of T that gives no ε keeps plain PPO (ε = T) when
+    /// `self` had it, and `partial = "T"` stands for the resulting T.
+    pub fn with(&self, o: &PpoOverrides) -> Self {
+        let mut next = self.clone();
+        o.apply(&mut next);
+        if o.horizon.is_some() && o.partial.is_none() && self.partial == self.horizon {
+            next.partial = PartialRule::Full;
         }
-        serde_json::from_value(base).map_err(|e| e.to_string())
+        next.partial = next.partial.at(next.horizon);
+        next
     }
 
     /// The configuration of a run, resolved in one place for `train`, `bench`, `sweep` and the
     /// app: the environment's tuned defaults (or `preset`), then a TOML text (any subset of the
-    /// fields), then `overrides` (flags). Giving only a new T keeps plain PPO (ε follows T)
-    /// when the base had ε = T. The result is validated.
+    /// fields), then `overrides` (flags), each layer through [`PpoConfig::with`]. The result
+    /// is validated.
     pub fn resolve(
         env_id: &str,
         preset: Option<Preset>,
@@ -273,26 +262,26 @@ impl PpoConfig {
         toml: Option<&str>,
         overrides: &PpoOverrides,
     ) -> Result<Self, String> {
-        let mut cfg = match preset {
-            Some(p) => PpoConfig::preset(p),
-            None => PpoConfig::for_env(env_id),
-        };
+        let mut cfg = PpoConfig::base(env_id, preset);
         if let Some(text) = toml {
             cfg = cfg.merge_toml(text)?;
         }
-        if let (Some(h), None) = (overrides.horizon, overrides.partial)
-            && cfg.partial == cfg.horizon
-        {
-            cfg.partial = PartialRule::Fixed(h);
+        Ok(cfg.with(overrides))
+    }
+
+    /// What a run starts from before any field is set: the preset, or the environment's
+    /// tuned defaults.
+    pub fn base(env_id: &str, preset: Option<Preset>) -> Self {
+        match preset {
+            Some(p) => PpoConfig::preset(p),
+            None => PpoConfig::for_env(env_id),
         }
-        overrides.apply(&mut cfg);
-        Ok(cfg)
     }
 
     pub fn gae_params(&self) -> GaeParams {
         GaeParams {
             gamma: self.gamma,
-            lambda: self.gae_lambda,
+            gae_lambda: self.gae_lambda,
             bootstrap: self.bootstrap,
         }
     }
@@ -362,26 +351,114 @@ impl PpoConfig {
     pub fn smallest_partial(&self) -> usize {
         match self.partial {
             PartialRule::Fixed(e) => e,
-            PartialRule::Auto => gae::epsilon_min(self.horizon, self.auto_min_partial),
+            PartialRule::Full => self.horizon,
+            PartialRule::Auto => gae::partial_min(self.horizon, self.auto_min_partial),
         }
     }
 
-    /// Reads a TOML file of fields (any subset; the rest keep `self`'s values).
+    /// Reads a TOML file of fields (any subset; the rest keep `self`'s values), through
+    /// [`PpoConfig::with`].
     pub fn merge_toml(&self, text: &str) -> Result<Self, String> {
-        let table: toml::Table = toml::from_str(text).map_err(|e| e.to_string())?;
-        let mut base = toml::Table::try_from(self).map_err(|e| e.to_string())?;
-        for (k, v) in table {
-            base.insert(k, v);
-        }
-        toml::Value::Table(base)
-            .try_into()
-            .map_err(|e: toml::de::Error| e.to_string())
+        Ok(self.with(&PpoOverrides::from_toml(text)?))
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The presets as they were written in Rust before they became data (the reference
+    /// the TOML files must reproduce field for field).
+    fn preset_as_code(p: Preset) -> PpoConfig {
+        match p {
+            Preset::Paper => PpoConfig {
+                num_envs: 32,
+                horizon: 512,
+                partial: PartialRule::Fixed(256),
+                bootstrap: Bootstrap::Zero,
+                learning_rate: 2.5e-4,
+                anneal_lr: false,
+                update_epochs: 2,
+                clip_vloss: false,
+                vf_coef: 1.0,
+                norm_adv: false,
+                noisy: true,
+                ..PpoConfig::default()
+            },
+            Preset::Cleanrl => PpoConfig {
+                num_envs: 1,
+                horizon: 2048,
+                partial: PartialRule::Fixed(2048),
+                norm_obs: true,
+                norm_reward: true,
+                ..PpoConfig::default()
+            },
+            Preset::Authors => PpoConfig {
+                num_envs: 8,
+                horizon: 512,
+                partial: PartialRule::Fixed(384),
+                update_epochs: 10,
+                num_minibatches: 24,
+                norm_adv: true,
+                vf_coef: 4.0,
+                ent_coef: 0.01,
+                max_grad_norm: 0.0,
+                noisy: true,
+                ..preset_as_code(Preset::Paper)
+            },
+            Preset::Microrts => PpoConfig {
+                num_envs: 24,
+                horizon: 256,
+                partial: PartialRule::Fixed(256),
+                learning_rate: 2.5e-4,
+                anneal_lr: true,
+                update_epochs: 4,
+                num_minibatches: 4,
+                clip_coef: 0.1,
+                clip_vloss: true,
+                vf_coef: 0.5,
+                ent_coef: 0.01,
+                max_grad_norm: 0.5,
+                norm_adv: true,
+                norm_obs: false,
+                norm_reward: false,
+                noisy: false,
+                total_steps: 100_000_000,
+                ..PpoConfig::default()
+            },
+        }
+    }
+
+    #[test]
+    fn presets_as_data_equal_the_presets_as_code() {
+        for p in Preset::ALL {
+            assert_eq!(PpoConfig::preset(p), preset_as_code(p), "{p}");
+            assert!(
+                p.toml().starts_with('#'),
+                "{p}: the file says where it comes from"
+            );
+        }
+    }
+
+    #[test]
+    fn partial_t_is_t_and_follows_it() {
+        let c = PpoConfig::default()
+            .merge_toml("horizon = 64\npartial = \"T\"")
+            .unwrap();
+        assert_eq!(c.partial, PartialRule::Fixed(64));
+        // A later layer that changes T alone keeps ε = T; one that gives ε keeps it.
+        let o = PpoOverrides {
+            horizon: Some(16),
+            ..Default::default()
+        };
+        assert_eq!(c.with(&o).partial, PartialRule::Fixed(16));
+        let c = PpoConfig::default()
+            .merge_toml("horizon = 64\npartial = 8")
+            .unwrap();
+        assert_eq!(c.with(&o).partial, PartialRule::Fixed(8));
+        let flag: PartialRule = "T".parse().unwrap();
+        assert_eq!(flag, PartialRule::Full);
+    }
 
     #[test]
     fn paper_preset_is_the_papers_setting() {
@@ -491,7 +568,7 @@ mod tests {
         assert!(
             c.validate()
                 .unwrap_err()
-                .contains("epsilon = 200 with T = 128")
+                .contains("partial = 200 with T = 128")
         );
         let c = PpoConfig {
             learning_rate: f32::NAN,

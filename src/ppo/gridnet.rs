@@ -171,15 +171,15 @@ impl Gridnet {
 /// before each component's softmax (a cell with nothing valid is uniform: its log-prob is a
 /// constant that cancels in the PPO ratio); masked entries add nothing to the entropy.
 ///
-/// On Flex devices this is one fused operation (`ppo::masked`); elsewhere burn's composed
+/// On Flex devices this is one fused operation (`ppo::fused::masked`); elsewhere burn's composed
 /// operations ([`masked_log_prob_entropy_composed`], the reference it is tested against).
 pub fn masked_log_prob_entropy(
     logits: Tensor<3>,
     mask: Tensor<3>,
     actions: Tensor<3, Int>,
 ) -> (Tensor<1>, Tensor<1>) {
-    if super::dense::is_flex(&logits.device()) {
-        return super::masked::masked_head(logits, mask, actions.float());
+    if super::fused::is_flex(&logits.device()) {
+        return super::fused::masked::masked_head(logits, mask, actions.float());
     }
     masked_log_prob_entropy_composed(logits, mask, actions)
 }

@@ -1,20 +1,19 @@
-//! PPO with partial GAE on burn: hyperparameters, the actor-critic, the loss, the learner,
-//! the rollout buffer with the carried tail, and running normalizers.
+//! PPO with partial GAE on burn: hyperparameters, the actor-critic, the learner, the rollout
+//! buffer with the carried tail, and running normalizers. The PPO loss and the other fused
+//! operations the update runs on are in [`fused`].
 
-pub mod adam;
 pub mod agent;
 pub mod buffer;
 pub mod config;
-pub mod dense;
-pub mod gaussian;
+pub mod device;
+pub mod fused;
 #[cfg(not(target_arch = "wasm32"))]
 pub mod gridnet;
-pub mod loss;
-#[cfg(not(target_arch = "wasm32"))]
-pub mod masked;
 pub mod model;
 pub mod normalize;
+pub mod policy;
 
 pub use agent::{Agent, DeviceKind, StepStats, TrainBatch};
 pub use buffer::{RolloutBuffer, RolloutWindow};
 pub use config::{PpoConfig, PpoOverrides, Preset};
+pub use fused::loss::{LossCoefs, LossOutput, LossTargets};

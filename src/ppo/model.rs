@@ -5,7 +5,7 @@
 //! Initialization uses pgae's own seeded generator, so a run's seed fixes the initial weights
 //! on every backend and platform.
 
-use super::dense::dense;
+use super::fused::dense::dense;
 use burn::module::{Module, Param};
 use burn::nn::Linear;
 use burn::prelude::*;
@@ -239,7 +239,7 @@ impl ActorCritic {
     }
 
     /// The layers in turn, tanh after each but the last (and after the last if `tanh_last`),
-    /// each one fused operation (`ppo::dense`).
+    /// each one fused operation (`ppo::fused::dense`).
     fn mlp(layers: &[Linear], x: Tensor<2>, tanh_last: bool) -> Tensor<2> {
         let n = layers.len();
         let mut h = x;
@@ -298,7 +298,7 @@ pub fn log_prob_entropy(head: PolicyHead, actions: Tensor<2>) -> (Tensor<1>, Ten
                 .neg();
             (lp, ent)
         }
-        PolicyHead::Gaussian { mean, log_std } if super::dense::is_flex(&mean.device()) => {
+        PolicyHead::Gaussian { mean, log_std } if super::fused::is_flex(&mean.device()) => {
             // One fused operation for the density; the entropy depends on log σ only.
             let [b, a] = mean.dims();
             let ent = log_std
@@ -307,7 +307,7 @@ pub fn log_prob_entropy(head: PolicyHead, actions: Tensor<2>) -> (Tensor<1>, Ten
                 .add_scalar(a as f32 * (0.5 + HALF_LOG_2PI))
                 .expand([b]);
             (
-                super::gaussian::gaussian_log_prob(mean, log_std, actions),
+                super::fused::gaussian::gaussian_log_prob(mean, log_std, actions),
                 ent,
             )
         }
@@ -318,7 +318,7 @@ pub fn log_prob_entropy(head: PolicyHead, actions: Tensor<2>) -> (Tensor<1>, Ten
 }
 
 /// The Gaussian head's log-density and entropy from burn's own operations (non-Flex devices,
-/// and the reference the fused `ppo::gaussian` is tested and benchmarked against).
+/// and the reference the fused `ppo::fused::gaussian` is tested and benchmarked against).
 pub fn gaussian_log_prob_entropy_composed(
     mean: Tensor<2>,
     log_std: Tensor<1>,
@@ -336,7 +336,7 @@ pub fn gaussian_log_prob_entropy_composed(
 }
 
 /// An MLP from burn's own layers (`Linear::forward`, then `tanh`) as pgae composed it before
-/// the fused `ppo::dense`: the baseline of `cargo bench --bench update`.
+/// the fused `ppo::fused::dense`: the baseline of `cargo bench --bench update`.
 pub fn mlp_composed(layers: &[Linear], x: Tensor<2>, tanh_last: bool) -> Tensor<2> {
     let n = layers.len();
     let mut h = x;
@@ -351,7 +351,7 @@ pub fn mlp_composed(layers: &[Linear], x: Tensor<2>, tanh_last: bool) -> Tensor<
 
 #[cfg(test)]
 mod tests {
-    use super::super::dense::vals;
+    use super::super::fused::vals;
     use super::*;
 
     #[test]

@@ -89,13 +89,13 @@ const CI: [u8; 4] = [90, 10, 10, 255];
 const THEORY: [u8; 4] = [31, 119, 180, 255];
 const EPSILON: [u8; 4] = [20, 20, 20, 255];
 
-/// Logs the profile under `path` (`measured`, `ci95_upper`, `eq19`, `epsilon` bar charts),
+/// Logs the profile under `path` (`measured`, `ci95_upper`, `eq19`, `partial` bar charts),
 /// in log₁₀ when `log10`.
 pub fn log_profile(
     rec: &mut dyn Recorder,
     path: &str,
     s: &BiasSummary,
-    epsilon: usize,
+    partial: usize,
     log10: bool,
 ) {
     // Linear plots show Eq. 19 only within the measured range (log plots all of it).
@@ -148,9 +148,9 @@ pub fn log_profile(
         .fold(0.0f64, |a, v| if v.abs() > a.abs() { v } else { a });
     if extreme != 0.0 {
         rec.log(
-            &format!("{path}/epsilon"),
+            &format!("{path}/partial"),
             &ar::BarChart::new(vec![1.08 * extreme])
-                .with_abscissa(vec![epsilon as f64 - 0.5])
+                .with_abscissa(vec![partial as f64 - 0.5])
                 .with_widths([0.25 * width.max(1.0)])
                 .with_color(EPSILON),
         );
@@ -159,12 +159,12 @@ pub fn log_profile(
 
 /// The markdown note beside the profiles: what each mark is, what was measured and what is
 /// extrapolated, from the same numbers.
-pub fn note(r: &BiasReport, horizon: usize, epsilon: usize) -> String {
+pub fn note(r: &BiasReport, horizon: usize, partial: usize) -> String {
     let s = &r.recent;
     let b = bins(s);
     let per_bar = b.first().map(|b| b.end - b.start).unwrap_or(1);
     let mut out = format!(
-        "**Last {} rollouts**: {} samples whose episode has ended (T = {horizon}, ε = {epsilon}).\n\n\
+        "**Last {} rollouts**: {} samples whose episode has ended (T = {horizon}, ε = {partial}).\n\n\
          - **Bars**: measured mean |B_t| = |Â^D_t − Â^T_t| by position t in the window{}, \
          over the samples whose episode went on past their window; dark stems: upper end of \
          the 95 % confidence interval.\n",
@@ -206,9 +206,9 @@ pub fn note(r: &BiasReport, horizon: usize, epsilon: usize) -> String {
         None => out += "- **Blue**: Eq. 19 needs a measured position: none yet.\n",
     }
     out += &format!(
-        "- **Black**: ε = {epsilon}. Partial GAE trains on the positions left of it and carries \
+        "- **Black**: ε = {partial}. Partial GAE trains on the positions left of it and carries \
          the rest into the next rollout{}.\n",
-        if epsilon >= horizon {
+        if partial >= horizon {
             " (here ε = T: plain PPO trains on all of them)"
         } else {
             ""
@@ -223,7 +223,7 @@ pub fn note(r: &BiasReport, horizon: usize, epsilon: usize) -> String {
     if let Some(a) = &r.auto {
         out += &format!(
             "- **auto**: next ε = {} (threshold τ·std(Â) = {:.4}{}).\n",
-            a.epsilon,
+            a.partial,
             a.threshold,
             if a.ready {
                 ""

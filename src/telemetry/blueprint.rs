@@ -206,7 +206,7 @@ pub fn layout(trailing_env_steps: i64, games: bool) -> Layout {
                     "/bias/fitted_decay",
                     "/bias/gamma_lambda",
                     "/params/gamma",
-                    "/params/lambda",
+                    "/params/gae_lambda",
                 ],
                 &whole,
             ),

@@ -15,6 +15,8 @@ pub mod memory;
 #[cfg(feature = "rrd")]
 pub mod recorder;
 #[cfg(feature = "rrd")]
+mod rerun_scene;
+#[cfg(feature = "rrd")]
 pub mod rerun_sink;
 
 #[cfg(not(target_arch = "wasm32"))]

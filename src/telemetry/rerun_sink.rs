@@ -8,13 +8,13 @@
 //! | `/advantage/truncated`, `/advantage/full` | Â^T_t and Â^D_t of env 0's used steps | env_step, window_t |
 //! | `/bias/B_t` | B_t = Â^D_t − Â^T_t of env 0's used steps | env_step, window_t |
 //! | `/bias/episode_end` | 0 where an episode of env 0 ended (markers beside `/bias/B_t`) | env_step |
-//! | `/bias/profile/{recent,latest,recent_log10}/{measured,ci95_upper,eq19,epsilon}` | mean \|B_t\| by position (bar charts, [`super::bias_profile`]) over the last 10 rollouts / the latest one | iteration, env_step |
+//! | `/bias/profile/{recent,latest,recent_log10}/{measured,ci95_upper,eq19,partial}` | mean \|B_t\| by position (bar charts, [`super::bias_profile`]) over the last 10 rollouts / the latest one | iteration, env_step |
 //! | `/bias/profile/note` | what the profile shows, measured vs extrapolated (markdown) | iteration, env_step |
 //! | `/bias/mean_abs`, `/bias/fitted_decay`, `/bias/gamma_lambda`, `/bias/used_share` | per-iteration aggregates | iteration, env_step |
 //! | `/samples/{reward,value,next_value,terminated,truncated}` | env 0's used steps as trained | env_step |
 //! | `/train/{policy_loss,value_loss,entropy,approx_kl,clip_fraction,explained_variance,sps}` | per update | iteration, env_step |
 //! | `/episode/{return,length}` | finished episodes | env_step |
-//! | `/params/{horizon,partial,gamma,lambda}` | the settings in effect (T, ε, γ, λ) | iteration, env_step |
+//! | `/params/{horizon,partial,gamma,gae_lambda}` | the settings in effect (T, ε, γ, λ) | iteration, env_step |
 //! | `/rollout/...` | env 0 drawn every k-th step (2D) | env_step |
 //!
 //! The viewer layout that shows them is [`super::blueprint::layout`]; it is sent to a live
@@ -22,11 +22,9 @@
 
 use super::memory::MemoryRecording;
 use super::recorder::Recorder;
-use crate::env::{RenderState, Scene2D, Shape2D};
 use crate::events::{Event, EventSink, IterationMetrics, Outcome, RolloutEvent};
 use re_sdk_types::archetypes as ar;
-use re_sdk_types::components::{FillMode, TextLogLevel};
-use re_sdk_types::datatypes::Quaternion;
+use re_sdk_types::components::TextLogLevel;
 #[cfg(feature = "rerun")]
 use rerun::{RecordingStream, RecordingStreamBuilder};
 #[cfg(feature = "rerun")]
@@ -123,7 +121,7 @@ pub enum Sink {
 }
 
 impl Sink {
-    fn rec(&mut self) -> &mut dyn Recorder {
+    pub(super) fn rec(&mut self) -> &mut dyn Recorder {
         match self {
             #[cfg(feature = "rerun")]
             Sink::Stream(s) => s,
@@ -140,7 +138,7 @@ pub struct RerunLogger {
     dropped_episodes: u64,
     last_iteration: u64,
     /// Whether the (static) shapes of the MuJoCo geoms were logged already.
-    shapes_logged: bool,
+    pub(super) shapes_logged: bool,
 }
 
 /// Colors of the series (RGB).
@@ -241,7 +239,7 @@ impl RerunLogger {
         }
     }
 
-    fn rec(&mut self) -> &mut dyn Recorder {
+    pub(super) fn rec(&mut self) -> &mut dyn Recorder {
         self.sink.rec()
     }
 
@@ -407,8 +405,8 @@ impl RerunLogger {
         self.scalar("/params/horizon", r.horizon as f64);
         self.scalar("/params/partial", r.partial as f64);
         self.scalar("/params/gamma", r.gamma as f64);
-        self.scalar("/params/lambda", r.lambda as f64);
-        let gl = (r.gamma * r.lambda) as f64;
+        self.scalar("/params/gae_lambda", r.gae_lambda as f64);
+        let gl = (r.gamma * r.gae_lambda) as f64;
         let used: usize = r.used.iter().sum();
         self.scalar(
             "/bias/used_share",
@@ -448,141 +446,6 @@ impl RerunLogger {
 
     /// MuJoCo bodies: each geom's shape once (static, in its local frame), then one
     /// `Transform3D` per geom and frame under `/rollout/bodies/<geom>`.
-    fn log_bodies(&mut self, geoms: &[crate::env::GeomPose]) {
-        use crate::env::GeomKind;
-        let path = |g: &crate::env::GeomPose, i: usize| {
-            let name: String = g
-                .name
-                .chars()
-                .map(|c| {
-                    if c.is_ascii_alphanumeric() || c == '_' {
-                        c
-                    } else {
-                        '_'
-                    }
-                })
-                .collect();
-            format!("/rollout/bodies/{i:02}_{name}")
-        };
-        if !self.shapes_logged {
-            self.shapes_logged = true;
-            for (i, g) in geoms.iter().enumerate() {
-                let color = g.rgba_u8();
-                let [a, b, h] = g.size.map(|x| x as f32);
-                let p = path(g, i);
-                match g.kind {
-                    GeomKind::Capsule => self.rec().log_static(
-                        &p,
-                        &ar::Capsules3D::from_lengths_and_radii([2.0 * b], [a])
-                            .with_translations([[0.0, 0.0, -b]])
-                            .with_colors([color]),
-                    ),
-                    GeomKind::Cylinder => self.rec().log_static(
-                        &p,
-                        &ar::Cylinders3D::from_lengths_and_radii([2.0 * b], [a])
-                            .with_colors([color]),
-                    ),
-                    GeomKind::Sphere => self.rec().log_static(
-                        &p,
-                        &ar::Ellipsoids3D::from_radii([a])
-                            .with_fill_mode(FillMode::Solid)
-                            .with_colors([color]),
-                    ),
-                    GeomKind::Ellipsoid => self.rec().log_static(
-                        &p,
-                        &ar::Ellipsoids3D::from_half_sizes([[a, b, h]])
-                            .with_fill_mode(FillMode::Solid)
-                            .with_colors([color]),
-                    ),
-                    GeomKind::Box => self.rec().log_static(
-                        &p,
-                        &ar::Boxes3D::from_half_sizes([[a, b, h]])
-                            .with_fill_mode(FillMode::Solid)
-                            .with_colors([color]),
-                    ),
-                    GeomKind::Plane => {
-                        // size 0 means an infinite plane in MuJoCo: draw 10 m.
-                        let half = |x: f32| if x > 0.0 { x } else { 10.0 };
-                        self.rec().log_static(
-                            &p,
-                            &ar::Boxes3D::from_half_sizes([[half(a), half(b), 0.001]])
-                                .with_colors([[90u8, 110, 130, 255]]),
-                        )
-                    }
-                    GeomKind::Other => {}
-                }
-            }
-        }
-        for (i, g) in geoms.iter().enumerate() {
-            let [w, x, y, z] = g.quat.map(|v| v as f32);
-            self.rec().log(
-                &path(g, i),
-                &ar::Transform3D::from_translation_rotation(
-                    g.pos.map(|v| v as f32),
-                    Quaternion::from_xyzw([x, y, z, w]),
-                ),
-            );
-        }
-    }
-
-    fn log_frame(&mut self, s: &RenderState) {
-        match s {
-            RenderState::Bodies(geoms) => self.log_bodies(geoms),
-            other => self.log_scene(&other.shapes()),
-        }
-    }
-
-    /// A 2-D scene (the same one the app draws), each shape at `/rollout/<name>`.
-    fn log_scene(&mut self, scene: &Scene2D) {
-        let f = |q: &[f64; 2]| [q[0] as f32, q[1] as f32];
-        for shape in &scene.shapes {
-            match shape {
-                Shape2D::Line {
-                    name,
-                    points,
-                    width,
-                    color,
-                } => {
-                    let mut a = ar::LineStrips2D::new([points.iter().map(f).collect::<Vec<_>>()]);
-                    if *width > 0.0 {
-                        a = a.with_radii([(*width / 2.0) as f32]);
-                    }
-                    if let Some(c) = color {
-                        a = a.with_colors([*c]);
-                    }
-                    self.rec().log(&format!("/rollout/{name}"), &a);
-                }
-                Shape2D::Box {
-                    name,
-                    center,
-                    size,
-                    color,
-                } => {
-                    let mut a = ar::Boxes2D::from_centers_and_sizes(
-                        [(center[0] as f32, center[1] as f32)],
-                        [(size[0] as f32, size[1] as f32)],
-                    );
-                    if let Some(c) = color {
-                        a = a.with_colors([*c]);
-                    }
-                    self.rec().log(&format!("/rollout/{name}"), &a);
-                }
-                Shape2D::Points {
-                    name,
-                    points,
-                    radius,
-                    colors,
-                    ..
-                } => {
-                    let a = ar::Points2D::new(points.iter().map(|q| (q[0] as f32, q[1] as f32)))
-                        .with_radii([*radius as f32])
-                        .with_colors(colors.iter().copied());
-                    self.rec().log(&format!("/rollout/{name}"), &a);
-                }
-            }
-        }
-    }
-
     /// Waits (up to 10 s) until everything logged so far is written; call before exiting.
     /// Returns false if the sink did not take it (an unreachable viewer).
     pub fn flush(&mut self) -> bool {

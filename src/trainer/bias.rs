@@ -118,7 +118,7 @@ impl BiasTracker {
         self.last_iteration = Some(r.iteration);
         let params = GaeParams {
             gamma: r.gamma,
-            lambda: r.lambda,
+            gae_lambda: r.gae_lambda,
             bootstrap: Bootstrap::Value,
         };
         let mut out = vec![];

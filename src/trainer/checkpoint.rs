@@ -16,7 +16,7 @@
 use super::{BiasTracker, Phase, RunConfig, Timings, TrainError, Trainer};
 use crate::env::EnvSnapshot;
 use crate::events::{CommandSender, EventQueue};
-use crate::gae::EpsilonRule;
+use crate::gae::PartialSchedule;
 use crate::ppo::RolloutBuffer;
 use crate::ppo::model::LayerNoise;
 use crate::ppo::normalize::{ObsNormalizer, RewardNormalizer};
@@ -53,7 +53,8 @@ pub struct TrainState {
     /// The windows with their carried samples.
     pub buffer: RolloutBuffer,
     /// The ε rule with its state (`auto`'s current ε).
-    pub epsilon: EpsilonRule,
+    #[serde(alias = "epsilon")]
+    pub partial: PartialSchedule,
     /// Episodes in flight and recent per-position sums of B_t.
     pub bias: BiasTracker,
     /// Wall time of earlier sessions of this run.

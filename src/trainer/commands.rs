@@ -1,8 +1,19 @@
 //! Commands from a UI or a signal handler, validated and applied at a rollout boundary and
 //! acknowledged with the iteration they apply from.
 
-use super::{Phase, Trainer, epsilon_rule};
+use super::{Phase, Trainer, partial_schedule};
 use crate::events::{Ack, Command, Event};
+
+/// The fields a run is built from, which a [`Command::Set`] cannot change.
+const BUILT_FROM: [&str; 7] = [
+    "num_envs",
+    "hidden",
+    "layers",
+    "noisy",
+    "norm_obs",
+    "norm_reward",
+    "seed",
+];
 
 impl Trainer {
     /// Validates and applies the queued commands, acknowledging each.
@@ -22,18 +33,16 @@ impl Trainer {
     fn apply(&mut self, c: &Command) -> Result<(), String> {
         let mut next = self.config().clone();
         match c {
-            Command::SetWindow { horizon, partial } => {
-                next.horizon = *horizon;
-                next.partial = *partial;
+            Command::Set(o) => {
+                if let Some(f) = o.names().into_iter().find(|f| BUILT_FROM.contains(f)) {
+                    return Err(format!(
+                        "{f} cannot change during a run (the envs, networks or normalizers are \
+                         built from it): start a new run with --{}",
+                        f.replace('_', "-")
+                    ));
+                }
+                next = next.with(o);
             }
-            Command::SetHorizon(h) => next.horizon = *h,
-            Command::SetPartial(p) => next.partial = *p,
-            Command::SetAutoTau(t) => next.auto_tau = *t as f32,
-            Command::SetGamma(g) => next.gamma = *g,
-            Command::SetLambda(l) => next.gae_lambda = *l,
-            Command::SetLearningRate(lr) => next.learning_rate = *lr,
-            Command::SetClipCoef(x) => next.clip_coef = *x,
-            Command::SetEntCoef(x) => next.ent_coef = *x,
             Command::Pause => {
                 self.paused = true;
                 return Ok(());
@@ -75,13 +84,13 @@ impl Trainer {
         if rule_changed {
             // A new T or rule starts the rule afresh; an `auto` rule whose τ changed keeps
             // its current ε as the starting point.
-            let mut rule = epsilon_rule(&next);
-            let old = &self.state.epsilon;
+            let mut rule = partial_schedule(&next);
+            let old = &self.state.partial;
             if old.rule == next.partial && next.horizon == cur.horizon {
-                rule.epsilon = old.epsilon;
+                rule.partial = old.partial;
                 rule.last = old.last.clone();
             }
-            self.state.epsilon = rule;
+            self.state.partial = rule;
         }
         self.state.run.ppo = next;
         if matches!(self.phase, Phase::Finished)

@@ -40,7 +40,7 @@ impl Trainer {
             .map_err(TrainError::NonFinite)?;
 
         // 3. Used and carried.
-        let rule = &self.state.epsilon;
+        let rule = &self.state.partial;
         let used: Vec<usize> = (0..n).map(|e| rule.used_len(w.done(e))).collect();
         let mut batch = b.train_batch(&used, &adv, &w.cols.value);
         if cfg.recompute_logprob {
@@ -56,9 +56,9 @@ impl Trainer {
             global_step: self.state.global_step,
             num_envs: n,
             horizon: cfg.horizon,
-            partial: rule.epsilon(),
+            partial: rule.partial(),
             gamma: cfg.gamma,
-            lambda: cfg.gae_lambda,
+            gae_lambda: cfg.gae_lambda,
             bootstrap: cfg.bootstrap,
             raw_reward: w.raw_reward,
             reward: w.cols.reward,

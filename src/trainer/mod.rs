@@ -32,7 +32,7 @@ pub use checkpoint::{CHECKPOINT_VERSION, TrainState};
 pub use evaluate::EvalEpisode;
 
 use crate::env::{EnvError, Parallelism, Space, VecEnv};
-use crate::gae::{EpsilonRule, GaeError};
+use crate::gae::{GaeError, PartialSchedule};
 use crate::ppo::model::ActionKind;
 use crate::ppo::normalize::{ObsNormalizer, RewardNormalizer};
 use crate::ppo::{Agent, DeviceKind, PpoConfig, RolloutBuffer};
@@ -251,7 +251,7 @@ impl Trainer {
             rew_norm: RewardNormalizer::new(cfg.num_envs, cfg.gamma as f64, cfg.norm_reward),
             buffer: RolloutBuffer::new(cfg.horizon, cfg.num_envs, obs_dim, act_dim)
                 .with_masks(agent.mask_dim()),
-            epsilon: epsilon_rule(&cfg),
+            partial: partial_schedule(&cfg),
             bias: BiasTracker::new(run.bias_episode_cap),
             wall_s: 0.0,
             skipped: 0,
@@ -302,8 +302,8 @@ impl Trainer {
         &self.state
     }
     /// ε of the next window (the fixed one, or the `auto` rule's current choice).
-    pub fn epsilon(&self) -> usize {
-        self.state.epsilon.epsilon()
+    pub fn partial(&self) -> usize {
+        self.state.partial.partial()
     }
     pub fn global_step(&self) -> u64 {
         self.state.global_step
@@ -440,8 +440,8 @@ impl Trainer {
 }
 
 /// The ε rule a configuration starts with.
-fn epsilon_rule(cfg: &PpoConfig) -> EpsilonRule {
-    EpsilonRule::new(
+fn partial_schedule(cfg: &PpoConfig) -> PartialSchedule {
+    PartialSchedule::new(
         cfg.partial,
         cfg.horizon,
         cfg.auto_tau as f64,

@@ -6,7 +6,7 @@
 use super::{Phase, TrainError, Trainer};
 use crate::events::{BiasReport, Event, IterationMetrics, Outcome};
 use crate::gae::BiasSummary;
-use crate::ppo::loss::LossCoefs;
+use crate::ppo::fused::loss::LossCoefs;
 use crate::ppo::{StepStats, TrainBatch};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
@@ -103,9 +103,9 @@ impl Trainer {
         }
         self.agent.resample_noise(&mut self.state.rng);
         // The ε rule sees the recent bias (a fixed rule ignores it).
-        let partial = self.state.epsilon.epsilon();
-        let next_partial = self.state.epsilon.observe(&u.recent, u.adv_std);
-        let auto = self.state.epsilon.last.clone();
+        let partial = self.state.partial.partial();
+        let next_partial = self.state.partial.observe(&u.recent, u.adv_std);
+        let auto = self.state.partial.last.clone();
         let mean20 = self.mean_return_last(20);
         if let Some(r) = mean20 {
             let b = &mut self.state.best_mean_return_last20;

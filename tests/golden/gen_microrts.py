@@ -1,4 +1,4 @@
-"""Golden games for tests/microrts_parity.rs, recorded with gym-microrts' own Python env.
+"""Golden games for tests/integration/microrts_parity.rs, recorded with gym-microrts' own Python env.
 
 gym-microrts 0.6.0 (the PyPI sdist, installed with --no-deps --ignore-requires-python) runs
 on Python 3.11 with gym 0.26.2, JPype1 1.8.1 and numpy; its `MicroRTSGridModeVecEnv` drives

@@ -98,7 +98,7 @@ try {
   await page2.waitForTimeout(1500);
   const hash2 = await page2.evaluate(() => location.hash);
   console.log(`restored from link: ${hash2}`);
-  for (const kv of ["env=Pendulum-v1", "horizon=64", "partial=16", "gamma=0.95", "lambda=0.9", "seed=3"]) {
+  for (const kv of ["env=Pendulum-v1", "horizon=64", "partial=16", "gamma=0.95", "gae_lambda=0.9", "seed=3"]) {
     if (!hash2.includes(kv)) fail(`the link's ${kv} was not restored (${hash2})`);
   }
   if (errors.length) console.log("console errors (not fatal): " + errors.slice(0, 3).join(" | "));

@@ -44,7 +44,7 @@ impl Cell for BiasCell {
         if let Some(a) = &auto {
             ui.label(format!(
                 "auto: ε = {} for the next window · threshold τ·std(Â) = {:.4}{}",
-                a.epsilon,
+                a.partial,
                 a.threshold,
                 if a.ready {
                     ""
@@ -109,7 +109,7 @@ impl Cell for BiasCell {
                         "auto: threshold τ·std(Â)",
                         tf(a.threshold),
                     ));
-                    p.vline(egui_plot::VLine::new("auto: chosen ε", a.epsilon as f64));
+                    p.vline(egui_plot::VLine::new("auto: chosen ε", a.partial as f64));
                 }
             });
     }

@@ -6,7 +6,7 @@ use super::{Cell, CellCtx};
 use crate::app::Request;
 use crate::app::settings::Settings;
 use crate::events::Command;
-use crate::ppo::Preset;
+use crate::ppo::{PpoOverrides, Preset};
 
 /// Slider labels (also their accessibility names, which the UI tests use).
 pub const T_LABEL: &str = "T (rollout length)";
@@ -156,16 +156,31 @@ impl Cell for ControlsCell {
                 );
                 if released(&r) {
                     sends.push((
-                        Command::SetAutoTau(s.auto_tau as f64),
+                        Command::Set(PpoOverrides {
+                            auto_tau: Some(s.auto_tau),
+                            ..Default::default()
+                        }),
                         format!("τ = {}", s.auto_tau),
                     ));
                 }
             }
             if released(&ui.add(egui::Slider::new(&mut s.gamma, 0.8..=1.0).text("γ (discount)"))) {
-                sends.push((Command::SetGamma(s.gamma), format!("γ = {}", s.gamma)));
+                sends.push((
+                    Command::Set(PpoOverrides {
+                        gamma: Some(s.gamma),
+                        ..Default::default()
+                    }),
+                    format!("γ = {}", s.gamma),
+                ));
             }
-            if released(&ui.add(egui::Slider::new(&mut s.lambda, 0.0..=1.0).text("λ (GAE)"))) {
-                sends.push((Command::SetLambda(s.lambda), format!("λ = {}", s.lambda)));
+            if released(&ui.add(egui::Slider::new(&mut s.gae_lambda, 0.0..=1.0).text("λ (GAE)"))) {
+                sends.push((
+                    Command::Set(PpoOverrides {
+                        gae_lambda: Some(s.gae_lambda),
+                        ..Default::default()
+                    }),
+                    format!("λ = {}", s.gae_lambda),
+                ));
             }
             if released(
                 &ui.add(
@@ -175,24 +190,31 @@ impl Cell for ControlsCell {
                 ),
             ) {
                 sends.push((
-                    Command::SetLearningRate(s.learning_rate),
+                    Command::Set(PpoOverrides {
+                        learning_rate: Some(s.learning_rate),
+                        ..Default::default()
+                    }),
                     format!("learning rate = {:.2e}", s.learning_rate),
                 ));
             }
             if released(&ui.add(egui::Slider::new(&mut s.ent_coef, 0.0..=0.1).text("entropy coef")))
             {
                 sends.push((
-                    Command::SetEntCoef(s.ent_coef),
+                    Command::Set(PpoOverrides {
+                        ent_coef: Some(s.ent_coef),
+                        ..Default::default()
+                    }),
                     format!("entropy coef = {}", s.ent_coef),
                 ));
             }
         });
         if window_changed {
             sends.push((
-                Command::SetWindow {
-                    horizon: s.horizon,
-                    partial: s.partial_rule(s.horizon),
-                },
+                Command::Set(PpoOverrides {
+                    horizon: Some(s.horizon),
+                    partial: Some(s.partial_rule(s.horizon)),
+                    ..Default::default()
+                }),
                 format!("T = {}, ε = {}", s.horizon, s.partial_rule(s.horizon)),
             ));
         }

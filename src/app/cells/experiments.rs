@@ -253,13 +253,13 @@ fn heat_map(
         .spacing([3.0, 3.0])
         .show(ui, |ui| {
             ui.label("");
-            for e in &map.epsilons {
+            for e in &map.partials {
                 ui.strong(format!("ε = {e}"));
             }
             ui.end_row();
             for (i, t) in map.horizons.iter().enumerate() {
                 ui.strong(format!("T = {t}"));
-                for (j, e) in map.epsilons.iter().enumerate() {
+                for (j, e) in map.partials.iter().enumerate() {
                     let size = egui::vec2(96.0, 34.0);
                     match (map.cells.get(&(i, j)), map.config_of(runs, i, j)) {
                         (Some(&(v, n)), Some(cfg)) => {

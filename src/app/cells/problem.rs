@@ -6,7 +6,7 @@ use egui_plot::{Legend, Line, Plot, PlotPoints, Points, VLine};
 
 pub struct ProblemCell {
     gamma: f32,
-    lambda: f32,
+    gae_lambda: f32,
     horizon: usize,
     partial: usize,
     steps: SyntheticTrajectory,
@@ -59,7 +59,7 @@ impl Default for ProblemCell {
     fn default() -> Self {
         Self {
             gamma: 0.99,
-            lambda: 0.95,
+            gae_lambda: 0.95,
             horizon: 16,
             partial: 8,
             steps: SyntheticTrajectory::new(),
@@ -93,14 +93,14 @@ impl Cell for ProblemCell {
     fn ui(&mut self, ui: &mut egui::Ui, _cx: &mut CellCtx) {
         ui.horizontal_wrapped(|ui| {
             ui.add(egui::Slider::new(&mut self.gamma, 0.0..=1.0).text("γ"));
-            ui.add(egui::Slider::new(&mut self.lambda, 0.0..=1.0).text("λ"));
+            ui.add(egui::Slider::new(&mut self.gae_lambda, 0.0..=1.0).text("λ"));
             ui.add(egui::Slider::new(&mut self.horizon, 1..=64).text("T"));
             self.partial = self.partial.min(self.horizon);
             ui.add(egui::Slider::new(&mut self.partial, 1..=self.horizon).text("ε"));
         });
         let params = GaeParams {
             gamma: self.gamma,
-            lambda: self.lambda,
+            gae_lambda: self.gae_lambda,
             bootstrap: Bootstrap::Value,
         };
         let s = &self.steps;

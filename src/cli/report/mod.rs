@@ -12,7 +12,7 @@ mod rrd;
 
 use anyhow::{Context, Result, bail};
 use clap::Args;
-use pgae::experiments::stats::{iqm, iqm_bootstrap, mean_ci};
+use pgae::experiments::stats::{MIN_SEEDS_FOR_BOOTSTRAP, iqm, iqm_bootstrap, mean_ci};
 use pgae::experiments::{
     ByConfig, CurveKind, Experiment, Run, RunState, config_label, final_returns, final_win_rates,
     mean_abs_biases,
@@ -102,12 +102,48 @@ pub fn report(args: ReportArgs) -> Result<()> {
         md,
         "Written by `pgae report {}`. Final return = mean return of the last 20 training episodes; \
          95 % CI of the mean is a t-interval over seeds; IQM = interquartile mean over seeds with a \
-         95 % percentile bootstrap (2000 resamples); deterministic eval = `pgae sweep eval` \
+         95 % percentile bootstrap (2000 resamples; only with ≥ 4 seeds: with fewer it would be the \
+         seeds' range); deterministic eval = `pgae sweep eval` \
          (the final policy's mean action, fresh episodes). {} runs read, {} without summary.\n",
         dir.display(),
         rows.len(),
         missing.len()
     )?;
+    let grid = pgae::experiments::load_grid(dir).map_err(anyhow::Error::msg)?;
+    if let Some(study) = &grid.study {
+        let comparisons = pgae::experiments::study::evaluate(&exp, study);
+        writeln!(md, "## The declared study\n")?;
+        writeln!(
+            md,
+            "Declared in the sweep file before the runs: **{}** Metric `{:?}`, {} against \
+             `{} = {}`, test `{:?}`, α = {}, correction `{:?}` over the {} comparisons below.\n",
+            study.hypothesis,
+            study.metric,
+            study.compare,
+            study.compare,
+            study.baseline,
+            study.test,
+            study.alpha,
+            study.correction,
+            comparisons.len()
+        )?;
+        if comparisons.is_empty() {
+            writeln!(
+                md,
+                "No comparison could be made yet (each needs the baseline and ≥ 2 seed-matched runs).\n"
+            )?;
+        }
+        for c in &comparisons {
+            let line = c.sentence(study);
+            println!("{line}");
+            writeln!(md, "- {line}")?;
+        }
+        writeln!(md, "\n## Exploratory: everything else\n")?;
+        writeln!(
+            md,
+            "Nothing below was declared before the runs; no test is run on it.\n"
+        )?;
+    }
     #[cfg(feature = "rrd")]
     let mut recording = rrd::ReportRecording::new(&dir.display().to_string());
     for env in exp.envs() {
@@ -139,10 +175,14 @@ pub fn report(args: ReportArgs) -> Result<()> {
         for (k, (cfg, rs)) in by_cfg.iter().enumerate() {
             let finals = final_returns(rs);
             let (m, ci) = mean_ci(&finals);
-            let (lo, hi) = if finals.is_empty() {
-                (f64::NAN, f64::NAN)
-            } else {
-                iqm_bootstrap(std::slice::from_ref(&finals), 2000, k as u64 + 1)
+            // Below 4 seeds a percentile bootstrap is about [min, max] of the seeds: no
+            // interval is printed then (the seeds are in results.csv).
+            let iqm_ci = match iqm_bootstrap(&finals, 2000, k as u64 + 1) {
+                Some((lo, hi)) => format!("[{lo:.1}, {hi:.1}]"),
+                None => format!(
+                    "(no interval: {} seeds < {MIN_SEEDS_FOR_BOOTSTRAP})",
+                    finals.len()
+                ),
             };
             let bias = mean_abs_biases(rs);
             let steps: Vec<f64> = rs.iter().map(|r| r.summary.total_steps as f64).collect();
@@ -164,7 +204,7 @@ pub fn report(args: ReportArgs) -> Result<()> {
             };
             writeln!(
                 md,
-                "| `{}` | {} | {} | {:.0} | {m:.1} ± {ci:.1} | {:.1} [{lo:.1}, {hi:.1}] | {eval} | {} |",
+                "| `{}` | {} | {} | {:.0} | {m:.1} ± {ci:.1} | {:.1} {iqm_ci} | {eval} | {} |",
                 config_label(cfg, env),
                 rs.len(),
                 rs.iter().filter(|r| r.state == RunState::Done).count(),

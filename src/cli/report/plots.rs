@@ -176,7 +176,7 @@ pub(super) fn heatmap(plots: &Path, stem: &str, env: &str, runs: &[&Run]) -> Res
     let Some(map) = HeatMap::of(runs) else {
         return Ok(false);
     };
-    let (ts, es) = (&map.horizons, &map.epsilons);
+    let (ts, es) = (&map.horizons, &map.partials);
     let (lo, hi) = map.range().unwrap_or((0.0, 1.0));
     let norm = |v: f64| if hi > lo { (v - lo) / (hi - lo) } else { 0.5 };
     let (nx, ny) = (es.len(), ts.len());

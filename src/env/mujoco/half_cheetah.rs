@@ -2,43 +2,25 @@
 
 use super::task::{QvelNoise, Rules};
 
-pub(super) struct HalfCheetah;
+pub(super) const HALF_CHEETAH: Rules = Rules {
+    id: "HalfCheetah-v5",
+    xml: include_str!("../../../assets/mujoco/half_cheetah.xml"),
+    summary: "2-D cheetah: run forward, never terminates; 17-d obs, 6 torques (Gymnasium 1.4.0, MuJoCo 3.17.0)",
+    frame_skip: 5,
+    reward_threshold: Some(4800.0),
+    dims: (9, 9, 6),
+    ctrl_cost_weight: 0.1,
+    reset_noise_scale: 0.1,
+    qvel_noise: QvelNoise::Normal,
+    skipped_qpos: 1,
+    clip_qvel: false,
+    contact_forces: false,
+    terminates: false,
+    is_healthy: |_, _| true,
+    reward,
+};
 
-impl Rules for HalfCheetah {
-    fn id(&self) -> &'static str {
-        "HalfCheetah-v5"
-    }
-    fn xml(&self) -> &'static str {
-        include_str!("../../../assets/mujoco/half_cheetah.xml")
-    }
-    fn summary(&self) -> &'static str {
-        "2-D cheetah: run forward, never terminates; 17-d obs, 6 torques (Gymnasium 1.4.0, MuJoCo 3.17.0)"
-    }
-    fn frame_skip(&self) -> usize {
-        5
-    }
-    fn reward_threshold(&self) -> Option<f64> {
-        Some(4800.0)
-    }
-    fn dims(&self) -> (usize, usize, usize) {
-        (9, 9, 6)
-    }
-    fn ctrl_cost_weight(&self) -> f32 {
-        0.1
-    }
-    fn reset_noise_scale(&self) -> f64 {
-        0.1
-    }
-    fn qvel_noise(&self) -> QvelNoise {
-        QvelNoise::Normal
-    }
-    fn is_healthy(&self, _: &[f64], _: &[f64]) -> bool {
-        true
-    }
-    fn terminates(&self) -> bool {
-        false
-    }
-    fn reward(&self, x_velocity: f64, _: bool, ctrl_cost: f32, _: &[[f64; 6]]) -> f64 {
-        x_velocity - ctrl_cost as f64
-    }
+/// `x_velocity − ctrl_cost` (no health term).
+fn reward(x_velocity: f64, _: bool, ctrl_cost: f32, _: &[[f64; 6]]) -> f64 {
+    x_velocity - ctrl_cost as f64
 }

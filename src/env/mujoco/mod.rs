@@ -25,13 +25,14 @@ mod ant;
 mod half_cheetah;
 mod hopper;
 mod numpy;
+mod pose;
+mod rates;
 mod task;
 mod walker2d;
 
 use crate::env::classic::Seeding;
 use crate::env::{
-    Action, Env, EnvError, EnvSnapshot, EnvSpec, GeomKind, GeomPose, RenderState, Space,
-    Transition, check_action,
+    Action, Env, EnvError, EnvSnapshot, EnvSpec, RenderState, Space, Transition, check_action,
 };
 use mujoco_rs::prelude::*;
 use mujoco_rs::wrappers::mj_data::MjtState;
@@ -41,6 +42,7 @@ use std::sync::Arc;
 use task::{QvelNoise, Rules, np_clip};
 
 pub use numpy::pairwise_sum;
+pub use rates::step_rates;
 
 /// The four tasks of the paper.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -55,30 +57,30 @@ impl Task {
     pub const ALL: [Task; 4] = [Task::Hopper, Task::Walker2d, Task::HalfCheetah, Task::Ant];
 
     /// The task's rules (its `*_v5.py`), one file each.
-    fn rules(self) -> &'static dyn Rules {
+    fn rules(self) -> &'static Rules {
         match self {
-            Task::Hopper => &hopper::Hopper,
-            Task::Walker2d => &walker2d::Walker2d,
-            Task::HalfCheetah => &half_cheetah::HalfCheetah,
-            Task::Ant => &ant::Ant,
+            Task::Hopper => &hopper::HOPPER,
+            Task::Walker2d => &walker2d::WALKER2D,
+            Task::HalfCheetah => &half_cheetah::HALF_CHEETAH,
+            Task::Ant => &ant::ANT,
         }
     }
 
     pub fn id(self) -> &'static str {
-        self.rules().id()
+        self.rules().id
     }
 
     /// The model Gymnasium 1.4.0 loads (copies in `assets/mujoco/`, hash-checked by a test).
     pub fn xml(self) -> &'static str {
-        self.rules().xml()
+        self.rules().xml
     }
 
     pub fn frame_skip(self) -> usize {
-        self.rules().frame_skip()
+        self.rules().frame_skip
     }
 
     fn summary(self) -> &'static str {
-        self.rules().summary()
+        self.rules().summary
     }
 }
 
@@ -149,7 +151,7 @@ impl MujocoEnv {
             m.nbody as usize,
         );
         let rules = task.rules();
-        let want = rules.dims();
+        let want = rules.dims;
         if (nq, nv, nu) != want {
             return Err(backend(
                 task,
@@ -162,10 +164,10 @@ impl MujocoEnv {
                 ),
             ));
         }
-        let frame_skip = rules.frame_skip();
+        let frame_skip = rules.frame_skip;
         let dt = m.opt.timestep * frame_skip as f64;
-        let obs_dim = nq + nv - rules.skipped_qpos()
-            + if rules.contact_forces() {
+        let obs_dim = nq + nv - rules.skipped_qpos
+            + if rules.contact_forces {
                 6 * (nbody - 1)
             } else {
                 0
@@ -196,7 +198,7 @@ impl MujocoEnv {
                 action_space: Space::Box { low, high },
                 dt,
                 max_episode_steps: Some(1000),
-                reward_threshold: rules.reward_threshold(),
+                reward_threshold: rules.reward_threshold,
                 grid: None,
             },
             data,
@@ -256,28 +258,6 @@ impl MujocoEnv {
         Ok(())
     }
 
-    /// World poses of every geom (for the rollout scene).
-    pub fn geoms(&self) -> Vec<GeomPose> {
-        let model = self.data.model();
-        let types = model.geom_type();
-        let sizes = model.geom_size();
-        let bodies = model.geom_bodyid();
-        let rgba = model.geom_rgba();
-        let xpos = self.data.geom_xpos();
-        let xmat = self.data.geom_xmat();
-        (0..types.len())
-            .map(|g| GeomPose {
-                name: self.geom_names[g].clone(),
-                body: bodies[g] as usize,
-                kind: geom_kind(types[g] as i32),
-                size: sizes[g],
-                pos: xpos[g],
-                quat: mat_to_quat(&xmat[g]),
-                rgba: rgba[g],
-            })
-            .collect()
-    }
-
     fn torso_xy(&self) -> [f64; 2] {
         let p = self.data.xpos()[1];
         [p[0], p[1]]
@@ -286,21 +266,21 @@ impl MujocoEnv {
     /// Recomputes the observation from the simulator state.
     fn after_physics(&mut self) {
         let rules = self.task.rules();
-        let skip = rules.skipped_qpos();
+        let skip = rules.skipped_qpos;
         let qpos = self.data.qpos();
         let qvel = self.data.qvel();
         let nq = qpos.len();
         let o = &mut self.obs64;
         o[..nq - skip].copy_from_slice(&qpos[skip..]);
         let v = &mut o[nq - skip..nq - skip + qvel.len()];
-        if rules.clip_qvel() {
+        if rules.clip_qvel {
             for (d, s) in v.iter_mut().zip(qvel) {
                 *d = np_clip(*s, -10.0, 10.0);
             }
         } else {
             v.copy_from_slice(qvel);
         }
-        if rules.contact_forces() {
+        if rules.contact_forces {
             let base = nq - skip + qvel.len();
             let cfrc = self.data.cfrc_ext();
             for (b, f) in cfrc.iter().enumerate().skip(1) {
@@ -313,54 +293,18 @@ impl MujocoEnv {
     }
 
     fn is_healthy(&self) -> bool {
-        self.task
-            .rules()
-            .is_healthy(self.data.qpos(), self.data.qvel())
+        (self.task.rules().is_healthy)(self.data.qpos(), self.data.qvel())
     }
 
     /// The forward position whose change is the velocity: the torso's x for tasks that
     /// observe contact forces (Ant, as Gymnasium reads `xpos`), else `qpos[0]`.
     fn forward_x(&self, before: bool) -> f64 {
-        match (self.task.rules().contact_forces(), before) {
+        match (self.task.rules().contact_forces, before) {
             (true, true) => self.xy_before[0],
             (true, false) => self.torso_xy()[0],
             (false, _) => self.data.qpos()[0],
         }
     }
-}
-
-fn geom_kind(t: i32) -> GeomKind {
-    match t {
-        0 => GeomKind::Plane,
-        2 => GeomKind::Sphere,
-        3 => GeomKind::Capsule,
-        4 => GeomKind::Ellipsoid,
-        5 => GeomKind::Cylinder,
-        6 => GeomKind::Box,
-        _ => GeomKind::Other,
-    }
-}
-
-/// Rotation matrix (row-major, MuJoCo's `xmat`) to a unit quaternion (w, x, y, z).
-fn mat_to_quat(m: &[f64; 9]) -> [f64; 4] {
-    let (r00, r01, r02, r10, r11, r12, r20, r21, r22) =
-        (m[0], m[1], m[2], m[3], m[4], m[5], m[6], m[7], m[8]);
-    let tr = r00 + r11 + r22;
-    let q = if tr > 0.0 {
-        let s = (tr + 1.0).sqrt() * 2.0;
-        [0.25 * s, (r21 - r12) / s, (r02 - r20) / s, (r10 - r01) / s]
-    } else if r00 > r11 && r00 > r22 {
-        let s = (1.0 + r00 - r11 - r22).sqrt() * 2.0;
-        [(r21 - r12) / s, 0.25 * s, (r01 + r10) / s, (r02 + r20) / s]
-    } else if r11 > r22 {
-        let s = (1.0 + r11 - r00 - r22).sqrt() * 2.0;
-        [(r02 - r20) / s, (r01 + r10) / s, 0.25 * s, (r12 + r21) / s]
-    } else {
-        let s = (1.0 + r22 - r00 - r11).sqrt() * 2.0;
-        [(r10 - r01) / s, (r02 + r20) / s, (r12 + r21) / s, 0.25 * s]
-    };
-    let n = q.iter().map(|x| x * x).sum::<f64>().sqrt();
-    [q[0] / n, q[1] / n, q[2] / n, q[3] / n]
 }
 
 /// The state that `snapshot`/`restore` carry: MuJoCo's integration state.
@@ -375,14 +319,14 @@ impl Env for MujocoEnv {
         self.seeding.reseed(seed);
         self.data.reset();
         let rules = self.task.rules();
-        let s = rules.reset_noise_scale();
+        let s = rules.reset_noise_scale;
         let rng = &mut self.seeding.rng;
         let qpos: Vec<f64> = self
             .init_qpos
             .iter()
             .map(|q| q + rng.uniform(-s, s))
             .collect();
-        let qvel: Vec<f64> = match rules.qvel_noise() {
+        let qvel: Vec<f64> = match rules.qvel_noise {
             QvelNoise::Uniform => self
                 .init_qvel
                 .iter()
@@ -424,10 +368,10 @@ impl Env for MujocoEnv {
         // float32, as NumPy computes `w * np.sum(np.square(action))` for a float32 action.
         let squares: Vec<f32> = a.iter().map(|x| x * x).collect();
         let rules = self.task.rules();
-        let ctrl_cost = rules.ctrl_cost_weight() * pairwise_sum(&squares);
+        let ctrl_cost = rules.ctrl_cost_weight * pairwise_sum(&squares);
         let healthy = self.is_healthy();
-        let reward = rules.reward(x_velocity, healthy, ctrl_cost, self.data.cfrc_ext());
-        let terminated = rules.terminates() && !healthy;
+        let reward = (rules.reward)(x_velocity, healthy, ctrl_cost, self.data.cfrc_ext());
+        let terminated = rules.terminates && !healthy;
         write_f32(&self.obs64, obs);
         Ok(Transition {
             reward,
@@ -526,58 +470,4 @@ pub(crate) fn entries() -> Vec<super::EnvEntry> {
             native_only: true,
         },
     ]
-}
-
-/// Steps per second of `task` on one thread, through the env and as bare `mj_step` ×
-/// frame_skip on the same model with the same controls and the same episode restarts (the
-/// env's `rounds` passes of `steps` steps alternate with the bare ones): `(env, bare)`. The
-/// controls cycle through 64 fixed actions spread over the action box.
-pub fn step_rates(task: Task, steps: usize, rounds: usize) -> Result<(f64, f64), EnvError> {
-    use crate::env::{Action, Env};
-    use std::time::Instant;
-    let mut e = MujocoEnv::new(task)?;
-    let mut obs = vec![0.0; e.spec().observation_space.flat_dim()];
-    let acts: Vec<Vec<f32>> = match &e.spec().action_space {
-        crate::env::Space::Box { low, high } => (0..64)
-            .map(|t| {
-                let f = ((t * 7919) % 97) as f32 / 97.0;
-                low.iter().zip(high).map(|(l, h)| l + (h - l) * f).collect()
-            })
-            .collect(),
-        _ => unreachable!("MuJoCo tasks have Box actions"),
-    };
-    let (mut env_t, mut raw_t) = (0.0, 0.0);
-    for _ in 0..rounds {
-        e.reset(Some(0), &mut obs)?;
-        let mut resets = vec![false; steps];
-        let t0 = Instant::now();
-        for (t, reset) in resets.iter_mut().enumerate() {
-            if e.step(Action::Continuous(&acts[t % 64]), &mut obs)?
-                .terminated
-            {
-                *reset = true;
-                e.reset(None, &mut obs)?;
-            }
-        }
-        env_t += t0.elapsed().as_secs_f64();
-        e.reset(Some(0), &mut obs)?;
-        let skip = task.frame_skip();
-        let t0 = Instant::now();
-        for (t, reset) in resets.iter().enumerate() {
-            let d = e.data_mut();
-            for (c, a) in d.ctrl_mut().iter_mut().zip(&acts[t % 64]) {
-                *c = *a as f64;
-            }
-            for _ in 0..skip {
-                d.step();
-            }
-            // The same episodes: restart where the env loop did.
-            if *reset {
-                e.reset(None, &mut obs)?;
-            }
-        }
-        raw_t += t0.elapsed().as_secs_f64();
-    }
-    let n = (rounds * steps) as f64;
-    Ok((n / env_t, n / raw_t))
 }

@@ -1,6 +1,7 @@
 //! What distinguishes one locomotion task from another: the rules of its Gymnasium
 //! `*_v5.py`, one file each (hopper.rs, walker2d.rs, half_cheetah.rs, ant.rs). The simulator
-//! loop in `mod.rs` is the same for all of them and asks the task only through [`Rules`].
+//! loop in `mod.rs` is the same for all of them and asks the task only through its [`Rules`]:
+//! a table of constants and two functions.
 
 /// How `reset` perturbs the initial velocities (the positions are always `U(−s, s)`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -11,40 +12,44 @@ pub(super) enum QvelNoise {
     Normal,
 }
 
-pub(super) trait Rules: Sync {
-    fn id(&self) -> &'static str;
+/// One task's parameters and the two functions that really differ (health and reward), as
+/// its Gymnasium `*_v5.py` has them with default arguments.
+pub(super) struct Rules {
+    pub id: &'static str,
     /// The model Gymnasium 1.4.0 loads (a copy in `assets/mujoco/`, hash-checked by a test).
-    fn xml(&self) -> &'static str;
-    fn summary(&self) -> &'static str;
-    fn frame_skip(&self) -> usize;
-    fn reward_threshold(&self) -> Option<f64>;
+    pub xml: &'static str,
+    pub summary: &'static str,
+    pub frame_skip: usize,
+    pub reward_threshold: Option<f64>,
     /// `(nq, nv, nu)` of Gymnasium's model.
-    fn dims(&self) -> (usize, usize, usize);
-    fn ctrl_cost_weight(&self) -> f32;
-    fn reset_noise_scale(&self) -> f64;
-    fn qvel_noise(&self) -> QvelNoise;
+    pub dims: (usize, usize, usize),
+    pub ctrl_cost_weight: f32,
+    pub reset_noise_scale: f64,
+    pub qvel_noise: QvelNoise,
     /// Leading `qpos` entries left out of the observation (the x, or x and y, position).
-    fn skipped_qpos(&self) -> usize {
-        1
-    }
+    pub skipped_qpos: usize,
     /// Observed velocities clipped to ±10.
-    fn clip_qvel(&self) -> bool {
-        false
-    }
+    pub clip_qvel: bool,
     /// The clipped contact forces of every body but the world are observed (Ant), and the
     /// forward velocity is the torso's (`xpos`) instead of `qpos[0]`'s.
-    fn contact_forces(&self) -> bool {
-        false
-    }
-    /// Gymnasium's `is_healthy`, with its strict or inclusive bounds.
-    fn is_healthy(&self, qpos: &[f64], qvel: &[f64]) -> bool;
+    pub contact_forces: bool,
     /// An unhealthy state ends the episode (all but HalfCheetah).
-    fn terminates(&self) -> bool {
-        true
-    }
-    /// The reward, in NumPy's order of operations: the forward velocity, whether the state
-    /// is healthy, the float32 control cost, and `cfrc_ext` (for a contact cost).
-    fn reward(&self, x_velocity: f64, healthy: bool, ctrl_cost: f32, cfrc_ext: &[[f64; 6]]) -> f64;
+    pub terminates: bool,
+    /// Gymnasium's `is_healthy(qpos, qvel)`, with its strict or inclusive bounds.
+    pub is_healthy: fn(&[f64], &[f64]) -> bool,
+    /// The reward, in NumPy's order of operations, from the forward velocity, whether the
+    /// state is healthy, the float32 control cost, and `cfrc_ext` (for a contact cost).
+    pub reward: fn(f64, bool, f32, &[[f64; 6]]) -> f64,
+}
+
+/// `(x_velocity + healthy_reward) − ctrl_cost`: Hopper's and Walker2d's reward.
+pub(super) fn forward_and_healthy(
+    x_velocity: f64,
+    healthy: bool,
+    ctrl_cost: f32,
+    _: &[[f64; 6]],
+) -> f64 {
+    (x_velocity + healthy_reward(healthy)) - ctrl_cost as f64
 }
 
 /// `np.clip(x, lo, hi)` (NaN stays NaN).

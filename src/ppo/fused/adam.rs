@@ -9,7 +9,7 @@
 //! ```
 //! (torch's and burn's Adam: ε added to the bias-corrected √v̂.)
 
-use super::dense::{f32s, is_flex, whole_f32};
+use super::{f32s, is_flex, whole_f32};
 use burn::backend::{Backend, Flex, TensorMetadata, backend_extension, tensor::FloatTensor};
 use burn::optim::{AdamState, AdaptiveMomentumState, LearningRate, ModuleOptimizer, Optimizer};
 use burn::prelude::*;
@@ -166,8 +166,8 @@ impl Optimizer for FusedAdam {
 
 #[cfg(test)]
 mod tests {
-    use super::super::dense::vals;
     use super::*;
+    use crate::ppo::fused::vals;
     use burn::module::{Module, Param};
     use burn::optim::{AdamConfig, GradientsParams};
 

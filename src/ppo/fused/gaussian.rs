@@ -1,10 +1,10 @@
 //! The Gaussian policy's log-density, `log π(a|s) = Σⱼ −½zⱼ² − log σⱼ − ½log 2π` with
 //! `z = (a − μ)/σ`, as one burn operation with its own backward pass on Flex (as
-//! `ppo::dense`): about ten operations on `[B, A]` tensors and their autodiff nodes become one
+//! `ppo::fused::dense`): about ten operations on `[B, A]` tensors and their autodiff nodes become one
 //! pass each way. Other backends use the composed form in `model::log_prob_entropy`.
 
-use super::dense::{flex_f32, host_f32};
-use super::model::HALF_LOG_2PI;
+use super::{flex_f32, host_f32};
+use crate::ppo::model::HALF_LOG_2PI;
 use burn::backend::autodiff::checkpoint::base::Checkpointer;
 use burn::backend::autodiff::checkpoint::strategy::CheckpointStrategy;
 use burn::backend::autodiff::grads::Gradients;

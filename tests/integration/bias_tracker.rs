@@ -1,9 +1,7 @@
 //! The episode tracker behind the bias telemetry, against naive sums: episodes spanning
 //! several windows, truncation vs termination, the episode cap, gaps, and Eq. 19's decay.
 
-mod common;
-
-use common::{Seq, close, naive_gae};
+use crate::common::{Seq, close, naive_gae};
 use pgae::events::RolloutEvent;
 use pgae::gae::{BiasSummary, PositionStats, summarize};
 use pgae::gae::{Bootstrap, GaeParams};
@@ -12,7 +10,7 @@ use rand::{Rng, SeedableRng};
 
 /// Replays Algorithm 1 over one sequence per env (env e's windows advance independently) and
 /// returns the rollouts as the trainer would emit them, with naive truncated advantages.
-fn rollouts(seqs: &[Seq], horizon: usize, epsilon: usize, p: &GaeParams) -> Vec<RolloutEvent> {
+fn rollouts(seqs: &[Seq], horizon: usize, partial: usize, p: &GaeParams) -> Vec<RolloutEvent> {
     let n = seqs.len();
     let mut start = vec![0usize; n];
     let mut out = vec![];
@@ -26,9 +24,9 @@ fn rollouts(seqs: &[Seq], horizon: usize, epsilon: usize, p: &GaeParams) -> Vec<
             global_step: 0,
             num_envs: n,
             horizon,
-            partial: epsilon,
+            partial,
             gamma: p.gamma,
-            lambda: p.lambda,
+            gae_lambda: p.gae_lambda,
             bootstrap: p.bootstrap,
             raw_reward: vec![0.0; len],
             reward: vec![0.0; len],
@@ -58,7 +56,7 @@ fn rollouts(seqs: &[Seq], horizon: usize, epsilon: usize, p: &GaeParams) -> Vec<
                     last_end = Some(t);
                 }
             }
-            r.used[e] = epsilon.max(last_end.map_or(0, |j| j + 1));
+            r.used[e] = partial.max(last_end.map_or(0, |j| j + 1));
             start[e] += r.used[e];
         }
         out.push(r);
@@ -89,7 +87,7 @@ fn episodes_spanning_several_windows_match_the_naive_bias() {
     let mut rng = rand::rngs::StdRng::seed_from_u64(5);
     let p = GaeParams {
         gamma: 0.9,
-        lambda: 0.8,
+        gae_lambda: 0.8,
         bootstrap: Bootstrap::Zero,
     };
     // Env 0: a terminated episode of 23 steps (spans ~6 windows of T = 8, ε = 4), then a
@@ -145,7 +143,7 @@ fn truncation_bootstraps_and_termination_does_not() {
     let base = random_seq(&mut rng, 16, &[]);
     let p = GaeParams {
         gamma: 0.95,
-        lambda: 0.9,
+        gae_lambda: 0.9,
         bootstrap: Bootstrap::Value,
     };
     let mut term = base.clone();
@@ -211,7 +209,7 @@ fn bias_decays_like_gamma_lambda_towards_the_window_start() {
     let mut rng = rand::rngs::StdRng::seed_from_u64(3);
     let p = GaeParams {
         gamma: 0.97,
-        lambda: 0.9,
+        gae_lambda: 0.9,
         bootstrap: Bootstrap::Value,
     };
     let seqs: Vec<Seq> = (0..4)

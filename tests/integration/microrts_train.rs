@@ -3,9 +3,7 @@
 //! (`bash scripts/fetch-microrts.sh`) and a JVM (`scripts/setup-test-deps.sh`).
 #![cfg(feature = "microrts")]
 
-mod common;
-
-use common::{pgae, text};
+use crate::common::{pgae, text};
 use pgae::env::microrts::{ACTION_COMPONENTS, MASK_DIM, MicroRtsConfig, MicroRtsGame};
 use pgae::env::{Action, Env, EnvArgs, RenderState};
 use pgae::events::{Event, Outcome};

@@ -14,6 +14,7 @@
 //! tensors' storage; on any other device ([`is_flex`]: `--device ndarray`) [`dense`] composes
 //! burn's own operations, so every backend gives the same numbers to rounding.
 
+use super::{f32s, is_flex, whole_f32};
 use burn::backend::TensorMetadata;
 use burn::backend::autodiff::checkpoint::base::Checkpointer;
 use burn::backend::autodiff::checkpoint::strategy::CheckpointStrategy;
@@ -60,16 +61,6 @@ fn tanh_backward_composed<B: Backend>(y: FloatTensor<B>, gy: FloatTensor<B>) -> 
     B::float_mul(gy, one_minus)
 }
 
-/// Whether a device (autodiff or not) runs on Flex, where pgae's fused operations are; on
-/// any other device (`--device ndarray`, a future GPU device) they fall back to burn's own
-/// composed operations.
-pub fn is_flex(device: &Device) -> bool {
-    matches!(
-        device.clone().inner().as_dispatch(),
-        burn::backend::DispatchDevice::Flex(_)
-    )
-}
-
 /// `act(x·W + b)` for burn tensors (any device; differentiable on autodiff devices).
 pub fn dense(x: Tensor<2>, w: Tensor<2>, b: Tensor<1>, tanh: bool) -> Tensor<2> {
     if !is_flex(&x.device()) {
@@ -83,45 +74,6 @@ pub fn dense(x: Tensor<2>, w: Tensor<2>, b: Tensor<1>, tanh: bool) -> Tensor<2> 
         tanh,
     );
     Tensor::from_dispatch(y)
-}
-
-/// A contiguous f32 Flex tensor's values, if it is one.
-pub(super) fn f32s(t: &burn_flex::FlexTensor) -> Option<&[f32]> {
-    (t.dtype() == DType::F32)
-        .then(|| t.as_slice::<f32>())
-        .flatten()
-}
-
-/// A Flex tensor's values as f32 (borrowed when it is a contiguous f32 tensor).
-pub(super) fn host_f32(t: &burn_flex::FlexTensor) -> std::borrow::Cow<'_, [f32]> {
-    match f32s(t) {
-        Some(s) => std::borrow::Cow::Borrowed(s),
-        None => std::borrow::Cow::Owned(
-            t.clone()
-                .into_data()
-                .convert::<f32>()
-                .try_into_vec::<f32>()
-                .expect("f32 values"),
-        ),
-    }
-}
-
-/// A Flex tensor of `shape` holding `v`.
-pub(super) fn flex_f32(v: Vec<f32>, shape: Vec<usize>) -> burn_flex::FlexTensor {
-    burn_flex::FlexTensor::from_data(TensorData::new(v, shape))
-}
-
-/// An f32 Flex tensor whose storage is exactly its values in order (what `storage_mut`
-/// hands out): copied into such a tensor when it is a view.
-pub(super) fn whole_f32(t: burn_flex::FlexTensor) -> burn_flex::FlexTensor {
-    let whole = matches!(t.layout().contiguous_offsets(), Some((0, end)) if end == t.storage::<f32>().len());
-    if whole { t } else { t.to_contiguous() }
-}
-
-/// A tensor's values as f32 (the tests of the fused operations read their results with it).
-#[cfg(test)]
-pub(super) fn vals<const D: usize>(t: Tensor<D>) -> Vec<f32> {
-    t.into_data().convert::<f32>().try_to_vec::<f32>().unwrap()
 }
 
 impl DenseOps for Flex {
@@ -294,6 +246,7 @@ pub fn tanh_f32(x: f32) -> f32 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::ppo::fused::vals;
 
     #[test]
     fn tanh_is_within_a_few_ulp_of_the_f64_reference() {

@@ -1,5 +1,5 @@
 //! The gridnet's masked multi-discrete head, log π(a|s) and its entropy, as one burn
-//! operation with its own backward pass on Flex (as `ppo::dense`). The composed form
+//! operation with its own backward pass on Flex (as `ppo::fused::dense`). The composed form
 //! (`gridnet::masked_log_prob_entropy_composed`: a mask fill, then per component a slice,
 //! log-softmax, gather, exp and sums, each a node of burn's autodiff graph) passes over the
 //! `[B, cells, 78]` logits about fifteen times forward and as often backward; this passes once
@@ -7,8 +7,8 @@
 //! a component with nothing valid is uniform (its log-prob a constant, no gradient), masked
 //! values add nothing to the entropy and get no gradient.
 
-use super::dense::{flex_f32, host_f32};
-use super::model::GRID_COMPONENTS;
+use super::{flex_f32, host_f32};
+use crate::ppo::model::GRID_COMPONENTS;
 use burn::backend::autodiff::checkpoint::base::Checkpointer;
 use burn::backend::autodiff::checkpoint::strategy::CheckpointStrategy;
 use burn::backend::autodiff::grads::Gradients;
@@ -233,8 +233,8 @@ pub fn masked_head(
 
 #[cfg(test)]
 mod tests {
-    use super::super::dense::vals;
-    use super::super::gridnet::{masked_log_prob_entropy, masked_log_prob_entropy_composed};
+    use crate::ppo::fused::vals;
+    use crate::ppo::gridnet::{masked_log_prob_entropy, masked_log_prob_entropy_composed};
     use burn::prelude::*;
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;

@@ -1,9 +1,7 @@
 //! Parity with Gymnasium 1.4.0: replay the episodes recorded by `tests/golden/gen.py`
 //! (same seed, same actions) and require identical observations, rewards and flags.
 
-mod common;
-
-use common::golden::{self, Episode, as_f32};
+use crate::common::golden::{self, Episode, as_f32};
 use pgae::env::{self, np_random::Pcg64};
 use serde::Deserialize;
 use std::collections::BTreeMap;
@@ -16,7 +14,7 @@ struct Golden {
 }
 
 fn golden() -> Golden {
-    let text = include_str!("golden/classic.json");
+    let text = include_str!("../golden/classic.json");
     serde_json::from_str(text).expect("golden file parses")
 }
 

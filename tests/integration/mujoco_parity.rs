@@ -3,9 +3,7 @@
 //! bit-identical float64 observations and rewards, and the same flags.
 #![cfg(feature = "mujoco")]
 
-mod common;
-
-use common::golden::{self, Episode, as_f32};
+use crate::common::golden::{self, Episode, as_f32};
 use pgae::env::mujoco::{MujocoEnv, Task};
 use pgae::env::np_random::Pcg64;
 use pgae::env::{self, Action, Env, EnvError, GeomKind, RenderState};
@@ -21,7 +19,7 @@ struct Golden {
 }
 
 fn golden() -> Golden {
-    serde_json::from_str(include_str!("golden/mujoco.json")).expect("golden file parses")
+    serde_json::from_str(include_str!("../golden/mujoco.json")).expect("golden file parses")
 }
 
 fn first_diff(a: &[f64], b: &[f64]) -> String {

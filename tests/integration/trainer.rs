@@ -4,7 +4,7 @@
 use pgae::env::{
     self, Action, Env, EnvError, EnvSnapshot, EnvSpec, Parallelism, Transition, VecEnv,
 };
-use pgae::ppo::PpoConfig;
+use pgae::ppo::{PpoConfig, PpoOverrides};
 use pgae::trainer::{
     Command, CommandSender, Event, EventQueue, IterationMetrics, RunConfig, Status, TrainError,
     Trainer,
@@ -153,7 +153,7 @@ fn resume_reproduces_an_uninterrupted_run() {
 }
 
 #[test]
-fn auto_epsilon_moves_and_a_resumed_auto_run_equals_an_uninterrupted_one() {
+fn auto_partial_moves_and_a_resumed_auto_run_equals_an_uninterrupted_one() {
     let mut cfg = PpoConfig::for_env("CartPole-v1");
     cfg.horizon = 64;
     cfg.partial = pgae::gae::PartialRule::Auto;
@@ -219,12 +219,19 @@ fn commands_are_validated_acknowledged_and_applied_at_the_next_boundary() {
     cfg.total_steps = 50_000;
     let mut t = Trainer::new(RunConfig::new("CartPole-v1", cfg)).unwrap();
     let (cmd, events) = (t.commands(), t.events());
-    let bad = cmd.send(Command::SetPartial(33.into())); // T = 32
-    let good = cmd.send(Command::SetWindow {
-        horizon: 48,
-        partial: 16.into(),
-    });
-    let gamma = cmd.send(Command::SetGamma(1.5));
+    let bad = cmd.send(Command::Set(PpoOverrides {
+        partial: Some(33.into()),
+        ..Default::default()
+    })); // T = 32
+    let good = cmd.send(Command::Set(PpoOverrides {
+        horizon: Some(48),
+        partial: Some(16.into()),
+        ..Default::default()
+    }));
+    let gamma = cmd.send(Command::Set(PpoOverrides {
+        gamma: Some(1.5),
+        ..Default::default()
+    }));
     // Run past the first boundary and one full iteration.
     while t.iteration() < 2 {
         t.step_for(Duration::from_millis(5)).unwrap();
@@ -242,7 +249,7 @@ fn commands_are_validated_acknowledged_and_applied_at_the_next_boundary() {
         .collect();
     let find = |id| acks.iter().find(|a| a.id == id).expect("acknowledged");
     let e = find(bad).result.clone().unwrap_err();
-    assert!(e.contains("epsilon = 33 with T = 32"), "{e}");
+    assert!(e.contains("partial = 33 with T = 32"), "{e}");
     assert_eq!(find(good).result, Ok(()));
     assert_eq!(find(good).iteration, 0);
     assert!(find(gamma).result.clone().unwrap_err().contains("gamma"));
@@ -422,7 +429,7 @@ fn bad_configuration_is_an_error() {
     let e = Trainer::new(RunConfig::new("CartPole-v1", cfg))
         .err()
         .unwrap();
-    assert!(e.to_string().contains("epsilon = 64 with T = 32"), "{e}");
+    assert!(e.to_string().contains("partial = 64 with T = 32"), "{e}");
     let e = Trainer::new(RunConfig::new("Nope-v0", PpoConfig::default()))
         .err()
         .unwrap();

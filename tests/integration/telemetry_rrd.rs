@@ -3,9 +3,7 @@
 //! an independent recomputation from the logged rewards, values and flags.
 #![cfg(feature = "rerun")]
 
-mod common;
-
-use common::{Seq, naive_gae};
+use crate::common::{Seq, naive_gae};
 use pgae::gae::{Bootstrap, GaeParams};
 use pgae::ppo::PpoConfig;
 use pgae::telemetry::rerun_sink::{LogOptions, RerunLogger, RerunTarget};
@@ -162,7 +160,7 @@ fn check_entities_and_biases(series: &HashMap<String, Series>, paths: &[String])
         "/bias/profile/recent/measured",
         "/bias/profile/recent/ci95_upper",
         "/bias/profile/recent/eq19",
-        "/bias/profile/recent/epsilon",
+        "/bias/profile/recent/partial",
         "/bias/profile/recent_log10/measured",
         "/bias/profile/latest/measured",
         "/bias/profile/note",
@@ -180,7 +178,7 @@ fn check_entities_and_biases(series: &HashMap<String, Series>, paths: &[String])
         "/params/horizon",
         "/params/partial",
         "/params/gamma",
-        "/params/lambda",
+        "/params/gae_lambda",
         "/rollout/cart",
         "/rollout/pole",
     ] {
@@ -191,10 +189,10 @@ fn check_entities_and_biases(series: &HashMap<String, Series>, paths: &[String])
     // Independent recomputation: env 0's used steps in time order, split into episodes, the
     // full GAE summed naively, minus the logged truncated advantage.
     let gamma = *series["/params/gamma"].values().next().unwrap() as f32;
-    let lambda = *series["/params/lambda"].values().next().unwrap() as f32;
+    let gae_lambda = *series["/params/gae_lambda"].values().next().unwrap() as f32;
     let p = GaeParams {
         gamma,
-        lambda,
+        gae_lambda,
         bootstrap: Bootstrap::Value,
     };
     let col = |name: &str| &series[&format!("/samples/{name}")];
@@ -454,7 +452,7 @@ fn the_layout_shows_every_logged_entity_over_the_right_time_range() {
     // The bias story: measured and Eq. 19 in one chart, B_t of env 0 with its episode ends.
     let recent = layout.view(blueprint::PROFILE_RECENT).unwrap();
     assert_eq!(recent.kind, ViewKind::BarChart);
-    for e in ["measured", "eq19", "epsilon", "ci95_upper"] {
+    for e in ["measured", "eq19", "partial", "ci95_upper"] {
         let path = format!("/bias/profile/recent/{e}");
         assert!(
             recent

@@ -6,9 +6,7 @@
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
 
-mod common;
-
-use common::{pgae, text};
+use crate::common::{pgae, text};
 
 #[test]
 fn a_sweep_runs_resumes_and_reports() {
@@ -18,7 +16,8 @@ fn a_sweep_runs_resumes_and_reports() {
     let file = dir.join("grid.toml");
     std::fs::write(
         &file,
-        "env = \"CartPole-v1\"\nhorizon = 32\npartial = [16, \"T\"]\nseed = [1, 2]\ntotal_steps = 4000\n",
+        "env = \"CartPole-v1\"\nhorizon = 32\npartial = [16, \"T\"]\nseed = [1, 2]\ntotal_steps = 4000\n\
+         [study]\nhypothesis = \"ε = 16 beats ε = T\"\ntest = \"paired_t\"\n",
     )
     .unwrap();
     let out = dir.join("out");
@@ -75,6 +74,43 @@ fn a_sweep_runs_resumes_and_reports() {
             "{line} (mean {mean:.1})"
         );
     }
+    // The declared study comes first: ε = 16 against ε = T, the mean of the seed-matched
+    // differences of final return as recomputed from results.csv.
+    let by_seed = |cfg: &str| -> BTreeMap<String, f64> {
+        rows.iter()
+            .filter(|r| r[col("run")].starts_with(cfg))
+            .map(|r| {
+                (
+                    r[col("seed")].clone(),
+                    r[col("final_return")].parse().unwrap(),
+                )
+            })
+            .collect()
+    };
+    let (a, b) = (
+        by_seed("CartPole-v1/T32-e16/"),
+        by_seed("CartPole-v1/T32-e32/"),
+    );
+    let diff = a.iter().map(|(s, v)| v - b[s]).sum::<f64>() / a.len() as f64;
+    let study = md
+        .find("## The declared study")
+        .unwrap_or_else(|| panic!("no study section: {md}"));
+    assert!(
+        study < md.find("## CartPole-v1").unwrap(),
+        "the study comes first"
+    );
+    let line = md
+        .lines()
+        .find(|l| l.starts_with("- partial = 16 vs T on CartPole-v1"))
+        .unwrap_or_else(|| panic!("{md}"));
+    assert!(
+        line.contains(&format!(": {diff:+.1} [")),
+        "{line} (diff {diff:+.1})"
+    );
+    assert!(
+        line.contains("paired t p = ") && line.contains("(2 seed pairs)"),
+        "{line}"
+    );
     for png in [
         "curves_CartPole-v1",
         "heatmap_CartPole-v1",

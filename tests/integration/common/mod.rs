@@ -54,7 +54,7 @@ pub fn delta(s: &Seq, i: usize, gamma: f64, cut: Option<Bootstrap>) -> f64 {
 /// `[.., end)` ends. None where a full-episode estimate (`end = None`) is undefined.
 pub fn naive_gae(s: &Seq, t: usize, end: Option<usize>, p: &GaeParams) -> Option<f64> {
     let gamma = p.gamma as f64;
-    let c = gamma * p.lambda as f64;
+    let c = gamma * p.gae_lambda as f64;
     let stop = end.unwrap_or(s.len());
     let mut sum = 0.0;
     for l in 0.. {
@@ -72,7 +72,7 @@ pub fn naive_gae(s: &Seq, t: usize, end: Option<usize>, p: &GaeParams) -> Option
 }
 
 /// Algorithm 1 by explicit simulation: (window start, number of used steps).
-pub fn naive_windows(s: &Seq, horizon: usize, epsilon: usize) -> Vec<(usize, usize)> {
+pub fn naive_windows(s: &Seq, horizon: usize, partial: usize) -> Vec<(usize, usize)> {
     let mut out = vec![];
     let mut start = 0;
     while start + horizon <= s.len() {
@@ -82,10 +82,10 @@ pub fn naive_windows(s: &Seq, horizon: usize, epsilon: usize) -> Vec<(usize, usi
                 last_end = k as i64;
             }
         }
-        let used = if last_end + 1 > epsilon as i64 {
+        let used = if last_end + 1 > partial as i64 {
             (last_end + 1) as usize
         } else {
-            epsilon
+            partial
         };
         out.push((start, used));
         start += used;

@@ -10,6 +10,7 @@ use pgae::app::PgaeApp;
 use pgae::app::cells::{EPS_LABEL, T_LABEL};
 use pgae::app::settings::Settings;
 use pgae::events::Command;
+use pgae::ppo::PpoOverrides;
 use std::time::{Duration, Instant};
 
 fn harness(app: PgaeApp) -> Harness<'static, PgaeApp> {
@@ -45,7 +46,7 @@ fn set_slider(h: &mut Harness<'_, PgaeApp>, label: &str, value: f64) {
 }
 
 #[test]
-fn moving_epsilon_reaches_the_trainer_and_the_cell_shows_it() {
+fn moving_partial_reaches_the_trainer_and_the_cell_shows_it() {
     let mut h = harness(PgaeApp::new(Settings::default()));
     wait_until(&mut h, "the first rollout", |a| a.live.latest.is_some());
     let horizon = h.state().settings.horizon;
@@ -53,10 +54,11 @@ fn moving_epsilon_reaches_the_trainer_and_the_cell_shows_it() {
 
     set_slider(&mut h, EPS_LABEL, 5.0);
     assert_eq!(h.state().settings.partial, 5);
-    let want = Command::SetWindow {
-        horizon,
-        partial: 5.into(),
-    };
+    let want = Command::Set(PpoOverrides {
+        horizon: Some(horizon),
+        partial: Some(5.into()),
+        ..Default::default()
+    });
     wait_until(&mut h, "the trainer's acknowledgement", |a| {
         a.live
             .acks
@@ -77,10 +79,11 @@ fn moving_epsilon_reaches_the_trainer_and_the_cell_shows_it() {
         (3, 3)
     );
     h.get_by_label_contains("ε must not exceed T, so ε was lowered from 5 to 3");
-    let want = Command::SetWindow {
-        horizon: 3,
-        partial: 3.into(),
-    };
+    let want = Command::Set(PpoOverrides {
+        horizon: Some(3),
+        partial: Some(3.into()),
+        ..Default::default()
+    });
     wait_until(&mut h, "T = 3 acknowledged", |a| {
         a.live
             .acks
@@ -94,12 +97,15 @@ fn a_refused_command_shows_the_reason() {
     let mut h = harness(PgaeApp::new(Settings::default()));
     wait_until(&mut h, "the first rollout", |a| a.live.latest.is_some());
     // Not reachable through the widgets (they keep ε ≤ T): send it directly as a script would.
-    let id = h.state().runner.send(Command::SetPartial(1000.into()));
+    let id = h.state().runner.send(Command::Set(PpoOverrides {
+        partial: Some(1000.into()),
+        ..Default::default()
+    }));
     wait_until(&mut h, "the refusal", |a| a.live.acks.contains_key(&id));
     let ack = &h.state().live.acks[&id];
     let reason = ack.result.clone().unwrap_err();
     assert!(
-        reason.contains("epsilon must satisfy 1 <= epsilon <= T"),
+        reason.contains("partial must satisfy 1 <= partial <= T"),
         "{reason}"
     );
 }

@@ -2,9 +2,7 @@
 
 use std::path::Path;
 
-mod common;
-
-use common::{pgae, text};
+use crate::common::{pgae, text};
 
 #[test]
 fn train_writes_the_run_folder_and_resume_continues_it() {
@@ -174,7 +172,7 @@ fn bad_hyperparameters_are_refused_before_training() {
     ]);
     assert!(!o.status.success());
     assert!(
-        text(&o).contains("epsilon = 32 with T = 16"),
+        text(&o).contains("partial = 32 with T = 16"),
         "{}",
         text(&o)
     );
@@ -207,4 +205,43 @@ fn tempdir(name: &str) -> std::path::PathBuf {
     let _ = std::fs::remove_dir_all(&d);
     std::fs::create_dir_all(&d).unwrap();
     d
+}
+
+/// The `ndarray` feature (burn-ndarray, a default feature natively) really trains: CartPole on
+/// `--device ndarray` (burn's composed operations, not the fused Flex ones) learns beyond a
+/// random policy (mean return ≈ 22), and `--partial T` is taken as ε = T.
+#[cfg(feature = "ndarray")]
+#[test]
+fn the_ndarray_device_trains_cartpole_with_partial_t() {
+    let dir = tempdir("ndarray");
+    let out = dir.join("run");
+    let o = pgae(&[
+        "train",
+        "--env",
+        "CartPole-v1",
+        "--device",
+        "ndarray",
+        "--total-steps",
+        "20000",
+        "--horizon",
+        "32",
+        "--partial",
+        "T",
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(
+        summary["partial"].as_u64(),
+        Some(32),
+        "--partial T at T = 32"
+    );
+    let best = summary["best_mean_return_last20"].as_f64().unwrap();
+    assert!(
+        best > 60.0,
+        "ndarray run did not learn: best mean return {best}"
+    );
 }

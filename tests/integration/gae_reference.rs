@@ -5,9 +5,7 @@
 // Reference code indexes like the equations do.
 #![allow(clippy::needless_range_loop)]
 
-mod common;
-
-use common::{Seq, close, naive_gae, naive_windows};
+use crate::common::{Seq, close, naive_gae, naive_windows};
 use pgae::gae::{self, Bootstrap, GaeParams, Steps};
 use proptest::prelude::*;
 
@@ -43,9 +41,9 @@ fn params_strategy() -> impl Strategy<Value = GaeParams> {
         prop_oneof![Just(0.0f32), Just(1.0f32), 0.0f32..=1.0],
         prop_oneof![Just(Bootstrap::Value), Just(Bootstrap::Zero)],
     )
-        .prop_map(|(gamma, lambda, bootstrap)| GaeParams {
+        .prop_map(|(gamma, gae_lambda, bootstrap)| GaeParams {
             gamma,
-            lambda,
+            gae_lambda,
             bootstrap,
         })
 }
@@ -83,11 +81,11 @@ proptest! {
     fn analyze_matches_algorithm1(
         s in seq_strategy(150),
         p in params_strategy(),
-        (horizon, epsilon) in (1usize..=24).prop_flat_map(|t| (Just(t), prop_oneof![Just(1), Just(t), 1..=t])),
+        (horizon, partial) in (1usize..=24).prop_flat_map(|t| (Just(t), prop_oneof![Just(1), Just(t), 1..=t])),
     ) {
-        let reports = gae::analyze(&p, &s.steps(), horizon, epsilon).unwrap();
-        let windows = naive_windows(&s, horizon, epsilon);
-        let got: Vec<(usize, usize)> = gae::partial_windows(&s.terminated, &s.truncated, horizon, epsilon)
+        let reports = gae::analyze(&p, &s.steps(), horizon, partial).unwrap();
+        let windows = naive_windows(&s, horizon, partial);
+        let got: Vec<(usize, usize)> = gae::partial_windows(&s.terminated, &s.truncated, horizon, partial)
             .unwrap().iter().map(|w| (w.start, w.used)).collect();
         prop_assert_eq!(&got, &windows);
         let mut used_by = vec![None; s.len()];
@@ -118,12 +116,12 @@ proptest! {
 
     /// Every step before the last window's end is used exactly once, in order.
     #[test]
-    fn windows_tile_the_sequence(s in seq_strategy(150), (horizon, epsilon) in (1usize..=24).prop_flat_map(|t| (Just(t), 1..=t))) {
-        let ws = gae::partial_windows(&s.terminated, &s.truncated, horizon, epsilon).unwrap();
+    fn windows_tile_the_sequence(s in seq_strategy(150), (horizon, partial) in (1usize..=24).prop_flat_map(|t| (Just(t), 1..=t))) {
+        let ws = gae::partial_windows(&s.terminated, &s.truncated, horizon, partial).unwrap();
         let mut next = 0;
         for w in &ws {
             prop_assert_eq!(w.start, next);
-            prop_assert!(w.used >= epsilon && w.used <= horizon);
+            prop_assert!(w.used >= partial && w.used <= horizon);
             next += w.used;
         }
         prop_assert!(next + horizon > s.len(), "a complete window was left out");
@@ -166,7 +164,7 @@ proptest! {
         horizon in 2usize..30,
         extra in 1usize..30,
         gamma in 0.5f32..1.0,
-        lambda in 0.5f32..1.0,
+        gae_lambda in 0.5f32..1.0,
         zero in any::<bool>(),
         seed in any::<u64>(),
     ) {
@@ -182,10 +180,10 @@ proptest! {
         };
         for t in 0..n - 1 { s.next_value[t] = s.value[t + 1]; }
         s.terminated[n - 1] = true; // the episode ends after the window
-        let p = GaeParams { gamma, lambda, bootstrap: if zero { Bootstrap::Zero } else { Bootstrap::Value } };
+        let p = GaeParams { gamma, gae_lambda, bootstrap: if zero { Bootstrap::Zero } else { Bootstrap::Value } };
         let r = gae::analyze(&p, &s.steps(), horizon, horizon).unwrap();
         let b_last = r[horizon - 1].bias.unwrap() as f64;
-        let c = (gamma * lambda) as f64;
+        let c = (gamma * gae_lambda) as f64;
         for t in 0..horizon {
             let want = c.powi((horizon - 1 - t) as i32) * b_last;
             let got = r[t].bias.unwrap() as f64;
@@ -199,7 +197,7 @@ proptest! {
     /// (1−λ) Σ_{k=1}^{K−1} λ^{k−1} Â^(k)_t + λ^{K−1} Â^(K)_t: the longest estimator takes the
     /// remaining weight (the paper prints the infinite-horizon weights (1−λ)λ^{k−1} for all k).
     #[test]
-    fn gae_is_lambda_average_of_k_step(horizon in 1usize..25, gamma in 0.0f32..=1.0, lambda in 0.0f32..=1.0, seed in any::<u64>()) {
+    fn gae_is_lambda_average_of_k_step(horizon in 1usize..25, gamma in 0.0f32..=1.0, gae_lambda in 0.0f32..=1.0, seed in any::<u64>()) {
         use rand::{Rng, SeedableRng};
         let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
         let reward: Vec<f32> = (0..horizon).map(|_| rng.random_range(-1.0f32..1.0)).collect();
@@ -212,9 +210,9 @@ proptest! {
             terminated: vec![false; horizon],
             truncated: vec![false; horizon],
         };
-        let p = GaeParams { gamma, lambda, bootstrap: Bootstrap::Value };
+        let p = GaeParams { gamma, gae_lambda, bootstrap: Bootstrap::Value };
         let adv = gae::truncated_gae(&p, &s.steps()).unwrap();
-        let (g, l) = (gamma as f64, lambda as f64);
+        let (g, l) = (gamma as f64, gae_lambda as f64);
         for t in 0..horizon {
             let k_step = |k: usize| -> f64 {
                 let disc: f64 = (0..k).map(|j| g.powi(j as i32) * reward[t + j] as f64).sum();
@@ -253,7 +251,7 @@ fn hand_worked_full_gae() {
     let s = hand_seq();
     let p = GaeParams {
         gamma: 0.5,
-        lambda: 0.5,
+        gae_lambda: 0.5,
         bootstrap: Bootstrap::Value,
     };
     // δ_t = r + γ(1−term)·nv − v:
@@ -279,7 +277,7 @@ fn hand_worked_partial_windows_and_bias() {
     // T = 2, ε = 1, zero bootstrap at the cut.
     let p = GaeParams {
         gamma: 0.5,
-        lambda: 0.5,
+        gae_lambda: 0.5,
         bootstrap: Bootstrap::Zero,
     };
     // Window [0,2): no episode end → use step 0, carry step 1. At the cut (t=1, not done)
@@ -309,7 +307,7 @@ fn hand_worked_plain_ppo_leaves_tail_unused() {
     let s = hand_seq();
     let p = GaeParams {
         gamma: 0.5,
-        lambda: 0.5,
+        gae_lambda: 0.5,
         bootstrap: Bootstrap::Value,
     };
     // T = ε = 4: one window [0,4) (the next would need steps 4..8), so steps 4 and 5 are in
@@ -331,7 +329,7 @@ fn errors_are_typed_and_name_the_fix() {
     assert!(matches!(
         e,
         gae::GaeError::Partial {
-            epsilon: 5,
+            partial: 5,
             horizon: 4
         }
     ));

@@ -2,12 +2,12 @@
 //! (optionally clipped around the old values) and entropy bonus.
 //!
 //! On Flex devices the loss, its five statistics and its gradient are one burn operation (a
-//! backend extension with its own backward pass, as `ppo::dense`): about thirty tensor
+//! backend extension with its own backward pass, as `ppo::fused::dense`): about thirty tensor
 //! operations on `[B]` vectors, each a node of burn's autodiff graph, become one pass over
 //! the samples forward and one backward. Other backends compose burn's operations
 //! ([`ppo_loss_composed`], also the reference the fused version is tested against).
 
-use super::dense::{flex_f32, host_f32, is_flex};
+use super::{flex_f32, host_f32, is_flex};
 use burn::backend::autodiff::checkpoint::base::Checkpointer;
 use burn::backend::autodiff::checkpoint::strategy::CheckpointStrategy;
 use burn::backend::autodiff::grads::Gradients;
@@ -364,8 +364,8 @@ pub fn ppo_loss_composed(
 
 #[cfg(test)]
 mod tests {
-    use super::super::dense::vals;
     use super::*;
+    use crate::ppo::fused::vals;
 
     fn t(v: &[f32], device: &Device) -> Tensor<1> {
         Tensor::from_data(TensorData::new(v.to_vec(), [v.len()]), device)

@@ -41,7 +41,7 @@ fn table_of_hand_worked_case() {
             "gae",
             "--gamma",
             "0.5",
-            "--lambda",
+            "--gae-lambda",
             "0.5",
             "-T",
             "2",
@@ -144,7 +144,7 @@ fn bad_input_exits_2_with_line_numbers() {
     assert_input_error(
         &["gae", "-T", "4", "--partial", "5"],
         HAND,
-        "epsilon = 5 with T = 4",
+        "partial = 5 with T = 4",
     );
     assert_input_error(&["gae", "--gamma", "1.5"], HAND, "gamma must be in [0, 1]");
     assert_input_error(

@@ -1,0 +1,34 @@
+#!/usr/bin/env bash
+# The README's two commands build once: `bash scripts/test.sh` after `cargo run --release --
+# train` must compile no dependency again. Cargo compiles a package again when the features
+# it is built with differ, so this compares, package by package, the features that the main
+# build resolves (default features, no dev-dependencies) with those of the tests' build
+# (the test features and the dev-dependencies). Fast: it reads `cargo tree`, builds nothing.
+# Prints "test result: build-once. 1 passed; 0 failed" (or the packages that differ and
+# "… 0 passed; 1 failed").
+set -euo pipefail
+cd "$(dirname "$0")/.."
+features="${PGAE_TEST_FEATURES:-mujoco,microrts}"
+tree() { cargo tree --prefix none --format '{p} {f}' "$@" | sed 's/ (\*)$//' | sort -u; }
+main=$(mktemp); tests=$(mktemp)
+trap 'rm -f "$main" "$tests"' EXIT
+tree -e normal,build >"$main"
+tree -e normal,build,dev --features "$features" >"$tests"
+# Packages of the main build whose feature sets differ in the tests' build (pgae itself is
+# compiled again anyway: it is the crate under test).
+differ=$(awk '
+  { key = $1 " " $2; f = $0; sub(/^[^ ]+ [^ ]+ ?/, "", f) }
+  NR == FNR { main[key] = main[key] "|" f; next }
+  key in main { test[key] = test[key] "|" f }
+  END { for (k in main) if ((k in test) && main[k] != test[k] && k !~ /^pgae /) print k ":" main[k] " vs" test[k] }
+' "$main" "$tests")
+if [ -z "$differ" ]; then
+  echo "build-once: the main and the tests' builds agree on every shared dependency's features"
+  echo "test result: build-once. 1 passed; 0 failed"
+else
+  echo "build-once: these dependencies would be compiled again by the tests (main vs tests features):"
+  echo "$differ"
+  echo "fix: switch the same features on in Cargo.toml's unification block"
+  echo "test result: build-once. 0 passed; 1 failed"
+  exit 1
+fi

@@ -1,0 +1,77 @@
+//! pgae's fused operations: each is one burn operation where burn would compose several,
+//! written for the networks' hot paths, and each follows one pattern:
+//!
+//! 1. a backend-extension trait (`#[backend_extension(Flex, Autodiff)]`) declaring the
+//!    forward operation and the pieces its backward pass needs;
+//! 2. its Flex implementation, on the tensors' f32 storage ([`host_f32`], [`flex_f32`]);
+//! 3. its Autodiff implementation: a `Backward` node that computes the inputs' gradients from
+//!    what the forward pass saved, so the gradients reach burn's `GradientsParams` as before;
+//! 4. the same operation composed from burn's own operations (`*_composed`): the reference
+//!    the tests compare values and gradients against, and what `benches/update.rs` times
+//!    beside it;
+//! 5. a public function that takes burn tensors and picks the fused path where the device
+//!    runs on Flex ([`is_flex`]), else the composed one (`--device ndarray`, `--device wgpu`).
+//!
+//! The operations: [`dense`] (act(xW + b), the vectorized tanh), [`gaussian`] (the Gaussian
+//! head's log-density), [`loss`] (the PPO loss and its statistics in one node), [`masked`]
+//! (native: the gridnet's masked multi-discrete log-prob and entropy), and [`adam`]
+//! (FusedAdam: burn's `Optimizer` trait and `AdamState`, one pass per tensor).
+
+pub mod adam;
+pub mod dense;
+pub mod gaussian;
+pub mod loss;
+#[cfg(not(target_arch = "wasm32"))]
+pub mod masked;
+
+use burn::prelude::*;
+use burn::tensor::DType;
+
+/// Whether a device (autodiff or not) runs on Flex, where pgae's fused operations are; on
+/// any other device (`--device ndarray`, a future GPU device) they fall back to burn's own
+/// composed operations.
+pub fn is_flex(device: &Device) -> bool {
+    matches!(
+        device.clone().inner().as_dispatch(),
+        burn::backend::DispatchDevice::Flex(_)
+    )
+}
+
+/// A contiguous f32 Flex tensor's values, if it is one.
+pub(crate) fn f32s(t: &burn_flex::FlexTensor) -> Option<&[f32]> {
+    (t.dtype() == DType::F32)
+        .then(|| t.as_slice::<f32>())
+        .flatten()
+}
+
+/// A Flex tensor's values as f32 (borrowed when it is a contiguous f32 tensor).
+pub(crate) fn host_f32(t: &burn_flex::FlexTensor) -> std::borrow::Cow<'_, [f32]> {
+    match f32s(t) {
+        Some(s) => std::borrow::Cow::Borrowed(s),
+        None => std::borrow::Cow::Owned(
+            t.clone()
+                .into_data()
+                .convert::<f32>()
+                .try_into_vec::<f32>()
+                .expect("f32 values"),
+        ),
+    }
+}
+
+/// A Flex tensor of `shape` holding `v`.
+pub(crate) fn flex_f32(v: Vec<f32>, shape: Vec<usize>) -> burn_flex::FlexTensor {
+    burn_flex::FlexTensor::from_data(TensorData::new(v, shape))
+}
+
+/// An f32 Flex tensor whose storage is exactly its values in order (what `storage_mut`
+/// hands out): copied into such a tensor when it is a view.
+pub(crate) fn whole_f32(t: burn_flex::FlexTensor) -> burn_flex::FlexTensor {
+    let whole = matches!(t.layout().contiguous_offsets(), Some((0, end)) if end == t.storage::<f32>().len());
+    if whole { t } else { t.to_contiguous() }
+}
+
+/// A tensor's values as f32 (the tests of the fused operations read their results with it).
+#[cfg(test)]
+pub(crate) fn vals<const D: usize>(t: Tensor<D>) -> Vec<f32> {
+    t.into_data().convert::<f32>().try_to_vec::<f32>().unwrap()
+}

@@ -1,0 +1,275 @@
+//! The policy interface the learner ([`super::Agent`]) talks to: acting, values, and the terms
+//! a PPO step differentiates, each on rows of flat observations. Each network owns how its
+//! head samples: the MLP actor-critic (categorical or Gaussian head) and, natively, the
+//! gridnet (masked multi-discrete head per cell).
+
+#[cfg(not(target_arch = "wasm32"))]
+use super::gridnet::{CELL_LOGITS, CHANNELS, Gridnet, masked_log_prob_entropy, sample_masked};
+use super::model::{
+    ActionKind, ActorCritic, HALF_LOG_2PI, LayerNoise, PolicyHead, log_prob_entropy, normal,
+};
+use burn::prelude::*;
+use rand::{Rng, RngCore};
+
+/// What a call needs besides the network and the data: where tensors go, the spaces, and the
+/// NoisyLinear noise of the current rollout (empty for the gridnet).
+#[derive(Clone, Copy)]
+pub struct Ctx<'a> {
+    pub device: &'a Device,
+    pub obs_dim: usize,
+    pub kind: ActionKind,
+    pub noise: &'a [LayerNoise],
+}
+
+impl Ctx<'_> {
+    fn rows(&self, obs: &[f32]) -> usize {
+        obs.len() / self.obs_dim
+    }
+
+    /// `v` as a `[rows, cols]` tensor on the call's device.
+    pub fn t2(&self, v: &[f32], cols: usize) -> Tensor<2> {
+        Tensor::from_data(
+            TensorData::new(v.to_vec(), [v.len() / cols, cols]),
+            self.device,
+        )
+    }
+}
+
+/// The minibatch terms a PPO step differentiates: log π(a|s), the entropy, V(s), each `[B]`.
+pub struct TrainTerms {
+    pub log_prob: Tensor<1>,
+    pub entropy: Tensor<1>,
+    pub value: Tensor<1>,
+}
+
+/// A network the learner trains. `obs` holds `rows × obs_dim` values, `actions` `rows ×
+/// act_dim` (indices as floats for discrete and grid actions), `masks` `rows × mask_dim`
+/// bytes (1 valid; empty for policies without masks).
+pub trait Policy {
+    /// Samples actions (or takes the mode when `deterministic`) and their log-probabilities.
+    /// `masks: None` means every value is valid.
+    fn act(
+        &self,
+        cx: Ctx,
+        obs: &[f32],
+        masks: Option<&[u8]>,
+        rng: &mut dyn RngCore,
+        deterministic: bool,
+    ) -> (Vec<f32>, Vec<f32>);
+
+    /// V(s) per row.
+    fn values(&self, cx: Ctx, obs: &[f32]) -> Vec<f32>;
+
+    /// log π(a|s) per row under this network.
+    fn log_probs(&self, cx: Ctx, obs: &[f32], actions: &[f32], masks: &[u8]) -> Vec<f32>;
+
+    /// The differentiable terms of a minibatch (on the autodiff device of `cx`).
+    fn train_terms(&self, cx: Ctx, obs: &[f32], actions: &[f32], masks: &[u8]) -> TrainTerms;
+}
+
+pub(crate) fn vec2(t: Tensor<2>) -> Vec<f32> {
+    t.into_data()
+        .convert::<f32>()
+        .try_into_vec::<f32>()
+        .expect("f32 tensor")
+}
+
+pub(crate) fn vec1(t: Tensor<1>) -> Vec<f32> {
+    t.into_data()
+        .convert::<f32>()
+        .try_into_vec::<f32>()
+        .expect("f32 tensor")
+}
+
+impl Policy for ActorCritic {
+    fn act(
+        &self,
+        cx: Ctx,
+        obs: &[f32],
+        _masks: Option<&[u8]>,
+        mut rng: &mut dyn RngCore,
+        deterministic: bool,
+    ) -> (Vec<f32>, Vec<f32>) {
+        let rows = cx.rows(obs);
+        match self.policy(cx.t2(obs, cx.obs_dim), cx.noise, cx.kind) {
+            PolicyHead::Categorical(logp) => {
+                let n = logp.dims()[1];
+                let logp = vec2(logp);
+                let mut actions = Vec::with_capacity(rows);
+                let mut lps = Vec::with_capacity(rows);
+                for r in 0..rows {
+                    let row = &logp[r * n..(r + 1) * n];
+                    let a = if deterministic {
+                        row.iter()
+                            .enumerate()
+                            .fold(0, |best, (i, v)| if *v > row[best] { i } else { best })
+                    } else {
+                        let u: f32 = rng.random();
+                        let mut acc = 0.0;
+                        let mut pick = n - 1;
+                        for (i, lp) in row.iter().enumerate() {
+                            acc += lp.exp();
+                            if u < acc {
+                                pick = i;
+                                break;
+                            }
+                        }
+                        pick
+                    };
+                    actions.push(a as f32);
+                    lps.push(row[a]);
+                }
+                (actions, lps)
+            }
+            PolicyHead::Gaussian { mean, log_std } => {
+                let a = mean.dims()[1];
+                let mean = vec2(mean);
+                let log_std = vec1(log_std);
+                let mut actions = Vec::with_capacity(rows * a);
+                let mut lps = Vec::with_capacity(rows);
+                for r in 0..rows {
+                    let mut lp = 0.0;
+                    for j in 0..a {
+                        let z = if deterministic { 0.0 } else { normal(&mut rng) };
+                        let act = mean[r * a + j] + log_std[j].exp() * z;
+                        actions.push(act);
+                        lp += -0.5 * z * z - log_std[j] - HALF_LOG_2PI;
+                    }
+                    lps.push(lp);
+                }
+                (actions, lps)
+            }
+        }
+    }
+
+    fn values(&self, cx: Ctx, obs: &[f32]) -> Vec<f32> {
+        vec1(self.value(cx.t2(obs, cx.obs_dim)))
+    }
+
+    fn log_probs(&self, cx: Ctx, obs: &[f32], actions: &[f32], _masks: &[u8]) -> Vec<f32> {
+        let head = self.policy(cx.t2(obs, cx.obs_dim), cx.noise, cx.kind);
+        let (lp, _) = log_prob_entropy(head, cx.t2(actions, cx.kind.act_dim()));
+        vec1(lp)
+    }
+
+    fn train_terms(&self, cx: Ctx, obs: &[f32], actions: &[f32], _masks: &[u8]) -> TrainTerms {
+        let obs = cx.t2(obs, cx.obs_dim);
+        let head = self.policy(obs.clone(), cx.noise, cx.kind);
+        let (log_prob, entropy) = log_prob_entropy(head, cx.t2(actions, cx.kind.act_dim()));
+        TrainTerms {
+            log_prob,
+            entropy,
+            value: self.value(obs),
+        }
+    }
+}
+
+/// Rows per forward pass of the gridnet outside training (bounds the activations' memory).
+#[cfg(not(target_arch = "wasm32"))]
+const GRID_CHUNK: usize = 256;
+
+#[cfg(not(target_arch = "wasm32"))]
+impl Ctx<'_> {
+    /// `v` as `[rows, H, W, 27]` observations.
+    fn t4(&self, v: &[f32]) -> Tensor<4> {
+        let ActionKind::Gridnet { height, width } = self.kind else {
+            unreachable!("grid observations for a gridnet policy only")
+        };
+        Tensor::from_data(
+            TensorData::new(v.to_vec(), [self.rows(v), height, width, CHANNELS]),
+            self.device,
+        )
+    }
+
+    /// Masks as the 0/1 floats and actions as the integers the gridnet loss takes.
+    fn grid_targets(&self, masks: &[u8], actions: &[f32]) -> (Tensor<3>, Tensor<3, Int>) {
+        let cells = self.kind.mask_dim() / CELL_LOGITS;
+        let rows = actions.len() / self.kind.act_dim();
+        let m: Vec<f32> = masks.iter().map(|x| *x as f32).collect();
+        let a: Vec<i32> = actions.iter().map(|x| *x as i32).collect();
+        (
+            Tensor::from_data(TensorData::new(m, [rows, cells, CELL_LOGITS]), self.device),
+            Tensor::from_data(TensorData::new(a, [rows, cells, 7]), self.device),
+        )
+    }
+}
+
+#[cfg(not(target_arch = "wasm32"))]
+impl Policy for Gridnet {
+    fn act(
+        &self,
+        cx: Ctx,
+        obs: &[f32],
+        masks: Option<&[u8]>,
+        mut rng: &mut dyn RngCore,
+        deterministic: bool,
+    ) -> (Vec<f32>, Vec<f32>) {
+        let (rows, md, a, d) = (
+            cx.rows(obs),
+            cx.kind.mask_dim(),
+            cx.kind.act_dim(),
+            cx.obs_dim,
+        );
+        let all;
+        let masks = match masks {
+            Some(m) => m,
+            None => {
+                all = vec![1u8; rows * md];
+                &all
+            }
+        };
+        let mut actions = vec![0f32; rows * a];
+        let mut lps = Vec::with_capacity(rows);
+        for r0 in (0..rows).step_by(GRID_CHUNK) {
+            let r1 = (r0 + GRID_CHUNK).min(rows);
+            let (logits, _) = self.forward(cx.t4(&obs[r0 * d..r1 * d]));
+            let logits = logits
+                .into_data()
+                .convert::<f32>()
+                .try_into_vec::<f32>()
+                .expect("f32 tensor");
+            for r in r0..r1 {
+                let lp = sample_masked(
+                    &logits[(r - r0) * md..][..md],
+                    &masks[r * md..][..md],
+                    &mut rng,
+                    deterministic,
+                    &mut actions[r * a..][..a],
+                );
+                lps.push(lp as f32);
+            }
+        }
+        (actions, lps)
+    }
+
+    fn values(&self, cx: Ctx, obs: &[f32]) -> Vec<f32> {
+        obs.chunks(GRID_CHUNK * cx.obs_dim)
+            .flat_map(|c| vec1(self.value(cx.t4(c))))
+            .collect()
+    }
+
+    fn log_probs(&self, cx: Ctx, obs: &[f32], actions: &[f32], masks: &[u8]) -> Vec<f32> {
+        let (d, a, md) = (cx.obs_dim, cx.kind.act_dim(), cx.kind.mask_dim());
+        let rows = cx.rows(obs);
+        let mut out = Vec::with_capacity(rows);
+        for r0 in (0..rows).step_by(GRID_CHUNK) {
+            let r1 = (r0 + GRID_CHUNK).min(rows);
+            let (logits, _) = self.forward(cx.t4(&obs[r0 * d..r1 * d]));
+            let (m, acts) = cx.grid_targets(&masks[r0 * md..r1 * md], &actions[r0 * a..r1 * a]);
+            let (lp, _) = masked_log_prob_entropy(logits, m, acts);
+            out.extend(vec1(lp));
+        }
+        out
+    }
+
+    fn train_terms(&self, cx: Ctx, obs: &[f32], actions: &[f32], masks: &[u8]) -> TrainTerms {
+        let (logits, value) = self.forward(cx.t4(obs));
+        let (m, acts) = cx.grid_targets(masks, actions);
+        let (log_prob, entropy) = masked_log_prob_entropy(logits, m, acts);
+        TrainTerms {
+            log_prob,
+            entropy,
+            value,
+        }
+    }
+}
