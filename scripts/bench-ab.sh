@@ -10,7 +10,8 @@ old=$1 new=$2 rounds=${3:-3}
 sps() { "$@" | sed -n 's/.* = \([0-9]*\) steps\/s .*/\1/p' | head -1; }
 median() { tr ' ' '\n' | sort -n | awk '{a[NR] = $1} END {print a[int((NR + 1) / 2)]}'; }
 settings=("--env CartPole-v1 --steps 50000")
-if "$old" envs 2>/dev/null | grep -q Hopper-v5 && "$new" envs 2>/dev/null | grep -q Hopper-v5; then
+# (`grep -c`, not `grep -q`: an early exit of grep would fail the pipe under pipefail)
+if [ "$("$old" envs 2>/dev/null | grep -c Hopper-v5)" -gt 0 ] && [ "$("$new" envs 2>/dev/null | grep -c Hopper-v5)" -gt 0 ]; then
   settings+=("--env Hopper-v5 --preset paper --steps 65536")
 fi
 for s in "${settings[@]}"; do
