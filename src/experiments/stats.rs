@@ -345,16 +345,28 @@ pub fn paired_t(x: &[f64], y: &[f64]) -> TestResult {
     }
 }
 
-/// Welch's unequal-variance t-test (`scipy.stats.ttest_ind(x, y, equal_var=False)`).
-pub fn welch_t(x: &[f64], y: &[f64]) -> TestResult {
+/// mean(x) − mean(y), its standard error and the Welch–Satterthwaite degrees of freedom.
+fn welch_parts(x: &[f64], y: &[f64]) -> (f64, f64, f64) {
     let (nx, ny) = (x.len() as f64, y.len() as f64);
     let (vx, vy) = (variance(x) / nx, variance(y) / ny);
-    let t = (mean(x) - mean(y)) / (vx + vy).sqrt();
     let df = (vx + vy).powi(2) / (vx * vx / (nx - 1.0) + vy * vy / (ny - 1.0));
+    (mean(x) - mean(y), (vx + vy).sqrt(), df)
+}
+
+/// Welch's unequal-variance t-test (`scipy.stats.ttest_ind(x, y, equal_var=False)`).
+pub fn welch_t(x: &[f64], y: &[f64]) -> TestResult {
+    let (diff, se, df) = welch_parts(x, y);
+    let t = diff / se;
     TestResult {
         statistic: t,
         p: 2.0 * t_cdf(-t.abs(), df),
     }
+}
+
+/// mean(x) − mean(y) and the half-width of Welch's 95 % interval of it.
+pub fn welch_ci(x: &[f64], y: &[f64]) -> (f64, f64) {
+    let (diff, se, df) = welch_parts(x, y);
+    (diff, t_quantile(0.975, df) * se)
 }
 
 /// Wilcoxon's signed-rank test of x − y, two-sided, zero differences dropped, as

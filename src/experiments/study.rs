@@ -174,16 +174,7 @@ pub fn evaluate(exp: &Experiment, study: &Study) -> Vec<Comparison> {
                         continue;
                     }
                     let test = stats::welch_t(&x, &y);
-                    let diff = x.iter().sum::<f64>() / x.len() as f64
-                        - y.iter().sum::<f64>() / y.len() as f64;
-                    let se = diff / test.statistic;
-                    let (vx, vy) = (
-                        stats::variance(&x) / x.len() as f64,
-                        stats::variance(&y) / y.len() as f64,
-                    );
-                    let df = (vx + vy).powi(2)
-                        / (vx * vx / (x.len() - 1) as f64 + vy * vy / (y.len() - 1) as f64);
-                    let half = stats::t_quantile(0.975, df) * se.abs();
+                    let (diff, half) = stats::welch_ci(&x, &y);
                     (x.len().min(y.len()), diff, (diff - half, diff + half), test)
                 }
             };
