@@ -3,9 +3,11 @@
 //! a CPU. `scripts/bench-gridnet.sh` runs it beside the same update in PyTorch
 //! (`benches/peers/gridnet_torch.py`, gym-microrts' network) and prints the ratio.
 //!
-//! `cargo run --release --example gridnet_update -- [SIZE] [MINIBATCH] [REPS] [DEVICE]` prints
-//! `pgae gridnet SIZE×SIZE minibatch M: X ms per sample (median of REPS)`; DEVICE as
-//! `pgae train --device` (flex, or ndarray in a build with that feature).
+//! `cargo run --release --example gridnet_update -- [SIZE] [MINIBATCH] [REPS] [DEVICE] [ENVS]`
+//! prints `pgae gridnet SIZE×SIZE minibatch M: X ms per sample (median of REPS)`, then the
+//! inference that picks actions during collection (forward pass, masks applied, one action
+//! per cell sampled, for ENVS observations, default 8): `... inference ENVS envs: Y ms per
+//! batch`; DEVICE as `pgae train --device` (flex, or ndarray in a build with that feature).
 
 use pgae::ppo::fused::loss::LossCoefs;
 use pgae::ppo::model::ActionKind;
@@ -46,6 +48,17 @@ fn main() {
         .map(|_| rng.random_bool(0.35) as u8)
         .collect();
     let (actions, old_logprob) = agent.act(&obs, Some(&masks), &mut rng, false);
+    let envs = arg(5, 8).min(mb);
+    let (env_obs, env_masks) = (&obs[..envs * cells * 27], &masks[..envs * cells * 78]);
+    agent.act(env_obs, Some(env_masks), &mut rng, false); // warm-up
+    let mut infer: Vec<f64> = (0..reps.max(5) * 4)
+        .map(|_| {
+            let t0 = std::time::Instant::now();
+            std::hint::black_box(agent.act(env_obs, Some(env_masks), &mut rng, false));
+            t0.elapsed().as_secs_f64()
+        })
+        .collect();
+    infer.sort_by(f64::total_cmp);
     let batch = TrainBatch {
         obs,
         actions,
@@ -77,5 +90,11 @@ fn main() {
     println!(
         "pgae gridnet {size}x{size} minibatch {mb}: {:.3} ms per sample (median of {reps}, {device:?})",
         1e3 * med / mb as f64
+    );
+    println!(
+        "pgae gridnet {size}x{size} inference {envs} envs: {:.3} ms per batch (median of {}, {} parameters)",
+        1e3 * infer[infer.len() / 2],
+        infer.len(),
+        agent.num_params()
     );
 }

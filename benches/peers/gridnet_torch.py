@@ -3,7 +3,7 @@
 clipped surrogate with value clipping, entropy 0.01, value 0.5, gradient norm 0.5, Adam
 eps 1e-5), timed on the CPU. Run by scripts/bench-gridnet.sh beside pgae's example.
 
-usage: python gridnet_torch.py SIZE MINIBATCH REPS
+usage: python gridnet_torch.py SIZE MINIBATCH REPS [ENVS]
 """
 import sys
 import time
@@ -28,26 +28,39 @@ def layer_init(layer, std=np.sqrt(2), bias_const=0.0):
     return layer
 
 
+def levels_for(side):
+    """pgae's depth for a map (ppo::gridnet::GridnetShape): min(4, floor(log2(side)))."""
+    return max(1, min(4, side.bit_length() - 1))
+
+
 class Agent(nn.Module):
+    """gym-microrts' ppo_gridnet Agent on 16x16; on other maps the same layers with the depth
+    pgae gives the map (8x8: three levels 27-32-64-128, no padding), so both sides of the
+    benchmark run the same network."""
+
     def __init__(self, h, w):
         super().__init__()
-        self.encoder = nn.Sequential(
-            Transpose((0, 3, 1, 2)),
-            layer_init(nn.Conv2d(27, 32, 3, padding=1)), nn.MaxPool2d(3, 2, 1), nn.ReLU(),
-            layer_init(nn.Conv2d(32, 64, 3, padding=1)), nn.MaxPool2d(3, 2, 1), nn.ReLU(),
-            layer_init(nn.Conv2d(64, 128, 3, padding=1)), nn.MaxPool2d(3, 2, 1), nn.ReLU(),
-            layer_init(nn.Conv2d(128, 256, 3, padding=1)), nn.MaxPool2d(3, 2, 1),
-        )
-        self.actor = nn.Sequential(
-            layer_init(nn.ConvTranspose2d(256, 128, 3, 2, 1, 1)), nn.ReLU(),
-            layer_init(nn.ConvTranspose2d(128, 64, 3, 2, 1, 1)), nn.ReLU(),
-            layer_init(nn.ConvTranspose2d(64, 32, 3, 2, 1, 1)), nn.ReLU(),
-            layer_init(nn.ConvTranspose2d(32, 78, 3, 2, 1, 1)),
-            Transpose((0, 2, 3, 1)),
-        )
+        levels = levels_for(min(h, w))
+        unit = 2 ** levels
+        assert h % unit == 0 and w % unit == 0, "benchmark maps need no padding"
+        chans = [27, 32, 64, 128, 256][: levels + 1]
+        enc = [Transpose((0, 3, 1, 2))]
+        for i in range(levels):
+            enc += [layer_init(nn.Conv2d(chans[i], chans[i + 1], 3, padding=1)), nn.MaxPool2d(3, 2, 1)]
+            if i < levels - 1:
+                enc.append(nn.ReLU())
+        self.encoder = nn.Sequential(*enc)
+        dchans = chans[1:][::-1] + [78]
+        dec = []
+        for i in range(levels):
+            dec.append(layer_init(nn.ConvTranspose2d(dchans[i], dchans[i + 1], 3, 2, 1, 1)))
+            if i < levels - 1:
+                dec.append(nn.ReLU())
+        dec.append(Transpose((0, 2, 3, 1)))
+        self.actor = nn.Sequential(*dec)
         self.critic = nn.Sequential(
             nn.Flatten(),
-            layer_init(nn.Linear(256 * (h // 16) * (w // 16), 128)), nn.ReLU(),
+            layer_init(nn.Linear(chans[-1] * (h // unit) * (w // unit), 128)), nn.ReLU(),
             layer_init(nn.Linear(128, 1), std=1),
         )
 
@@ -112,6 +125,40 @@ def main():
     med = sorted(times)[len(times) // 2]
     print(f"torch gridnet {size}x{size} minibatch {mb}: {1e3 * med / mb:.3f} ms per sample "
           f"(median of {reps}, torch {torch.__version__}, {torch.get_num_threads()} threads)")
+
+    # Inference as ppo_gridnet's get_action: forward pass, masked logits, one sample per
+    # component and cell (CategoricalMasked), its log-prob, and the value.
+    envs = min(envs_arg(), mb)
+    o, m = obs[:envs], masks[:envs]
+
+    def act():
+        with torch.no_grad():
+            z = agent.encoder(o)
+            logits = agent.actor(z).reshape(envs, cells, 78)
+            logits = torch.where(m.bool(), logits, torch.tensor(-1e8))
+            lp = 0
+            picks = []
+            for l in torch.split(logits, SIZES, -1):
+                ls = torch.log_softmax(l, -1)
+                a = torch.multinomial(ls.exp().reshape(-1, l.shape[-1]), 1).reshape(envs, cells, 1)
+                lp = lp + ls.gather(-1, a).squeeze(-1).sum(-1)
+                picks.append(a)
+            v = agent.critic(z).view(-1)
+            return torch.cat(picks, -1), lp, v
+
+    act()
+    inf = []
+    for _ in range(max(reps, 5) * 4):
+        t0 = time.perf_counter()
+        act()
+        inf.append(time.perf_counter() - t0)
+    params = sum(p.numel() for p in agent.parameters())
+    print(f"torch gridnet {size}x{size} inference {envs} envs: "
+          f"{1e3 * sorted(inf)[len(inf) // 2]:.3f} ms per batch (median of {len(inf)}, {params} parameters)")
+
+
+def envs_arg():
+    return int(sys.argv[4]) if len(sys.argv) > 4 else 8
 
 
 if __name__ == "__main__":

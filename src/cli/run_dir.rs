@@ -111,6 +111,7 @@ impl RunDir {
             skipped_minibatches: t.state().skipped,
             dropped_events,
             init_from: t.run_config().init_from.clone(),
+            fresh_games: (t.state().fresh_games.resumes > 0).then_some(t.state().fresh_games),
         };
         write_atomic(
             &self.summary(),
@@ -122,6 +123,15 @@ impl RunDir {
     pub fn write_error(&self, msg: &str) {
         let _ = write_atomic(&self.error(), msg.as_bytes());
     }
+}
+
+/// What a resume over fresh games says (microRTS).
+pub fn fresh_games_note(f: pgae::trainer::FreshGames) -> String {
+    format!(
+        "resumed with fresh games (the microRTS engine cannot restore a game): dropped {} \
+         episodes in progress and {} carried samples not yet trained on (summary.json: fresh_games)",
+        f.dropped_episodes, f.dropped_steps
+    )
 }
 
 /// The checkpoint a path names: a run folder's `checkpoint.pgae`, or the file itself.

@@ -229,6 +229,9 @@ fn open_run(args: &TrainArgs) -> Result<(Trainer, RunDir, bool)> {
         }
         let (env, n) = (t.run_config().env_id.clone(), t.config().num_envs);
         t.set_threads(args.threads.resolve(&env, n));
+        if let Some(f) = t.resumed_fresh {
+            println!("{}", run_dir::fresh_games_note(f));
+        }
         return Ok((t, dir, true));
     }
     let env_args: pgae::env::EnvArgs = args.env_arg.iter().cloned().collect();

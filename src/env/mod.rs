@@ -267,6 +267,13 @@ pub trait Env: Send {
     fn snapshot(&self) -> EnvSnapshot;
 
     fn restore(&mut self, snapshot: &EnvSnapshot) -> Result<(), EnvError>;
+
+    /// Whether [`Env::restore`] can bring back a snapshot. An env that cannot (microRTS: the
+    /// Java engine exports no game state) still resumes a run: the trainer starts fresh games
+    /// and drops the episodes that were in progress.
+    fn restores_state(&self) -> bool {
+        true
+    }
 }
 
 /// Checks an action against a space; the error says what was expected.

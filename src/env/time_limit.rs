@@ -65,6 +65,10 @@ impl Env for TimeLimit {
         s
     }
 
+    fn restores_state(&self) -> bool {
+        self.inner.restores_state()
+    }
+
     fn restore(&mut self, snapshot: &EnvSnapshot) -> Result<(), EnvError> {
         let mut s = snapshot.clone();
         let elapsed = s.extra.pop().ok_or_else(|| EnvError::BadSnapshot {

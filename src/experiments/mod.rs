@@ -93,6 +93,9 @@ pub struct Summary {
     /// The trained policy the run started from (`--init-from`), if any.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub init_from: Option<crate::trainer::InitFrom>,
+    /// Resumes over fresh games (microRTS) and the episodes in progress they dropped.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fresh_games: Option<crate::trainer::FreshGames>,
 }
 
 impl Summary {

@@ -232,6 +232,22 @@ impl Agent {
         self.kind.act_dim()
     }
 
+    /// The gridnet's shape in words (`gridnet 8×8: 3 levels 27-32-64-128, no padding`), which
+    /// checkpoints record; `None` for the MLP (its shape is the config's `hidden`/`layers`).
+    #[cfg_attr(target_arch = "wasm32", allow(irrefutable_let_patterns))]
+    pub fn network(&self) -> Option<String> {
+        match &self.model {
+            #[cfg(not(target_arch = "wasm32"))]
+            Net::Grid(g) => Some(g.shape().describe()),
+            _ => None,
+        }
+    }
+
+    /// Trainable parameters of the network.
+    pub fn num_params(&self) -> usize {
+        each_net!(&self.model, m => burn::module::Module::num_params(m))
+    }
+
     /// Action-mask bytes per sample (0: this policy takes no masks).
     pub fn mask_dim(&self) -> usize {
         self.kind.mask_dim()

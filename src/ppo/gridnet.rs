@@ -2,14 +2,20 @@
 //! masked multi-discrete policy it feeds: per map cell 7 categorical components (78 logits),
 //! invalid values masked out of the softmax and out of the entropy.
 //!
-//! Encoder: 4 × [Conv 3×3 pad 1 → MaxPool 3 stride 2 pad 1 → ReLU] over 27 → 32 → 64 → 128 →
-//! 256 channels (no ReLU after the last). Actor: 4 × ConvTranspose 3×3 stride 2 pad 1
-//! output-pad 1, 256 → 128 → 64 → 32 → 78, ReLU between. Critic: Flatten → Linear(·, 128) →
-//! ReLU → Linear(128, 1). Orthogonal initialization (gain √2, the critic's last layer 1),
-//! zero biases, from pgae's seeded generator. 838 191 parameters on 16 × 16, as the reference.
-//! Maps whose sides do not divide by 16 (8×8, 10×10, 12×12, 24×24) are zero-padded to the next
-//! multiple of 16 and the logits cropped back: the encoder/decoder round trip needs it, and an
-//! empty padded cell is all zeros (unlike an empty map cell, whose zero values are one-hot).
+//! On 16×16 it is exactly the reference (838 191 parameters). Encoder: 4 × [Conv 3×3 pad 1 →
+//! MaxPool 3 stride 2 pad 1 → ReLU] over 27 → 32 → 64 → 128 → 256 channels (no ReLU after the
+//! last). Actor: 4 × ConvTranspose 3×3 stride 2 pad 1 output-pad 1, 256 → 128 → 64 → 32 → 78,
+//! ReLU between. Critic: Flatten → Linear(·, 128) → ReLU → Linear(128, 1). Orthogonal
+//! initialization (gain √2, the critic's last layer 1), zero biases, from pgae's seeded
+//! generator.
+//!
+//! Other maps get the depth that fits them ([`GridnetShape::for_map`]): `levels` =
+//! min(4, ⌊log2(min side)⌋) conv + pool levels with the first `levels` of the channel counts
+//! 32, 64, 128, 256 (the decoder mirrors them back to 78), and each side padded only to the
+//! next multiple of 2^levels. So 8×8 has three levels (27 → 32 → 64 → 128, a 1×1 bottleneck),
+//! no padding and 231 599 parameters; 10×10 and 12×12 three levels padded to 16×16 (280 751);
+//! 24×24 four levels padded to 32×32 (936 495). An empty padded cell is all zeros (unlike an
+//! empty map cell, whose zero values are one-hot) and its logits are cropped away.
 //!
 //! The agent (`ppo::agent`) builds this for [`super::model::ActionKind::Gridnet`]; the rollout
 //! buffer keeps each sample's mask (one byte per entry) for the update.
@@ -30,6 +36,72 @@ pub const CELL_LOGITS: usize = 78;
 /// Observation channels per cell.
 pub const CHANNELS: usize = 27;
 
+/// The channel counts of the encoder's levels (the reference's four).
+pub const LEVEL_CHANNELS: [usize; 4] = [32, 64, 128, 256];
+
+/// The shape of the gridnet for one map: its depth and the padded sides.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct GridnetShape {
+    pub height: usize,
+    pub width: usize,
+    /// Conv + pool levels of the encoder (and transposed convs of the decoder).
+    pub levels: usize,
+    /// The sides the network sees: each padded to the next multiple of 2^levels.
+    pub padded: [usize; 2],
+}
+
+impl GridnetShape {
+    /// The network for an `height × width` map: min(4, ⌊log2(min side)⌋) levels (at least one),
+    /// the least padding that depth needs.
+    pub fn for_map(height: usize, width: usize) -> Self {
+        let side = height.min(width).max(2);
+        let levels = (usize::BITS - 1 - side.leading_zeros()).clamp(1, 4) as usize;
+        let unit = 1 << levels;
+        let pad = |x: usize| x.max(1).div_ceil(unit) * unit;
+        Self {
+            height,
+            width,
+            levels,
+            padded: [pad(height), pad(width)],
+        }
+    }
+
+    /// Channels from the input to the bottleneck (`levels + 1` numbers).
+    pub fn encoder_channels(&self) -> Vec<usize> {
+        let mut c = vec![CHANNELS];
+        c.extend_from_slice(&LEVEL_CHANNELS[..self.levels]);
+        c
+    }
+
+    /// Inputs of the critic's first layer: the bottleneck flattened.
+    pub fn bottleneck_len(&self) -> usize {
+        let unit = 1 << self.levels;
+        LEVEL_CHANNELS[self.levels - 1] * (self.padded[0] / unit) * (self.padded[1] / unit)
+    }
+
+    /// In words, as checkpoints record it and the docs list it, e.g. `gridnet 8×8: 3 levels
+    /// 27-32-64-128, no padding`.
+    pub fn describe(&self) -> String {
+        let chans: Vec<String> = self
+            .encoder_channels()
+            .iter()
+            .map(|c| c.to_string())
+            .collect();
+        let pad = if self.padded == [self.height, self.width] {
+            "no padding".to_string()
+        } else {
+            format!("padded to {}×{}", self.padded[0], self.padded[1])
+        };
+        format!(
+            "gridnet {}×{}: {} levels {}, {pad}",
+            self.height,
+            self.width,
+            self.levels,
+            chans.join("-")
+        )
+    }
+}
+
 #[derive(Module, Debug)]
 pub struct Gridnet {
     pub encoder: Vec<Conv2d>,
@@ -37,7 +109,7 @@ pub struct Gridnet {
     pub decoder: Vec<ConvTranspose2d>,
     pub critic_hidden: Linear,
     pub critic_out: Linear,
-    /// Map height and width, and the padded ones (multiples of 16).
+    /// Map height and width, and the padded ones (multiples of 2^levels).
     pub size: [usize; 4],
 }
 
@@ -61,12 +133,12 @@ fn linear(d_in: usize, d_out: usize, gain: f32, rng: &mut impl Rng, device: &Dev
 }
 
 impl Gridnet {
-    /// The network for an `height × width` map.
+    /// The network for an `height × width` map ([`GridnetShape::for_map`]).
     pub fn new(height: usize, width: usize, rng: &mut impl Rng, device: &Device) -> Self {
-        let pad16 = |x: usize| x.div_ceil(16).max(1) * 16;
-        let (hp, wp) = (pad16(height), pad16(width));
+        let shape = GridnetShape::for_map(height, width);
+        let [hp, wp] = shape.padded;
         let gain = std::f32::consts::SQRT_2;
-        let chans = [CHANNELS, 32, 64, 128, 256];
+        let chans = shape.encoder_channels();
         let encoder = chans
             .windows(2)
             .map(|c| {
@@ -78,7 +150,9 @@ impl Gridnet {
                 conv
             })
             .collect();
-        let dchans = [256, 128, 64, 32, CELL_LOGITS];
+        // The decoder mirrors the encoder back up, ending in the 78 logits per cell.
+        let mut dchans: Vec<usize> = chans[1..].iter().rev().copied().collect();
+        dchans.push(CELL_LOGITS);
         let decoder = dchans
             .windows(2)
             .map(|c| {
@@ -94,7 +168,6 @@ impl Gridnet {
                 t
             })
             .collect();
-        let flat = 256 * (hp / 16) * (wp / 16);
         Gridnet {
             encoder,
             pool: MaxPool2dConfig::new([3, 3])
@@ -102,17 +175,22 @@ impl Gridnet {
                 .with_padding(PaddingConfig2d::Explicit(1, 1, 1, 1))
                 .init(),
             decoder,
-            critic_hidden: linear(flat, 128, gain, rng, device),
+            critic_hidden: linear(shape.bottleneck_len(), 128, gain, rng, device),
             critic_out: linear(128, 1, 1.0, rng, device),
             size: [height, width, hp, wp],
         }
+    }
+
+    /// The shape this network was built for.
+    pub fn shape(&self) -> GridnetShape {
+        GridnetShape::for_map(self.size[0], self.size[1])
     }
 
     pub fn num_params(&self) -> usize {
         Module::num_params(self)
     }
 
-    /// The encoder's output `[B, 256, H'/16, W'/16]` for `obs` `[B, H, W, 27]` (channels
+    /// The encoder's output `[B, C, H'/2^levels, W'/2^levels]` for `obs` `[B, H, W, 27]` (channels
     /// last, as the env gives it).
     fn encode(&self, obs: Tensor<4>) -> Tensor<4> {
         let [h, w, hp, wp] = self.size;
@@ -303,10 +381,26 @@ mod tests {
     }
 
     #[test]
-    fn maps_that_do_not_divide_by_16_are_padded_and_cropped() {
+    fn each_map_gets_the_depth_and_padding_that_fit_it() {
+        // Counted by hand from the layer sizes (conv 3×3: in·out·9 + out; critic
+        // bottleneck·128 + 128, then 129): 8×8 has convs 7 808 + 18 496 + 73 856, deconvs
+        // 73 792 + 18 464 + 22 542, critic 16 512 + 129; 10×10 and 12×12 the same layers with a
+        // 2×2 bottleneck (critic 65 664); 24×24 the reference layers with a 2×2 bottleneck
+        // (critic 131 200); 4×4 two levels (7 808 + 18 496, 18 464 + 22 542, 8 320 + 129).
+        let cases = [
+            ((8, 8), 3, [8, 8], 231_599),
+            ((10, 10), 3, [16, 16], 280_751),
+            ((12, 12), 3, [16, 16], 280_751),
+            ((16, 16), 4, [16, 16], 838_191),
+            ((24, 24), 4, [32, 32], 936_495),
+            ((4, 4), 2, [4, 4], 75_759),
+        ];
         let mut rng = ChaCha8Rng::seed_from_u64(1);
-        for (h, w) in [(8, 8), (10, 10), (12, 12), (24, 24)] {
+        for ((h, w), levels, padded, params) in cases {
+            let shape = GridnetShape::for_map(h, w);
+            assert_eq!((shape.levels, shape.padded), (levels, padded), "{h}x{w}");
             let net = Gridnet::new(h, w, &mut rng, &device());
+            assert_eq!(net.num_params(), params, "{h}x{w}");
             let (logits, v) = net.forward(Tensor::ones([3, h, w, CHANNELS], &device()));
             assert_eq!(logits.dims(), [3, h * w, CELL_LOGITS], "{h}x{w}");
             assert_eq!(v.dims(), [3]);
@@ -317,6 +411,43 @@ mod tests {
                 .unwrap();
             assert!(data.iter().all(|x| x.is_finite()));
         }
+        assert_eq!(
+            GridnetShape::for_map(8, 8).describe(),
+            "gridnet 8×8: 3 levels 27-32-64-128, no padding"
+        );
+        assert_eq!(
+            GridnetShape::for_map(10, 10).describe(),
+            "gridnet 10×10: 3 levels 27-32-64-128, padded to 16×16"
+        );
+    }
+
+    /// On a map that needs no padding, every cell's logits depend on the observation (no cell
+    /// is cut off by cropping), and the output is not the padded network's: a change in the
+    /// last cell reaches the first cell's logits through the 1×1 bottleneck.
+    #[test]
+    fn the_8x8_network_sees_the_whole_map() {
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let net = Gridnet::new(8, 8, &mut rng, &device());
+        let mut obs = vec![0f32; 8 * 8 * CHANNELS];
+        let run = |obs: &[f32]| -> Vec<f32> {
+            let x = Tensor::<4>::from_data(
+                TensorData::new(obs.to_vec(), [1, 8, 8, CHANNELS]),
+                &device(),
+            );
+            net.forward(x)
+                .0
+                .into_data()
+                .convert::<f32>()
+                .try_into_vec::<f32>()
+                .unwrap()
+        };
+        let before = run(&obs);
+        obs[(63 * CHANNELS)..][..CHANNELS].fill(1.0);
+        let after = run(&obs);
+        assert!(
+            (0..CELL_LOGITS).any(|i| (before[i] - after[i]).abs() > 1e-6),
+            "cell 0 does not see cell 63"
+        );
     }
 
     /// The naive per-cell formula: Σ_cells Σ_components log softmax over the valid values,

@@ -114,6 +114,14 @@ impl BiasTracker {
         BiasSummary::from_stats(&sum, gamma_lambda)
     }
 
+    /// Forgets every env's episode in flight (the games restarted: a resumed microRTS run);
+    /// the next rollout starts new episodes. The recent sums stay.
+    pub fn drop_episodes_in_flight(&mut self) {
+        for e in &mut self.envs {
+            e.clear();
+        }
+    }
+
     /// Rollouts in the recent estimate.
     pub fn recent_rollouts(&self) -> usize {
         self.recent.len()

@@ -65,6 +65,55 @@ pub struct TrainState {
     /// Steps of env 0 (for `render_every`).
     pub env0_steps: u64,
     pub timings: Timings,
+    /// Resumes that started fresh games (envs that cannot restore their state: microRTS)
+    /// and what they dropped.
+    #[serde(default)]
+    pub fresh_games: FreshGames,
+}
+
+impl TrainState {
+    /// Continues this state over freshly reset envs whose raw observations are `raw`: the
+    /// episodes in progress are dropped (their returns, lengths, reward-normalizer returns,
+    /// the bias tracker's records and the carried samples), counted in [`FreshGames`].
+    /// Returns what this resume dropped.
+    pub(super) fn start_fresh_games(&mut self, raw: Vec<f32>) -> FreshGames {
+        let episodes = self.ep_len.iter().filter(|&&l| l > 0).count() as u64;
+        let steps = self.buffer.carried() as u64;
+        for env in 0..self.buffer.num_envs {
+            let len = self.buffer.len[env];
+            self.buffer.consume(env, len);
+        }
+        self.ep_return.fill(0.0);
+        self.ep_len.fill(0);
+        self.ep_terms.fill(0.0);
+        self.rew_norm.returns.fill(0.0);
+        self.bias.drop_episodes_in_flight();
+        let mut obs = raw;
+        self.obs_norm.apply(&mut obs);
+        self.obs = obs;
+        let now = FreshGames {
+            resumes: 1,
+            dropped_episodes: episodes,
+            dropped_steps: steps,
+        };
+        self.fresh_games.resumes += 1;
+        self.fresh_games.dropped_episodes += episodes;
+        self.fresh_games.dropped_steps += steps;
+        now
+    }
+}
+
+/// What resuming with fresh games dropped, over the run's resumes (microRTS: the Java engine
+/// exports no game state, so a resumed run restarts every game).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct FreshGames {
+    /// Resumes that restarted the games.
+    pub resumes: u64,
+    /// Episodes that were in progress when the run stopped (never finished, never counted
+    /// as episodes).
+    pub dropped_episodes: u64,
+    /// Carried samples (collected, not yet trained on) of those episodes, dropped.
+    pub dropped_steps: u64,
 }
 
 pub const CHECKPOINT_MAGIC: &[u8; 8] = b"PGAECKPT";
@@ -75,6 +124,9 @@ struct SavedRef<'a> {
     state: &'a TrainState,
     envs: Vec<EnvSnapshot>,
     noise: &'a [LayerNoise],
+    /// The gridnet's shape in words ([`crate::ppo::Agent::network`]); absent for the MLP.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    network: Option<String>,
 }
 
 #[derive(Deserialize)]
@@ -82,6 +134,41 @@ struct Saved {
     state: TrainState,
     envs: Vec<EnvSnapshot>,
     noise: Vec<LayerNoise>,
+    /// Absent in checkpoints of pgae before map-sized gridnets (every map padded to a
+    /// multiple of 16).
+    #[serde(default)]
+    network: Option<String>,
+}
+
+/// Refuses a checkpoint whose gridnet is not the one this run builds (`want`, for a run on
+/// `to_env`), naming both.
+fn check_network(
+    saved: &Saved,
+    want: Option<String>,
+    source: &str,
+    to_env: &str,
+) -> Result<(), TrainError> {
+    match (&saved.network, want) {
+        (Some(have), Some(want)) if *have != want => Err(TrainError::Checkpoint(format!(
+            "{source} holds a policy of the {have} network (trained on {}); this run on {to_env} \
+             needs the {want} network (a gridnet's depth follows its map): start from a run on \
+             a map of the same size, or train from scratch",
+            saved.state.run.env_id
+        ))),
+        _ => Ok(()),
+    }
+}
+
+/// What loading an old checkpoint's gridnet into a map-sized one says when it fails.
+fn old_network_hint(saved: &Saved, want: &Option<String>, err: String) -> String {
+    match (&saved.network, want) {
+        (None, Some(want)) => format!(
+            "{err}: the checkpoint was written by a pgae whose gridnet padded every map to a \
+             multiple of 16; this pgae builds the {want} network: evaluate or finish that run \
+             with the pgae that started it, or train anew"
+        ),
+        _ => err,
+    }
 }
 
 impl Trainer {
@@ -113,6 +200,7 @@ impl Trainer {
             state: &state,
             envs: self.envs.envs().iter().map(|e| e.snapshot()).collect(),
             noise: &self.agent.noise,
+            network: self.agent.network(),
         };
         let json = serde_json::to_vec(&saved).map_err(|e| TrainError::Checkpoint(e.to_string()))?;
         let (model, optim) = self.agent.to_bytes().map_err(TrainError::Checkpoint)?;
@@ -162,6 +250,8 @@ impl Trainer {
             ));
         }
         let (saved, model, optim) = parse_checkpoint(bytes)?;
+        let want = self.agent.network();
+        check_network(&saved, want.clone(), source, &self.state.run.env_id)?;
         let (from, to) = (&saved.state.run, &self.state.run);
         let (b, nb) = (&saved.state.buffer, &self.state.buffer);
         let mut differs = Vec::new();
@@ -201,7 +291,9 @@ impl Trainer {
         if !differs.is_empty() {
             return Err(mismatch(differs.join(", ")));
         }
-        self.agent.load_bytes(model, optim).map_err(mismatch)?;
+        self.agent
+            .load_bytes(model, optim)
+            .map_err(|e| mismatch(old_network_hint(&saved, &want, e)))?;
         self.agent.noise = saved.noise;
         let s = &mut self.state;
         // The normalizers keep their statistics; this run's current observations are
@@ -247,9 +339,16 @@ impl Trainer {
         {
             return Err(bad("the saved buffer does not fit the environment"));
         }
+        let want = t.agent.network();
+        check_network(
+            &saved,
+            want.clone(),
+            "the checkpoint",
+            &saved.state.run.env_id,
+        )?;
         t.agent
             .load_bytes(model, optim)
-            .map_err(TrainError::Checkpoint)?;
+            .map_err(|e| TrainError::Checkpoint(old_network_hint(&saved, &want, e)))?;
         t.agent.noise = saved.noise;
         if !restore_envs {
             t.state.obs_norm = saved.state.obs_norm;
@@ -257,10 +356,18 @@ impl Trainer {
             t.state.global_step = saved.state.global_step;
             return Ok(t);
         }
-        for (env, snap) in t.envs.envs_mut().iter_mut().zip(&saved.envs) {
-            env.restore(snap)?;
+        if t.envs.envs().iter().all(|e| e.restores_state()) {
+            for (env, snap) in t.envs.envs_mut().iter_mut().zip(&saved.envs) {
+                env.restore(snap)?;
+            }
+            t.state = saved.state;
+        } else {
+            // Fresh games (the envs of `t` were just reset): everything of the run continues
+            // except the episodes in progress, which are dropped with their carried samples.
+            let raw = t.envs.obs().to_vec();
+            t.state = saved.state;
+            t.resumed_fresh = Some(t.state.start_fresh_games(raw));
         }
-        t.state = saved.state;
         t.started = web_time::Instant::now();
         let buf = &t.state.buffer;
         t.boundary = buf.len.iter().all(|&l| l < buf.horizon);

@@ -29,7 +29,7 @@ pub use crate::events::{
 pub use bias::{BiasTracker, RECENT_ROLLOUTS, recent_rollouts_for};
 #[cfg(not(target_arch = "wasm32"))]
 pub use checkpoint::write_atomic;
-pub use checkpoint::{CHECKPOINT_VERSION, TrainState};
+pub use checkpoint::{CHECKPOINT_VERSION, FreshGames, TrainState};
 pub use evaluate::EvalEpisode;
 pub use probe::{BiasProbe, PROBE_EPISODE_CAP, ProbeRollout, ProbeSummary};
 
@@ -163,6 +163,9 @@ pub struct Trainer {
     started: Instant,
     /// Emit an [`Event::Frame`] of env 0 every this many of its steps (0: never).
     pub render_every: u64,
+    /// Set when this session resumed a run over fresh games (envs that cannot restore their
+    /// state): what that dropped, for the caller to say.
+    pub resumed_fresh: Option<FreshGames>,
 }
 
 fn action_kind(spec: &crate::env::EnvSpec) -> Result<ActionKind, TrainError> {
@@ -260,6 +263,7 @@ impl Trainer {
             nan_streak: 0,
             env0_steps: 0,
             timings: Timings::default(),
+            fresh_games: FreshGames::default(),
             run,
         };
         let mut t = Self {
@@ -276,6 +280,7 @@ impl Trainer {
             boundary: true,
             started: Instant::now(),
             render_every: 0,
+            resumed_fresh: None,
         };
         t.agent.resample_noise(&mut t.state.rng);
         Ok(t)

@@ -187,6 +187,7 @@ total_steps = 2048
             skipped_minibatches: 0,
             dropped_events: 0,
             init_from: None,
+            fresh_games: None,
         };
         std::fs::write(
             run.join("summary.json"),

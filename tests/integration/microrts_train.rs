@@ -137,8 +137,8 @@ fn small_run() -> RunConfig {
 
 /// A short run of Algorithm 1: games end (cut at 48 steps: ties), each episode reports its
 /// 6 raw reward sums and outcome, the win rate is a metric, env 0's board is drawn, ε < T
-/// carries samples, and a checkpoint cannot resume (the engine has no state to restore) but
-/// its policy evaluates.
+/// carries samples, and a checkpoint resumes over fresh games (the engine has no state to
+/// restore) and its policy evaluates.
 #[test]
 fn a_short_training_run_reports_games_and_the_board() {
     let mut t = Trainer::new(small_run()).unwrap();
@@ -187,15 +187,30 @@ fn a_short_training_run_reports_games_and_the_board() {
     assert!(boards > 0, "env 0's board with both players' units");
 
     let bytes = t.checkpoint_bytes().unwrap();
-    let err = Trainer::from_checkpoint(
+    // Resuming restarts the games: the run's counters, policy and RNG come back, the games
+    // in progress and the carried samples are dropped and counted.
+    let carried = t.state().buffer.carried() as u64;
+    let in_progress = t.state().ep_len.iter().filter(|&&l| l > 0).count() as u64;
+    assert!(carried > 0 && in_progress > 0, "{carried} {in_progress}");
+    let r = Trainer::from_checkpoint(
         &bytes,
         Default::default(),
         pgae::trainer::EventQueue::new(16),
     )
-    .err()
-    .expect("a microRTS run cannot resume")
-    .to_string();
-    assert!(err.contains("start the run afresh"), "{err}");
+    .expect("a microRTS run resumes over fresh games");
+    let fresh = r.resumed_fresh.expect("fresh games said");
+    assert_eq!(
+        (fresh.dropped_episodes, fresh.dropped_steps),
+        (in_progress, carried)
+    );
+    assert_eq!(r.state().fresh_games, fresh);
+    assert_eq!(
+        (r.iteration(), r.global_step(), r.episodes()),
+        (t.iteration(), t.global_step(), t.episodes())
+    );
+    assert_eq!(r.state().rng, t.state().rng);
+    assert_eq!(r.state().buffer.carried(), 0);
+    assert!(r.state().ep_len.iter().all(|&l| l == 0));
     let p = Trainer::policy_from_checkpoint(&bytes).unwrap();
     let args = EnvArgs::from([("max_steps".to_string(), "30".to_string())]);
     let res = p
@@ -347,5 +362,136 @@ fn train_then_eval_vs_bots_writes_the_table() {
         text(&o).contains("microRTS takes opponents, max_steps, reward_weights"),
         "{}",
         text(&o)
+    );
+}
+
+/// `kill -9` in the middle of a microRTS run, then `pgae train --resume`: the run goes on over
+/// fresh games from its last checkpoint (iterations and steps continue, the learning rate
+/// goes on down its schedule), says what it dropped, and ends at its budget.
+#[test]
+fn a_killed_microrts_run_resumes_to_its_budget() {
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR"))
+        .join(format!("microrts-resume-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let out = dir.join("run");
+    let budget = 1024u64;
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_pgae"))
+        .args([
+            "train",
+            "--env",
+            ID,
+            "--env-arg",
+            "max_steps=40",
+            "--num-envs",
+            "2",
+            "--horizon",
+            "32",
+            "--partial",
+            "16",
+            "--num-minibatches",
+            "2",
+            "--update-epochs",
+            "1",
+            "--total-steps",
+            &budget.to_string(),
+            "--checkpoint-every",
+            "1",
+            "--quiet",
+            "--sink",
+            "csv",
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    // Wait for a few checkpointed iterations, then kill it without warning.
+    let t0 = std::time::Instant::now();
+    let rows = |p: &std::path::Path| {
+        std::fs::read_to_string(p.join("metrics.csv"))
+            .map(|s| s.lines().count().saturating_sub(1))
+            .unwrap_or(0)
+    };
+    while rows(&out) < 4 || !out.join("checkpoint.pgae").exists() {
+        assert!(
+            child.try_wait().unwrap().is_none(),
+            "the run ended before it was killed"
+        );
+        assert!(t0.elapsed() < Duration::from_secs(300), "no progress");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    child.kill().unwrap(); // SIGKILL
+    child.wait().unwrap();
+    let before: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let steps_before = before["total_steps"].as_u64().unwrap();
+    assert!(
+        steps_before < budget,
+        "killed before the end: {steps_before}"
+    );
+    let o = pgae(&["train", "--resume", out.to_str().unwrap(), "--quiet"]);
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(
+        text(&o).contains("resumed with fresh games"),
+        "the drop is said: {}",
+        text(&o)
+    );
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(s["complete"], true, "{s}");
+    assert!(s["total_steps"].as_u64().unwrap() >= budget, "{s}");
+    assert_eq!(s["fresh_games"]["resumes"], 1, "{s}");
+    assert!(
+        s["fresh_games"]["dropped_episodes"].as_u64().unwrap() > 0,
+        "{s}"
+    );
+    // metrics.csv: one row per iteration, numbered on from the checkpoint, steps rising,
+    // the learning rate going on down its linear schedule (no restart at the resume).
+    let csv = std::fs::read_to_string(out.join("metrics.csv")).unwrap();
+    let mut lines = csv.lines();
+    let head: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = |name: &str| head.iter().position(|h| *h == name).unwrap();
+    let (ci, cs, cl) = (col("iteration"), col("global_step"), col("learning_rate"));
+    let rows: Vec<(u64, u64, f64)> = lines
+        .map(|l| {
+            let f: Vec<&str> = l.split(',').collect();
+            (
+                f[ci].parse().unwrap(),
+                f[cs].parse().unwrap(),
+                f[cl].parse().unwrap(),
+            )
+        })
+        .collect();
+    for (i, w) in rows.windows(2).enumerate() {
+        assert_eq!(w[1].0, w[0].0 + 1, "row {i}: iterations {rows:?}");
+        assert!(w[1].1 > w[0].1, "row {i}: steps {rows:?}");
+        assert!(w[1].2 < w[0].2, "row {i}: learning rate {rows:?}");
+    }
+    let last = rows.last().unwrap();
+    // Linear annealing: lr = lr0 · (1 − iteration / iterations), so the last update's rate
+    // is small but the schedule ran over the whole budget, not restarted.
+    assert!(last.2 < rows[0].2 * 0.2, "{rows:?}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// A gridnet's depth follows its map: `--init-from` an 8×8 run into a 16×16 run is refused
+/// naming both networks, before any weights are loaded.
+#[test]
+fn init_from_a_map_of_another_size_is_refused_naming_the_networks() {
+    let small = Trainer::new(small_run()).unwrap();
+    let bytes = small.checkpoint_bytes().unwrap();
+    let mut run = small_run();
+    run.env_id = "MicroRTS-basesWorkers16x16-vs-WorkerRush".into();
+    let mut big = Trainer::new(run).unwrap();
+    let err = big
+        .warm_start(&bytes, "runs/small")
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("gridnet 8×8: 3 levels 27-32-64-128, no padding")
+            && err.contains("gridnet 16×16: 4 levels 27-32-64-128-256, no padding")
+            && err.contains("same size"),
+        "{err}"
     );
 }

@@ -347,21 +347,14 @@ impl EventSink for Heartbeat {
 }
 
 fn train_cell(cell: &Cell, rd: &RunDir, marker: &Path) -> Result<()> {
-    let mut resumed = rd.has_checkpoint();
-    if resumed && cell.env.starts_with("MicroRTS-") {
-        // The Java engine exports no game state: an unfinished microRTS run starts afresh.
-        println!(
-            "{}: a microRTS run cannot resume; starting it again",
-            cell.name
-        );
-        for f in [rd.checkpoint(), rd.path.join("metrics.csv")] {
-            let _ = std::fs::remove_file(f);
-        }
-        resumed = false;
-    }
+    let resumed = rd.has_checkpoint();
     let mut t = if resumed {
         let _ = std::fs::remove_file(rd.error());
-        rd.load()?
+        let t = rd.load()?;
+        if let Some(f) = t.resumed_fresh {
+            println!("{}: {}", cell.name, super::run_dir::fresh_games_note(f));
+        }
+        t
     } else {
         rd.create(&toml::to_string(&cell.config)?)?;
         // One core per run: the sweep runs several at a time.

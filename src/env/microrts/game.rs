@@ -11,8 +11,8 @@ use crate::env::{Action, Env, EnvError, EnvSnapshot, EnvSpec, RenderState, Trans
 /// deterministic given the bots; RandomBiasedAI draws from Java's own generator); a finished
 /// game is restarted by the engine inside the step, so the observation after a done step is
 /// the next game's first and the reset that follows restarts it once more (same position);
-/// a game cannot be saved or restored ([`Env::restore`] is refused: a microRTS run cannot be
-/// resumed from a checkpoint).
+/// a game cannot be saved or restored ([`Env::restore`] is refused, [`Env::restores_state`] is
+/// false: a resumed run starts fresh games and drops the ones in progress).
 pub struct MicroRtsGame {
     inner: MicroRtsVecEnv,
     spec: EnvSpec,
@@ -185,11 +185,15 @@ impl Env for MicroRtsGame {
         }
     }
 
+    fn restores_state(&self) -> bool {
+        false
+    }
+
     fn restore(&mut self, _snapshot: &EnvSnapshot) -> Result<(), EnvError> {
         Err(EnvError::BadSnapshot {
             env: self.spec.id.clone(),
             reason: "a microRTS game cannot be restored (the Java engine exports no game \
-                     state): start the run afresh instead of resuming it"
+                     state): a resumed run starts fresh games"
                 .into(),
         })
     }
