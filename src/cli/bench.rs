@@ -56,11 +56,13 @@ pub fn bench(args: BenchArgs) -> Result<()> {
     let tm = t.timings();
     let other = (wall - tm.env_s - tm.inference_s - tm.gae_s - tm.update_s).max(0.0);
     println!(
-        "{}: {} steps in {:.2} s = {:.0} steps/s (one thread for the networks; envs {})",
+        "{}: {} steps in {:.2} s = {:.0} steps/s (networks on up to {} threads, rayon's pool: \
+         RAYON_NUM_THREADS sets it; envs {})",
         args.env,
         t.global_step(),
         wall,
         t.global_step() as f64 / wall,
+        rayon::current_num_threads(),
         if run.threads {
             "on the thread pool"
         } else {

@@ -45,9 +45,10 @@ pub trait MaskedHeadOps: Backend {
 }
 
 /// One component of one cell: its log-softmax over the valid values into `lp` (masked
-/// entries as the −1e8 logit gives them), and whether any value is valid.
+/// entries as the −1e8 logit gives them) and the probabilities into `p` (0 where masked), with
+/// one `exp` per valid value; returns whether any value is valid.
 #[inline]
-fn component(l: &[f32], m: &[f32], lp: &mut [f32]) -> bool {
+fn component(l: &[f32], m: &[f32], lp: &mut [f32], p: &mut [f32]) -> bool {
     let n = l.len();
     let mut max = f32::NEG_INFINITY;
     for i in 0..n {
@@ -58,19 +59,77 @@ fn component(l: &[f32], m: &[f32], lp: &mut [f32]) -> bool {
     if max == f32::NEG_INFINITY {
         // Nothing valid: every logit is −1e8, the softmax uniform.
         lp[..n].fill(-(n as f32).ln());
+        p[..n].fill(0.0);
         return false;
     }
     let mut z = 0f32;
     for i in 0..n {
-        if m[i] > 0.5 {
-            z += (l[i] - max).exp();
-        }
+        p[i] = if m[i] > 0.5 { (l[i] - max).exp() } else { 0.0 };
+        z += p[i];
     }
-    let log_z = max + z.ln();
+    let (log_z, inv_z) = (z.ln(), 1.0 / z);
     for i in 0..n {
-        lp[i] = if m[i] > 0.5 { l[i] } else { MASKED } - log_z;
+        lp[i] = if m[i] > 0.5 { l[i] - max } else { MASKED - max } - log_z;
+        p[i] *= inv_z;
     }
     true
+}
+
+/// Rows (samples) per parallel task: enough work per task that the split pays.
+const ROWS_PER_TASK: usize = 8;
+
+/// (log π, entropy) of one sample's cells.
+fn head_row(l: &[f32], m: &[f32], a: &[f32]) -> (f32, f32) {
+    let cells = l.len() / CELL;
+    let (mut lp, mut p) = ([0f32; 49], [0f32; 49]);
+    let (mut logp, mut ent) = (0f32, 0f32);
+    for cell in 0..cells {
+        let (lc, mc) = (&l[cell * CELL..][..CELL], &m[cell * CELL..][..CELL]);
+        let ac = &a[cell * 7..][..7];
+        let mut off = 0;
+        for (k, n) in GRID_COMPONENTS.into_iter().enumerate() {
+            let any = component(&lc[off..off + n], &mc[off..off + n], &mut lp, &mut p);
+            logp += lp[ac[k] as usize];
+            if any {
+                for i in 0..n {
+                    ent -= p[i] * lp[i];
+                }
+            }
+            off += n;
+        }
+    }
+    (logp, ent)
+}
+
+/// d/d logits of one sample's g_lp·log π + g_ent·H into `dl` (zeros where masked).
+fn head_row_backward(l: &[f32], m: &[f32], a: &[f32], g_lp: f32, g_ent: f32, dl: &mut [f32]) {
+    let cells = l.len() / CELL;
+    let (mut lp, mut p) = ([0f32; 49], [0f32; 49]);
+    for cell in 0..cells {
+        let (lc, mc) = (&l[cell * CELL..][..CELL], &m[cell * CELL..][..CELL]);
+        let ac = &a[cell * 7..][..7];
+        let dc = &mut dl[cell * CELL..][..CELL];
+        let mut off = 0;
+        for (k, n) in GRID_COMPONENTS.into_iter().enumerate() {
+            let mk = &mc[off..off + n];
+            if component(&lc[off..off + n], mk, &mut lp, &mut p) {
+                // H = −Σ p log p over the valid values; with S = Σ p (log p + 1):
+                // dH/dl_j = −p_j (log p_j + 1 − S), d log p_a/dl_j = [j = a] − p_j.
+                let mut s = 0f32;
+                for i in 0..n {
+                    s += p[i] * (lp[i] + 1.0);
+                }
+                let chosen = ac[k] as usize;
+                for j in 0..n {
+                    if mk[j] > 0.5 {
+                        let hit = if j == chosen { 1.0 } else { 0.0 };
+                        dc[off + j] = g_lp * (hit - p[j]) - g_ent * p[j] * (lp[j] + 1.0 - s);
+                    }
+                }
+            }
+            off += n;
+        }
+    }
 }
 
 impl MaskedHeadOps for Flex {
@@ -79,31 +138,25 @@ impl MaskedHeadOps for Flex {
         mask: FloatTensor<Self>,
         actions: FloatTensor<Self>,
     ) -> FloatTensor<Self> {
+        use rayon::prelude::*;
         let b = logits.shape()[0];
         let (l, m, a) = (host_f32(&logits), host_f32(&mask), host_f32(&actions));
         let cells = l.len() / (b * CELL);
+        // Rows are independent (no sum across them): the same numbers on any thread count.
+        let rows: Vec<(f32, f32)> = (0..b)
+            .into_par_iter()
+            .with_min_len(ROWS_PER_TASK)
+            .map(|row| {
+                let r = row * cells;
+                head_row(
+                    &l[r * CELL..(r + cells) * CELL],
+                    &m[r * CELL..(r + cells) * CELL],
+                    &a[r * 7..(r + cells) * 7],
+                )
+            })
+            .collect();
         let mut out = vec![0f32; 2 * b];
-        let mut lp = [0f32; 49];
-        for row in 0..b {
-            let (mut logp, mut ent) = (0f32, 0f32);
-            for cell in row * cells..(row + 1) * cells {
-                let (lc, mc) = (&l[cell * CELL..][..CELL], &m[cell * CELL..][..CELL]);
-                let ac = &a[cell * 7..][..7];
-                let mut off = 0;
-                for (k, n) in GRID_COMPONENTS.into_iter().enumerate() {
-                    let (lk, mk) = (&lc[off..off + n], &mc[off..off + n]);
-                    let any = component(lk, mk, &mut lp);
-                    logp += lp[ac[k] as usize];
-                    if any {
-                        for i in 0..n {
-                            if mk[i] > 0.5 {
-                                ent -= lp[i].exp() * lp[i];
-                            }
-                        }
-                    }
-                    off += n;
-                }
-            }
+        for (row, (logp, ent)) in rows.into_iter().enumerate() {
             out[row] = logp;
             out[b + row] = ent;
         }
@@ -116,6 +169,7 @@ impl MaskedHeadOps for Flex {
         actions: FloatTensor<Self>,
         grad: FloatTensor<Self>,
     ) -> FloatTensor<Self> {
+        use rayon::prelude::*;
         let shape = logits.shape().to_vec();
         let b = shape[0];
         let (l, m, a, g) = (
@@ -126,38 +180,20 @@ impl MaskedHeadOps for Flex {
         );
         let cells = l.len() / (b * CELL);
         let mut dl = vec![0f32; l.len()];
-        let mut lp = [0f32; 49];
-        for row in 0..b {
-            let (g_lp, g_ent) = (g[row], g[b + row]);
-            for cell in row * cells..(row + 1) * cells {
-                let (lc, mc) = (&l[cell * CELL..][..CELL], &m[cell * CELL..][..CELL]);
-                let ac = &a[cell * 7..][..7];
-                let dc = &mut dl[cell * CELL..][..CELL];
-                let mut off = 0;
-                for (k, n) in GRID_COMPONENTS.into_iter().enumerate() {
-                    let (lk, mk) = (&lc[off..off + n], &mc[off..off + n]);
-                    if component(lk, mk, &mut lp) {
-                        // H = −Σ p log p over the valid values; with S = Σ p (log p + 1):
-                        // dH/dl_j = −p_j (log p_j + 1 − S), d log p_a/dl_j = [j = a] − p_j.
-                        let mut s = 0f32;
-                        for i in 0..n {
-                            if mk[i] > 0.5 {
-                                s += lp[i].exp() * (lp[i] + 1.0);
-                            }
-                        }
-                        let chosen = ac[k] as usize;
-                        for j in 0..n {
-                            if mk[j] > 0.5 {
-                                let p = lp[j].exp();
-                                let hit = if j == chosen { 1.0 } else { 0.0 };
-                                dc[off + j] = g_lp * (hit - p) - g_ent * p * (lp[j] + 1.0 - s);
-                            }
-                        }
-                    }
-                    off += n;
-                }
-            }
-        }
+        dl.par_chunks_mut(cells * CELL)
+            .with_min_len(ROWS_PER_TASK)
+            .enumerate()
+            .for_each(|(row, d)| {
+                let r = row * cells;
+                head_row_backward(
+                    &l[r * CELL..(r + cells) * CELL],
+                    &m[r * CELL..(r + cells) * CELL],
+                    &a[r * 7..(r + cells) * 7],
+                    g[row],
+                    g[b + row],
+                    d,
+                );
+            });
         flex_f32(dl, shape)
     }
 }
