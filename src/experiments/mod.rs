@@ -386,11 +386,45 @@ pub struct HeatMap {
     pub partials: Vec<String>,
     /// (row, column) → (mean final return, number of runs with a final return).
     pub cells: BTreeMap<(usize, usize), (f64, usize)>,
+    /// (row, column) → (seed, final return) of each run.
+    pub seeds: BTreeMap<(usize, usize), Vec<(u64, f64)>>,
+}
+
+/// The distinct `[variant.*]` names of `runs`, in order of first appearance (empty when the
+/// sweep has no variants).
+pub fn variants(runs: &[&Run]) -> Vec<String> {
+    let mut out: Vec<String> = vec![];
+    for r in runs {
+        if let Some((_, v)) = r.values.iter().find(|(k, _)| k == "variant")
+            && !out.contains(v)
+        {
+            out.push(v.clone());
+        }
+    }
+    out
+}
+
+/// A heat map cell's comparison with ε = T at the same T (its row's `T` column).
+#[derive(Debug, Clone, PartialEq)]
+pub struct CellTest {
+    pub row: usize,
+    pub col: usize,
+    /// Mean of the cell minus mean of ε = T.
+    pub difference: f64,
+    /// "paired t" when both cells have the same seeds (≥ 2), else "Welch".
+    pub test: &'static str,
+    pub p: f64,
+    /// Holm-adjusted over every cell the map compares.
+    pub p_holm: f64,
 }
 
 impl HeatMap {
     /// The table of `runs` (one environment's); `None` when it would be a single cell.
     pub fn of(runs: &[&Run]) -> Option<Self> {
+        // An ablation's variants are not averaged into one cell: they get their own chart.
+        if variants(runs).len() > 1 {
+            return None;
+        }
         let mut horizons: Vec<usize> = runs.iter().map(|r| r.horizon).collect();
         horizons.sort();
         horizons.dedup();
@@ -414,6 +448,17 @@ impl HeatMap {
                 vals.entry((i, j)).or_default().push(f);
             }
         }
+        let mut seeds: BTreeMap<(usize, usize), Vec<(u64, f64)>> = BTreeMap::new();
+        for r in runs {
+            if let Some(f) = r.final_return() {
+                let i = horizons.iter().position(|t| *t == r.horizon)?;
+                let j = partials.iter().position(|e| *e == r.partial_label())?;
+                seeds.entry((i, j)).or_default().push((r.seed, f));
+            }
+        }
+        for v in seeds.values_mut() {
+            v.sort_by_key(|p| p.0);
+        }
         let cells = vals
             .into_iter()
             .map(|(k, v)| (k, (stats::mean_ci(&v).0, v.len())))
@@ -422,7 +467,47 @@ impl HeatMap {
             horizons,
             partials,
             cells,
+            seeds,
         })
+    }
+
+    /// Every cell with ε ≠ T against its row's ε = T cell: a paired t-test where both have the
+    /// same seeds, else Welch's; Holm's correction over all of them (the map's family). Cells
+    /// or baselines with fewer than 2 runs are left out.
+    pub fn tests(&self) -> Vec<CellTest> {
+        let Some(tcol) = self.partials.iter().position(|e| e == "T") else {
+            return vec![];
+        };
+        let mut out = vec![];
+        for (&(row, col), v) in &self.seeds {
+            let Some(base) = self.seeds.get(&(row, tcol)) else {
+                continue;
+            };
+            if col == tcol || v.len() < 2 || base.len() < 2 {
+                continue;
+            }
+            let x: Vec<f64> = v.iter().map(|p| p.1).collect();
+            let y: Vec<f64> = base.iter().map(|p| p.1).collect();
+            let paired = v.iter().map(|p| p.0).eq(base.iter().map(|p| p.0));
+            let (test, r) = if paired {
+                ("paired t", stats::paired_t(&x, &y))
+            } else {
+                ("Welch", stats::welch_t(&x, &y))
+            };
+            out.push(CellTest {
+                row,
+                col,
+                difference: stats::mean_ci(&x).0 - stats::mean_ci(&y).0,
+                test,
+                p: r.p,
+                p_holm: f64::NAN,
+            });
+        }
+        let adj = stats::holm(&out.iter().map(|c| c.p).collect::<Vec<_>>());
+        for (c, a) in out.iter_mut().zip(adj) {
+            c.p_holm = a;
+        }
+        out
     }
 
     /// The smallest and largest cell mean.
@@ -437,5 +522,117 @@ impl HeatMap {
         runs.iter()
             .find(|r| r.horizon == self.horizons[row] && r.partial_label() == self.partials[col])
             .map(|r| r.config.as_str())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn run(horizon: usize, partial: &str, seed: u64, ret: f64, variant: Option<&str>) -> Run {
+        let mut values = vec![
+            ("horizon".to_string(), horizon.to_string()),
+            ("partial".to_string(), partial.to_string()),
+            ("seed".to_string(), seed.to_string()),
+        ];
+        if let Some(v) = variant {
+            values.insert(0, ("variant".to_string(), v.to_string()));
+        }
+        Run {
+            name: format!("E/h{horizon}-p{partial}/seed{seed}"),
+            config: format!("E/h{horizon}-p{partial}"),
+            env: "E".into(),
+            horizon,
+            partial: partial.to_string(),
+            seed,
+            values,
+            preset: String::new(),
+            path: PathBuf::new(),
+            summary: Summary {
+                env: "E".into(),
+                total_steps: 10,
+                target_steps: 10,
+                complete: true,
+                episodes: 1,
+                iterations: 1,
+                mean_return_last20: Some(ret),
+                best_mean_return_last20: Some(ret),
+                wall_s: 1.0,
+                sps: 10.0,
+                horizon,
+                partial: 0,
+                partial_rule: partial.to_string(),
+                seed,
+                skipped_minibatches: 0,
+                dropped_events: 0,
+                init_from: None,
+                fresh_games: None,
+            },
+            curve: vec![],
+            win_curve: vec![],
+            partial_bound_share: None,
+            bias: None,
+            eval: None,
+            state: RunState::Done,
+        }
+    }
+
+    /// The heat map's tests against scipy's: ε = 64 at T = 128 is +100 on every seed with a
+    /// small spread (paired differences 99, 101, 100, 100), ε = 32 equal to the baseline on
+    /// average (differences +1, −1, +1, −1: t = 0, p = 1); two tests, so Holm multiplies the
+    /// smaller p by 2.
+    #[test]
+    fn heat_map_cells_are_tested_against_plain_ppo_with_holm() {
+        let base = [10.0, 20.0, 30.0, 40.0];
+        let mut runs = vec![];
+        for (s, b) in base.iter().enumerate() {
+            let seed = s as u64 + 1;
+            runs.push(run(128, "128", seed, *b, None));
+            runs.push(run(
+                128,
+                "64",
+                seed,
+                b + [99.0, 101.0, 100.0, 100.0][s],
+                None,
+            ));
+            runs.push(run(128, "32", seed, b + [1.0, -1.0, 1.0, -1.0][s], None));
+        }
+        let refs: Vec<&Run> = runs.iter().collect();
+        let map = HeatMap::of(&refs).unwrap();
+        assert_eq!(map.partials, ["32", "64", "T"]);
+        let tests = map.tests();
+        assert_eq!(tests.len(), 2);
+        let c64 = tests.iter().find(|c| map.partials[c.col] == "64").unwrap();
+        let c32 = tests.iter().find(|c| map.partials[c.col] == "32").unwrap();
+        assert_eq!(c64.test, "paired t");
+        assert!((c64.difference - 100.0).abs() < 1e-9);
+        // scipy.stats.ttest_rel([109, 121, 130, 140], [10, 20, 30, 40]): t = 244.94897,
+        // p = 1.5004372e-07.
+        assert!(
+            (c64.p / 1.5004371667864335e-07 - 1.0).abs() < 1e-4,
+            "{}",
+            c64.p
+        );
+        assert!((c64.p_holm - 2.0 * c64.p).abs() < 1e-12);
+        assert!((c32.p - 1.0).abs() < 1e-9 && (c32.p_holm - 1.0).abs() < 1e-9);
+        // Different seeds in a cell: Welch's test instead.
+        runs.retain(|r| !(r.partial == "32" && r.seed == 4));
+        let refs: Vec<&Run> = runs.iter().collect();
+        let tests = HeatMap::of(&refs).unwrap().tests();
+        assert!(tests.iter().any(|c| c.test == "Welch"));
+    }
+
+    #[test]
+    fn variants_are_never_averaged_into_a_heat_map() {
+        let runs = [
+            run(128, "64", 1, 1.0, Some("a")),
+            run(128, "128", 1, 2.0, Some("a")),
+            run(128, "64", 1, 3.0, Some("b")),
+            run(128, "128", 1, 4.0, Some("b")),
+        ];
+        let refs: Vec<&Run> = runs.iter().collect();
+        assert!(HeatMap::of(&refs).is_none());
+        assert_eq!(variants(&refs), ["a", "b"]);
+        assert!(HeatMap::of(&refs[..2]).is_some());
     }
 }

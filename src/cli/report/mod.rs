@@ -18,7 +18,7 @@ use pgae::experiments::{
     mean_abs_biases,
 };
 use pgae::trainer::write_atomic;
-use plots::{bias_plot, curves, heatmap, variance_plot};
+use plots::{bias_plot, curves, heatmap, variance_plot, variant_chart};
 use std::fmt::Write as _;
 use std::path::PathBuf;
 
@@ -317,6 +317,39 @@ pub fn report(args: ReportArgs) -> Result<()> {
         }
         if heatmap(&plots, &stem, env, &runs)? {
             writeln!(md, "![T × ε heat map](plots/heatmap_{stem}.png)\n")?;
+            if let Some(map) = pgae::experiments::HeatMap::of(&runs) {
+                let tests = map.tests();
+                if !tests.is_empty() {
+                    writeln!(
+                        md,
+                        "Exploratory tests of the heat map (each cell against ε = T at its T; \
+                         Holm over the map's {} cells; not a declared study):\n",
+                        tests.len()
+                    )?;
+                    writeln!(md, "| T | ε | difference | test | p | Holm-adjusted p |")?;
+                    writeln!(md, "|---|---|---|---|---|---|")?;
+                    for c in &tests {
+                        writeln!(
+                            md,
+                            "| {} | {} | {:+.1} | {} | {:.3} | {:.3}{} |",
+                            map.horizons[c.row],
+                            map.partials[c.col],
+                            c.difference,
+                            c.test,
+                            c.p,
+                            c.p_holm,
+                            if c.p_holm < 0.05 { " *" } else { "" }
+                        )?;
+                    }
+                    writeln!(md)?;
+                }
+            }
+        }
+        if variant_chart(&plots, &stem, env, &runs)? {
+            writeln!(
+                md,
+                "![final return per variant](plots/variants_{stem}.png)\n"
+            )?;
         }
         if bias_plot(&plots, &stem, env, &by_cfg)? {
             writeln!(md, "![mean |B_t| by position](plots/bias_{stem}.png)\n")?;
