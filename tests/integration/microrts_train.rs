@@ -495,3 +495,25 @@ fn init_from_a_map_of_another_size_is_refused_naming_the_networks() {
         "{err}"
     );
 }
+
+/// Two runs with the same seed on the same thread pool give the same numbers: the gridnet's
+/// convolutions and masked head split over rayon's threads without changing any sum's
+/// order from one run to the next (the games themselves are deterministic given the bots).
+#[test]
+fn a_microrts_run_is_reproducible_on_the_same_threads() {
+    let losses = |_: ()| -> Vec<(u64, f32, f32, f32)> {
+        let mut t = Trainer::new(small_run()).unwrap();
+        train_to_end(&mut t)
+            .into_iter()
+            .filter_map(|e| match e {
+                Event::Iteration(m) => {
+                    Some((m.global_step, m.policy_loss, m.value_loss, m.entropy))
+                }
+                _ => None,
+            })
+            .collect()
+    };
+    let (a, b) = (losses(()), losses(()));
+    assert!(a.len() >= 4, "{a:?}");
+    assert_eq!(a, b);
+}
