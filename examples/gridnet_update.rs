@@ -171,7 +171,9 @@ fn main() {
             peak * threads as f64,
             100.0 * achieved / (peak * threads as f64)
         ),
-        None => println!("pgae gridnet {size}x{size} update: {achieved:.1} GFLOP/s (no FMA peak measured)"),
+        None => println!(
+            "pgae gridnet {size}x{size} update: {achieved:.1} GFLOP/s (no FMA peak measured)"
+        ),
     }
     println!(
         "pgae gridnet {size}x{size} inference {envs} envs: {:.3} ms per batch (median of {}, {} parameters)",

@@ -390,6 +390,94 @@ pub struct HeatMap {
     pub seeds: BTreeMap<(usize, usize), Vec<(u64, f64)>>,
 }
 
+/// The random policy's measured return on `env` (`configs/random_scores.toml`, compiled in):
+/// the 0 of the report's normalized scores; `None` for an environment not measured.
+pub fn random_score(env: &str) -> Option<f64> {
+    let table: toml::Table = include_str!("../../configs/random_scores.toml")
+        .parse()
+        .expect("configs/random_scores.toml is TOML");
+    table.get(env)?.get("random")?.as_float()
+}
+
+/// Across-task normalized scores of a sweep, per ε rule: (return − random) / (reference −
+/// random) with the random policy's measured return ([`random_score`]) and, as the reference,
+/// the mean final return of the sweep's own plain PPO (ε = T) on that task. Tasks without a
+/// random score or without ε = T runs are left out (named in `skipped`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Normalized {
+    /// The tasks used, in order.
+    pub tasks: Vec<String>,
+    /// (task, why) of each task left out.
+    pub skipped: Vec<(String, String)>,
+    /// ε rule (`T`, `64`, `auto`) → per task (in `tasks` order) the normalized scores of its
+    /// runs; a rule missing on a task is left out of that rule's entry.
+    pub by_rule: Vec<(String, Vec<Vec<f64>>)>,
+}
+
+impl Normalized {
+    pub fn of(runs: &[Run]) -> Self {
+        let mut envs: Vec<String> = runs.iter().map(|r| r.env.clone()).collect();
+        envs.sort();
+        envs.dedup();
+        let (mut tasks, mut skipped, mut bounds) = (vec![], vec![], vec![]);
+        for env in &envs {
+            let Some(random) = random_score(env) else {
+                skipped.push((env.clone(), "no measured random score".into()));
+                continue;
+            };
+            let base: Vec<f64> = runs
+                .iter()
+                .filter(|r| &r.env == env && r.partial_label() == "T")
+                .filter_map(|r| r.final_return())
+                .collect();
+            if base.is_empty() {
+                skipped.push((env.clone(), "no ε = T runs".into()));
+                continue;
+            }
+            let reference = stats::mean_ci(&base).0;
+            if (reference - random).abs() < 1e-9 {
+                skipped.push((env.clone(), "plain PPO scores as the random policy".into()));
+                continue;
+            }
+            tasks.push(env.clone());
+            bounds.push((random, reference));
+        }
+        let mut rules: Vec<String> = runs.iter().map(|r| r.partial_label()).collect();
+        rules.sort_by_key(|e| {
+            (
+                e == "T",
+                e == "auto",
+                e.parse::<usize>().unwrap_or(usize::MAX),
+            )
+        });
+        rules.dedup();
+        let by_rule = rules
+            .into_iter()
+            .filter_map(|rule| {
+                let per: Vec<Vec<f64>> = tasks
+                    .iter()
+                    .zip(&bounds)
+                    .map(|(env, (lo, hi))| {
+                        runs.iter()
+                            .filter(|r| &r.env == env && r.partial_label() == rule)
+                            .filter_map(|r| r.final_return())
+                            .map(|x| (x - lo) / (hi - lo))
+                            .collect::<Vec<f64>>()
+                    })
+                    .collect();
+                // Only rules run on every task used: an aggregate over fewer tasks would not
+                // compare with the others'.
+                per.iter().all(|v| !v.is_empty()).then_some((rule, per))
+            })
+            .collect();
+        Self {
+            tasks,
+            skipped,
+            by_rule,
+        }
+    }
+}
+
 /// The distinct `[variant.*]` names of `runs`, in order of first appearance (empty when the
 /// sweep has no variants).
 pub fn variants(runs: &[&Run]) -> Vec<String> {
@@ -620,6 +708,45 @@ mod tests {
         let refs: Vec<&Run> = runs.iter().collect();
         let tests = HeatMap::of(&refs).unwrap().tests();
         assert!(tests.iter().any(|c| c.test == "Welch"));
+    }
+
+    /// Normalized by hand: Hopper-v5's random policy scores 15.04 (configs/random_scores.toml)
+    /// and plain PPO 1015.04 on average here, so a return of 515.04 is 0.5; CartPole-v1's
+    /// random 21.91, PPO 221.91, so 421.91 is 2.0. SparseChain-v0 has no random score and is
+    /// left out, named.
+    #[test]
+    fn scores_are_normalized_between_the_random_policy_and_plain_ppo() {
+        let mut runs = vec![];
+        for (env, t_returns, e_return) in [
+            ("Hopper-v5", [1015.04, 1000.04, 1030.04], 515.04),
+            ("CartPole-v1", [221.91, 221.91, 221.91], 421.91),
+            ("SparseChain-v0", [1.0, 1.0, 1.0], 1.0),
+        ] {
+            for (s, r) in t_returns.iter().enumerate() {
+                let mut t = run(128, "128", s as u64 + 1, *r, None);
+                let mut e = run(128, "64", s as u64 + 1, e_return, None);
+                t.env = env.into();
+                e.env = env.into();
+                runs.push(t);
+                runs.push(e);
+            }
+        }
+        let n = Normalized::of(&runs);
+        assert_eq!(n.tasks, ["CartPole-v1", "Hopper-v5"]);
+        assert_eq!(n.skipped.len(), 1);
+        assert_eq!(n.skipped[0].0, "SparseChain-v0");
+        let (rule, per) = &n.by_rule[0];
+        assert_eq!(rule, "64");
+        for (v, want) in per[0]
+            .iter()
+            .zip([2.0; 3])
+            .chain(per[1].iter().zip([0.5; 3]))
+        {
+            assert!((v - want).abs() < 1e-9, "{v} vs {want}");
+        }
+        let (_, base) = &n.by_rule[1];
+        let hopper_mean = base[1].iter().sum::<f64>() / 3.0;
+        assert!((hopper_mean - 1.0).abs() < 1e-9);
     }
 
     #[test]

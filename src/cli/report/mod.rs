@@ -182,6 +182,7 @@ pub fn report(args: ReportArgs) -> Result<()> {
             "Nothing below was declared before the runs; no test is run on it.\n"
         )?;
     }
+    across_tasks(&mut md, &plots, &exp.runs)?;
     #[cfg(feature = "rrd")]
     let mut recording = rrd::ReportRecording::new(&dir.display().to_string());
     for env in exp.envs() {
@@ -385,6 +386,80 @@ pub fn report(args: ReportArgs) -> Result<()> {
             ""
         }
     );
+    Ok(())
+}
+
+/// Bootstrap resamples of the across-task aggregates (rliable's default is 50 000; 2 000
+/// keeps a report quick and the interval ends steady to about ±0.01 in normalized score).
+const AGGREGATE_REPS: usize = 2000;
+
+/// "Across tasks": normalized scores (random → 0, the sweep's plain PPO → 1), rliable's
+/// aggregates with stratified-bootstrap 95 % intervals, and a performance profile; written
+/// when at least two tasks can be normalized and more than one ε rule ran on all of them.
+fn across_tasks(md: &mut String, plots: &std::path::Path, runs: &[Run]) -> Result<()> {
+    use pgae::experiments::stats::{Aggregate, stratified_bootstrap};
+    let n = pgae::experiments::Normalized::of(runs);
+    // Two tasks at least, and something to set beside plain PPO.
+    if n.tasks.len() < 2 || n.by_rule.len() < 2 {
+        return Ok(());
+    }
+    writeln!(
+        md,
+        "## Across tasks (exploratory)
+"
+    )?;
+    writeln!(
+        md,
+        "Scores normalized per task: 0 = the random policy's measured return \
+         (`configs/random_scores.toml`: uniform random actions, 100 episodes), 1 = this sweep's \
+         plain PPO (ε = T), its mean final return on the task. Tasks: {}{}. Aggregates as \
+         rliable computes them (IQM over all runs, mean and median of the task means, \
+         optimality gap 1 − mean of min(score, 1)), each with a 95 % stratified-bootstrap \
+         percentile interval ({AGGREGATE_REPS} resamples, runs redrawn within each task; only \
+         where every task has ≥ {MIN_SEEDS_FOR_BOOTSTRAP} runs).\n",
+        n.tasks.join(", "),
+        if n.skipped.is_empty() {
+            String::new()
+        } else {
+            format!(
+                " (left out: {})",
+                n.skipped
+                    .iter()
+                    .map(|(t, why)| format!("{t}: {why}"))
+                    .collect::<Vec<_>>()
+                    .join("; ")
+            )
+        }
+    )?;
+    writeln!(
+        md,
+        "| ε | runs per task | IQM | mean | median | optimality gap |"
+    )?;
+    writeln!(md, "|---|---|---|---|---|---|")?;
+    for (rule, per) in &n.by_rule {
+        let counts: Vec<String> = per.iter().map(|v| v.len().to_string()).collect();
+        let cells: Vec<String> = Aggregate::ALL
+            .iter()
+            .enumerate()
+            .map(|(k, a)| {
+                let point = a.of(per);
+                match stratified_bootstrap(per, |s| a.of(s), AGGREGATE_REPS, 17 + k as u64) {
+                    Some((lo, hi)) => format!("{point:.3} [{lo:.3}, {hi:.3}]"),
+                    None => format!("{point:.3} (no interval: < {MIN_SEEDS_FOR_BOOTSTRAP} runs)"),
+                }
+            })
+            .collect();
+        writeln!(
+            md,
+            "| {rule} | {} | {} |",
+            counts.join(" / "),
+            cells.join(" | ")
+        )?;
+    }
+    writeln!(md)?;
+    if plots::performance_profiles(plots, &n)? {
+        writeln!(md, "![performance profiles](plots/profiles.png)\n")?;
+    }
     Ok(())
 }
 

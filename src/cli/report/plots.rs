@@ -564,3 +564,80 @@ fn profile_plot(
     });
     Ok(true)
 }
+
+/// rliable's performance profiles: per ε rule, the fraction of runs (tasks pooled) whose
+/// normalized score exceeds τ, for τ from 0 to past the largest score.
+pub(super) fn performance_profiles(
+    plots: &Path,
+    n: &pgae::experiments::Normalized,
+) -> Result<bool> {
+    if n.by_rule.is_empty() {
+        return Ok(false);
+    }
+    let mut all: Vec<f64> = n
+        .by_rule
+        .iter()
+        .flat_map(|(_, p)| p.iter().flatten().copied())
+        .collect();
+    all.sort_by(f64::total_cmp);
+    let max = all.last().copied().unwrap_or(1.0).max(1.0);
+    // A task whose plain PPO barely beats the random policy gives a few huge scores: cut the
+    // τ axis past 90 % of the scores (and say how many lie beyond) rather than squeeze the
+    // profiles into its left edge.
+    let p90 = all[(all.len() * 9 / 10).min(all.len() - 1)];
+    let hi = (max * 1.05).min((p90 * 1.25).max(2.0)).max(1.2);
+    let beyond = all.iter().filter(|s| **s > hi).count();
+    let taus: Vec<f64> = (0..=200).map(|i| hi * i as f64 / 200.0).collect();
+    let runs: usize = n
+        .by_rule
+        .iter()
+        .map(|(_, p)| p.iter().map(|v| v.len()).sum::<usize>())
+        .max()
+        .unwrap_or(0);
+    figure!(plots, "profiles".to_string(), (900, 520), |root| {
+        let mut chart = ChartBuilder::on(&root)
+            .caption(
+                format!(
+                    "Performance profiles over {} tasks (≤ {runs} runs per ε; 0 = random, 1 = plain PPO){}",
+                    n.tasks.len(),
+                    if beyond > 0 {
+                        format!("; {beyond} of {} scores beyond τ = {hi:.1}", all.len())
+                    } else {
+                        String::new()
+                    }
+                ),
+                ("sans-serif", 18),
+            )
+            .margin(12)
+            .x_label_area_size(40)
+            .y_label_area_size(70)
+            .build_cartesian_2d(0.0..hi, 0.0..1.02)
+            .map_err(err)?;
+        chart
+            .configure_mesh()
+            .x_desc("normalized score τ")
+            .y_desc("fraction of runs with score > τ")
+            .draw()
+            .map_err(err)?;
+        for (k, (rule, per)) in n.by_rule.iter().enumerate() {
+            let ys = pgae::experiments::stats::performance_profile(per, &taus);
+            let count: usize = per.iter().map(|v| v.len()).sum();
+            // A rule whose runs scored exactly as an earlier one's is drawn under it: say so.
+            let same = n.by_rule[..k]
+                .iter()
+                .find(|(_, q)| q == per)
+                .map(|(r, _)| format!("; the same scores as ε = {r}, drawn under it"))
+                .or_else(|| {
+                    n.by_rule[k + 1..]
+                        .iter()
+                        .find(|(_, q)| q == per)
+                        .map(|(r, _)| format!("; the same scores as ε = {r}, drawn over it"))
+                })
+                .unwrap_or_default();
+            let label = format!("ε = {rule} ({count} runs{same})");
+            labelled_line(&mut chart, taus.iter().copied().zip(ys), &label, palette(k))?;
+        }
+        legend(&mut chart, SeriesLabelPosition::UpperRight)?;
+    });
+    Ok(true)
+}
