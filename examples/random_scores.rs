@@ -1,7 +1,7 @@
 //! The random policy's return per environment: uniform random actions (Box: uniform in the
 //! bounds; Discrete and MultiDiscrete: uniform values), `EPISODES` full episodes (time limits
 //! included) from seed 0, mean and its 95 % t-interval. The numbers `pgae report` normalizes
-//! with (random → 0) are these, kept in `configs/random_scores.toml` with the command.
+//! with (random → 0) are these, kept in `configs/scores/random.toml` with the command.
 //!
 //!     cargo run --release --features mujoco --example random_scores -- 100 Hopper-v5 Ant-v5
 //!

@@ -390,12 +390,12 @@ pub struct HeatMap {
     pub seeds: BTreeMap<(usize, usize), Vec<(u64, f64)>>,
 }
 
-/// The random policy's measured return on `env` (`configs/random_scores.toml`, compiled in):
+/// The random policy's measured return on `env` (`configs/scores/random.toml`, compiled in):
 /// the 0 of the report's normalized scores; `None` for an environment not measured.
 pub fn random_score(env: &str) -> Option<f64> {
-    let table: toml::Table = include_str!("../../configs/random_scores.toml")
+    let table: toml::Table = include_str!("../../configs/scores/random.toml")
         .parse()
-        .expect("configs/random_scores.toml is TOML");
+        .expect("configs/scores/random.toml is TOML");
     table.get(env)?.get("random")?.as_float()
 }
 
@@ -710,7 +710,7 @@ mod tests {
         assert!(tests.iter().any(|c| c.test == "Welch"));
     }
 
-    /// Normalized by hand: Hopper-v5's random policy scores 15.04 (configs/random_scores.toml)
+    /// Normalized by hand: Hopper-v5's random policy scores 15.04 (configs/scores/random.toml)
     /// and plain PPO 1015.04 on average here, so a return of 515.04 is 0.5; CartPole-v1's
     /// random 21.91, PPO 221.91, so 421.91 is 2.0. SparseChain-v0 has no random score and is
     /// left out, named.

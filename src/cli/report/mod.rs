@@ -411,7 +411,7 @@ fn across_tasks(md: &mut String, plots: &std::path::Path, runs: &[Run]) -> Resul
     writeln!(
         md,
         "Scores normalized per task: 0 = the random policy's measured return \
-         (`configs/random_scores.toml`: uniform random actions, 100 episodes), 1 = this sweep's \
+         (`configs/scores/random.toml`: uniform random actions, 100 episodes), 1 = this sweep's \
          plain PPO (ε = T), its mean final return on the task. Tasks: {}{}. Aggregates as \
          rliable computes them (IQM over all runs, mean and median of the task means, \
          optimality gap 1 − mean of min(score, 1)), each with a 95 % stratified-bootstrap \
