@@ -196,7 +196,7 @@ impl Runner {
     /// Stops the current trainer and continues the run saved in `bytes` (a `checkpoint.pgae`)
     /// instead; its configuration becomes this runner's. A file that is no checkpoint is
     /// refused before anything stops; one whose environments cannot be restored (microRTS)
-    /// stops the trainer with the reason, as any failing start does.
+    /// continues over fresh games, as `pgae train --resume` does.
     pub fn open_checkpoint(&mut self, bytes: Vec<u8>) -> Result<&RunConfig, String> {
         let config = Trainer::checkpoint_run_config(&bytes).map_err(|e| e.to_string())?;
         self.checkpoint = Some(bytes);

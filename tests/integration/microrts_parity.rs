@@ -392,13 +392,15 @@ fn one_game_per_env_through_vec_env_replays_the_recording() {
     bad[6] = 49.0;
     let e = v.step(&bad, None).err().unwrap().to_string();
     assert!(e.contains("component 6"), "{e}");
-    // Checkpoints cannot restore a game: the error says to start afresh.
+    // A game cannot be restored: the env says so (a resumed run starts fresh games), and a
+    // restore is refused with that reason.
     let mut one = pgae::env::make("MicroRTS-basesWorkers8x8-vs-PassiveAI").unwrap();
+    assert!(!one.restores_state());
     let snap = one.snapshot();
     assert!(
         one.restore(&snap)
             .unwrap_err()
             .to_string()
-            .contains("afresh")
+            .contains("starts fresh games")
     );
 }
