@@ -390,6 +390,21 @@ pub struct HeatMap {
     pub seeds: BTreeMap<(usize, usize), Vec<(u64, f64)>>,
 }
 
+/// The distinct ε labels of `runs` ([`Run::partial_label`]) in column order: fixed ε
+/// ascending, then `auto`, then plain PPO (`T`).
+fn partial_labels<'a>(runs: impl Iterator<Item = &'a Run>) -> Vec<String> {
+    let mut labels: Vec<String> = runs.map(|r| r.partial_label()).collect();
+    labels.sort_by_key(|e| {
+        (
+            e == "T",
+            e == "auto",
+            e.parse::<usize>().unwrap_or(usize::MAX),
+        )
+    });
+    labels.dedup();
+    labels
+}
+
 /// The random policy's measured return on `env` (`configs/scores/random.toml`, compiled in):
 /// the 0 of the report's normalized scores; `None` for an environment not measured.
 pub fn random_score(env: &str) -> Option<f64> {
@@ -442,15 +457,7 @@ impl Normalized {
             tasks.push(env.clone());
             bounds.push((random, reference));
         }
-        let mut rules: Vec<String> = runs.iter().map(|r| r.partial_label()).collect();
-        rules.sort_by_key(|e| {
-            (
-                e == "T",
-                e == "auto",
-                e.parse::<usize>().unwrap_or(usize::MAX),
-            )
-        });
-        rules.dedup();
+        let rules = partial_labels(runs.iter());
         let by_rule = rules
             .into_iter()
             .filter_map(|rule| {
@@ -516,15 +523,7 @@ impl HeatMap {
         let mut horizons: Vec<usize> = runs.iter().map(|r| r.horizon).collect();
         horizons.sort();
         horizons.dedup();
-        let mut partials: Vec<String> = runs.iter().map(|r| r.partial_label()).collect();
-        partials.sort_by_key(|e| {
-            (
-                e == "T",
-                e == "auto",
-                e.parse::<usize>().unwrap_or(usize::MAX),
-            )
-        });
-        partials.dedup();
+        let partials = partial_labels(runs.iter().copied());
         if horizons.len() < 2 && partials.len() < 2 {
             return None;
         }
