@@ -442,8 +442,12 @@ fn a_killed_microrts_run_resumes_to_its_budget() {
     assert_eq!(s["complete"], true, "{s}");
     assert!(s["total_steps"].as_u64().unwrap() >= budget, "{s}");
     assert_eq!(s["fresh_games"]["resumes"], 1, "{s}");
+    // What was dropped depends on where the kill fell (both games end together at the
+    // 40-step cut, so at some checkpoints no game is in progress); the exact counts are
+    // checked in-process in `a_short_training_run_reports_games_and_the_board`.
+    let dropped = |k: &str| s["fresh_games"][k].as_u64().unwrap();
     assert!(
-        s["fresh_games"]["dropped_episodes"].as_u64().unwrap() > 0,
+        dropped("dropped_episodes") <= 2 && dropped("dropped_steps") <= 2 * 32,
         "{s}"
     );
     // metrics.csv: one row per iteration, numbered on from the checkpoint, steps rising,
