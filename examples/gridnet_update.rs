@@ -10,7 +10,7 @@
 //! batch`; DEVICE as `pgae train --device` (flex, or ndarray in a build with that feature).
 
 use pgae::ppo::fused::loss::LossCoefs;
-use pgae::ppo::gridnet::{CELL_LOGITS, GridnetShape};
+use pgae::ppo::gridnet::GridnetShape;
 use pgae::ppo::model::ActionKind;
 use pgae::ppo::{Agent, DeviceKind, TrainBatch};
 use rand::{Rng, SeedableRng};
@@ -27,8 +27,7 @@ fn forward_flops(size: usize) -> f64 {
         let px = (h >> l) * (w >> l);
         flops += 2.0 * (px * chans[l] * chans[l + 1] * 9) as f64;
     }
-    let mut dchans: Vec<usize> = chans[1..].iter().rev().copied().collect();
-    dchans.push(CELL_LOGITS);
+    let dchans = shape.decoder_channels();
     for l in 0..shape.levels {
         let px = (h >> (shape.levels - l)) * (w >> (shape.levels - l));
         flops += 2.0 * (px * dchans[l] * dchans[l + 1] * 9) as f64;

@@ -527,14 +527,6 @@ impl HeatMap {
         if horizons.len() < 2 && partials.len() < 2 {
             return None;
         }
-        let mut vals: BTreeMap<(usize, usize), Vec<f64>> = BTreeMap::new();
-        for r in runs {
-            if let Some(f) = r.final_return() {
-                let i = horizons.iter().position(|t| *t == r.horizon)?;
-                let j = partials.iter().position(|e| *e == r.partial_label())?;
-                vals.entry((i, j)).or_default().push(f);
-            }
-        }
         let mut seeds: BTreeMap<(usize, usize), Vec<(u64, f64)>> = BTreeMap::new();
         for r in runs {
             if let Some(f) = r.final_return() {
@@ -546,9 +538,12 @@ impl HeatMap {
         for v in seeds.values_mut() {
             v.sort_by_key(|p| p.0);
         }
-        let cells = vals
-            .into_iter()
-            .map(|(k, v)| (k, (stats::mean_ci(&v).0, v.len())))
+        let cells = seeds
+            .iter()
+            .map(|(k, v)| {
+                let x: Vec<f64> = v.iter().map(|p| p.1).collect();
+                (*k, (stats::mean_ci(&x).0, x.len()))
+            })
             .collect();
         Some(Self {
             horizons,

@@ -73,6 +73,14 @@ impl GridnetShape {
         c
     }
 
+    /// The decoder's channels, the encoder's mirrored from the bottleneck back to the 78
+    /// logits per cell (`levels + 1` numbers).
+    pub fn decoder_channels(&self) -> Vec<usize> {
+        let mut c: Vec<usize> = self.encoder_channels()[1..].iter().rev().copied().collect();
+        c.push(CELL_LOGITS);
+        c
+    }
+
     /// Inputs of the critic's first layer: the bottleneck flattened.
     pub fn bottleneck_len(&self) -> usize {
         let unit = 1 << self.levels;
@@ -150,10 +158,8 @@ impl Gridnet {
                 conv
             })
             .collect();
-        // The decoder mirrors the encoder back up, ending in the 78 logits per cell.
-        let mut dchans: Vec<usize> = chans[1..].iter().rev().copied().collect();
-        dchans.push(CELL_LOGITS);
-        let decoder = dchans
+        let decoder = shape
+            .decoder_channels()
             .windows(2)
             .map(|c| {
                 let mut t = ConvTranspose2dConfig::new([c[0], c[1]], [3, 3])

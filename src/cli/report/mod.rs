@@ -316,34 +316,33 @@ pub fn report(args: ReportArgs) -> Result<()> {
                 writeln!(md, "![{alt}](plots/{file}_{stem}.png)\n")?;
             }
         }
-        if heatmap(&plots, &stem, env, &runs)? {
+        if let Some(map) = pgae::experiments::HeatMap::of(&runs) {
+            let tests = map.tests();
+            heatmap(&plots, &stem, env, &map, &tests)?;
             writeln!(md, "![T × ε heat map](plots/heatmap_{stem}.png)\n")?;
-            if let Some(map) = pgae::experiments::HeatMap::of(&runs) {
-                let tests = map.tests();
-                if !tests.is_empty() {
+            if !tests.is_empty() {
+                writeln!(
+                    md,
+                    "Exploratory tests of the heat map (each cell against ε = T at its T; \
+                     Holm over the map's {} cells; not a declared study):\n",
+                    tests.len()
+                )?;
+                writeln!(md, "| T | ε | difference | test | p | Holm-adjusted p |")?;
+                writeln!(md, "|---|---|---|---|---|---|")?;
+                for c in &tests {
                     writeln!(
                         md,
-                        "Exploratory tests of the heat map (each cell against ε = T at its T; \
-                         Holm over the map's {} cells; not a declared study):\n",
-                        tests.len()
+                        "| {} | {} | {:+.1} | {} | {:.3} | {:.3}{} |",
+                        map.horizons[c.row],
+                        map.partials[c.col],
+                        c.difference,
+                        c.test,
+                        c.p,
+                        c.p_holm,
+                        if c.p_holm < 0.05 { " *" } else { "" }
                     )?;
-                    writeln!(md, "| T | ε | difference | test | p | Holm-adjusted p |")?;
-                    writeln!(md, "|---|---|---|---|---|---|")?;
-                    for c in &tests {
-                        writeln!(
-                            md,
-                            "| {} | {} | {:+.1} | {} | {:.3} | {:.3}{} |",
-                            map.horizons[c.row],
-                            map.partials[c.col],
-                            c.difference,
-                            c.test,
-                            c.p,
-                            c.p_holm,
-                            if c.p_holm < 0.05 { " *" } else { "" }
-                        )?;
-                    }
-                    writeln!(md)?;
                 }
+                writeln!(md)?;
             }
         }
         if variant_chart(&plots, &stem, env, &runs)? {

@@ -181,11 +181,14 @@ pub(super) fn curves(
     Ok(())
 }
 
-/// The T × ε heat map of mean final return; false when the sweep has a single T or ε.
-pub(super) fn heatmap(plots: &Path, stem: &str, env: &str, runs: &[&Run]) -> Result<bool> {
-    let Some(map) = HeatMap::of(runs) else {
-        return Ok(false);
-    };
+/// The T × ε heat map of mean final return, with `tests` ([`HeatMap::tests`]) marked.
+pub(super) fn heatmap(
+    plots: &Path,
+    stem: &str,
+    env: &str,
+    map: &HeatMap,
+    tests: &[pgae::experiments::CellTest],
+) -> Result<()> {
     let (ts, es) = (&map.horizons, &map.partials);
     let (lo, hi) = map.range().unwrap_or((0.0, 1.0));
     let norm = |v: f64| if hi > lo { (v - lo) / (hi - lo) } else { 0.5 };
@@ -196,7 +199,6 @@ pub(super) fn heatmap(plots: &Path, stem: &str, env: &str, runs: &[&Run]) -> Res
         0
     };
     let (nx, ny) = (es.len(), ts.len());
-    let tests = map.tests();
     let significant = |i: usize, j: usize| {
         tests
             .iter()
@@ -343,7 +345,7 @@ pub(super) fn heatmap(plots: &Path, stem: &str, env: &str, runs: &[&Run]) -> Res
         ))
         .map_err(err)?;
     });
-    Ok(true)
+    Ok(())
 }
 
 /// An ablation's chart: final return per `[variant.*]` (mean as a tick, its 95 % t-interval
@@ -623,15 +625,14 @@ pub(super) fn performance_profiles(
             let ys = pgae::experiments::stats::performance_profile(per, &taus);
             let count: usize = per.iter().map(|v| v.len()).sum();
             // A rule whose runs scored exactly as an earlier one's is drawn under it: say so.
-            let same = n.by_rule[..k]
+            let same = n
+                .by_rule
                 .iter()
-                .find(|(_, q)| q == per)
-                .map(|(r, _)| format!("; the same scores as ε = {r}, drawn under it"))
-                .or_else(|| {
-                    n.by_rule[k + 1..]
-                        .iter()
-                        .find(|(_, q)| q == per)
-                        .map(|(r, _)| format!("; the same scores as ε = {r}, drawn over it"))
+                .enumerate()
+                .find(|(j, (_, q))| *j != k && q == per)
+                .map(|(j, (r, _))| {
+                    let side = if j < k { "under" } else { "over" };
+                    format!("; the same scores as ε = {r}, drawn {side} it")
                 })
                 .unwrap_or_default();
             let label = format!("ε = {rule} ({count} runs{same})");
