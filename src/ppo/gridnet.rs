@@ -196,18 +196,52 @@ impl Gridnet {
         Module::num_params(self)
     }
 
-    /// The encoder's output `[B, C, H'/2^levels, W'/2^levels]` for `obs` `[B, H, W, 27]` (channels
-    /// last, as the env gives it).
-    fn encode(&self, obs: Tensor<4>) -> Tensor<4> {
-        let [h, w, hp, wp] = self.size;
-        let [b, _, _, c] = obs.dims();
-        let mut x = obs.permute([0, 3, 1, 2]);
-        if (hp, wp) != (h, w) {
-            let device = x.device();
-            let padded = Tensor::zeros([b, c, hp, wp], &device);
-            x = padded.slice_assign([0..b, 0..c, 0..h, 0..w], x);
+    /// Whether this device runs the fused NHWC convolutions (`ppo::fused::conv`, Flex
+    /// natively); elsewhere burn's composed NCHW modules (the reference they are tested
+    /// against).
+    fn fused(device: &Device) -> bool {
+        #[cfg(not(target_arch = "wasm32"))]
+        {
+            super::fused::is_flex(device)
         }
+        #[cfg(target_arch = "wasm32")]
+        {
+            let _ = device;
+            false
+        }
+    }
+
+    /// `obs` `[B, H, W, 27]` zero-padded to the network's sides.
+    fn pad(&self, x: Tensor<4>) -> Tensor<4> {
+        let [h, w, hp, wp] = self.size;
+        if (hp, wp) == (h, w) {
+            return x;
+        }
+        let [b, _, _, c] = x.dims();
+        let padded = Tensor::zeros([b, hp, wp, c], &x.device());
+        padded.slice_assign([0..b, 0..h, 0..w, 0..c], x)
+    }
+
+    /// The encoder's output `[B, H'/2^levels, W'/2^levels, C]` (channels last) on the fused
+    /// path, `[B, C, H'/2^levels, W'/2^levels]` on the composed one, for `obs` `[B, H, W, 27]`
+    /// (channels last, as the env gives it).
+    fn encode(&self, obs: Tensor<4>) -> Tensor<4> {
         let last = self.encoder.len() - 1;
+        #[cfg(not(target_arch = "wasm32"))]
+        if Self::fused(&obs.device()) {
+            use super::fused::conv;
+            let mut x = self.pad(obs);
+            for (i, c) in self.encoder.iter().enumerate() {
+                let bias = c
+                    .bias
+                    .as_ref()
+                    .expect("the gridnet's convs have biases")
+                    .val();
+                x = conv::pool_relu(conv::conv3x3(x, c.weight.val(), bias), i < last);
+            }
+            return x;
+        }
+        let mut x = self.pad(obs).permute([0, 3, 1, 2]);
         for (i, conv) in self.encoder.iter().enumerate() {
             x = self.pool.forward(conv.forward(x));
             if i < last {
@@ -217,14 +251,17 @@ impl Gridnet {
         x
     }
 
-    fn critic(&self, z: Tensor<4>) -> Tensor<1> {
+    /// The critic on the encoder's output (flattened channels first, as the reference).
+    fn critic(&self, z: Tensor<4>, nhwc: bool) -> Tensor<1> {
+        let z = if nhwc { z.permute([0, 3, 1, 2]) } else { z };
         let v = relu(self.critic_hidden.forward(z.flatten::<2>(1, 3)));
         self.critic_out.forward(v).flatten::<1>(0, 1)
     }
 
     /// V(s) `[B]` alone (the decoder is skipped).
     pub fn value(&self, obs: Tensor<4>) -> Tensor<1> {
-        self.critic(self.encode(obs))
+        let nhwc = Self::fused(&obs.device());
+        self.critic(self.encode(obs), nhwc)
     }
 
     /// `obs` `[B, H, W, 27]` (channels last, as the env gives it) → logits `[B, H·W, 78]`
@@ -232,9 +269,26 @@ impl Gridnet {
     pub fn forward(&self, obs: Tensor<4>) -> (Tensor<3>, Tensor<1>) {
         let [h, w, _, _] = self.size;
         let b = obs.dims()[0];
+        let nhwc = Self::fused(&obs.device());
         let mut x = self.encode(obs);
-        let value = self.critic(x.clone());
+        let value = self.critic(x.clone(), nhwc);
         let last = self.decoder.len() - 1;
+        #[cfg(not(target_arch = "wasm32"))]
+        if nhwc {
+            use super::fused::conv;
+            for (i, t) in self.decoder.iter().enumerate() {
+                let bias = t
+                    .bias
+                    .as_ref()
+                    .expect("the gridnet's deconvs have biases")
+                    .val();
+                x = conv::deconv3x3(x, t.weight.val(), bias, i < last);
+            }
+            let logits =
+                x.slice([0..b, 0..h, 0..w, 0..CELL_LOGITS])
+                    .reshape([b, h * w, CELL_LOGITS]);
+            return (logits, value);
+        }
         for (i, t) in self.decoder.iter().enumerate() {
             x = t.forward(x);
             if i < last {
@@ -425,6 +479,89 @@ mod tests {
             GridnetShape::for_map(10, 10).describe(),
             "gridnet 10×10: 3 levels 27-32-64-128, padded to 16×16"
         );
+    }
+
+    /// The whole network on the fused NHWC path (Flex) against burn's composed NCHW modules
+    /// (ndarray), built from the same seed: logits, values and every parameter's gradient, on
+    /// a map without padding (8×8), one padded with a 2×2 bottleneck (12×12, where the
+    /// critic's flattening order matters) and an odd one (5×7).
+    #[test]
+    #[allow(deprecated)] // Device::ndarray: a backend without the fused path, as the reference
+    fn the_fused_network_matches_the_composed_one_and_its_gradients() {
+        use burn::module::{ModuleVisitor, Param};
+        struct Grads<'a>(&'a burn::tensor::Gradients, Vec<Vec<f32>>);
+        impl ModuleVisitor for Grads<'_> {
+            fn visit_float<const D: usize>(&mut self, p: &Param<Tensor<D>>) {
+                let g = p
+                    .val()
+                    .grad(self.0)
+                    .expect("every parameter gets a gradient");
+                self.1.push(
+                    g.into_data()
+                        .convert::<f32>()
+                        .try_into_vec::<f32>()
+                        .unwrap(),
+                );
+            }
+        }
+        for (h, w) in [(8, 8), (12, 12), (5, 7)] {
+            let mut rng = ChaCha8Rng::seed_from_u64(9);
+            let b = 3;
+            let obs: Vec<f32> = (0..b * h * w * CHANNELS)
+                .map(|_| rng.random_bool(0.2) as u8 as f32)
+                .collect();
+            let weights: Vec<f32> = (0..b * h * w * CELL_LOGITS)
+                .map(|_| rng.random_range(-1.0..1.0))
+                .collect();
+            let run = |device: Device| {
+                let net = Gridnet::new(h, w, &mut ChaCha8Rng::seed_from_u64(4), &device);
+                let x = Tensor::<4>::from_data(
+                    TensorData::new(obs.clone(), [b, h, w, CHANNELS]),
+                    &device,
+                );
+                let (logits, v) = net.forward(x);
+                let c = Tensor::<3>::from_data(
+                    TensorData::new(weights.clone(), [b, h * w, CELL_LOGITS]),
+                    &device,
+                );
+                let loss = (logits.clone() * c).sum() + (v.clone() * v.clone()).sum();
+                let g = loss.backward();
+                let mut grads = Grads(&g, Vec::new());
+                net.visit(&mut grads);
+                let f = |t: Tensor<3>| {
+                    t.into_data()
+                        .convert::<f32>()
+                        .try_into_vec::<f32>()
+                        .unwrap()
+                };
+                (
+                    f(logits),
+                    v.into_data()
+                        .convert::<f32>()
+                        .try_into_vec::<f32>()
+                        .unwrap(),
+                    grads.1,
+                )
+            };
+            let want = run(Device::ndarray().autodiff());
+            let got = run(Device::flex().autodiff());
+            let close = |a: &[f32], b: &[f32], what: &str| {
+                assert_eq!(a.len(), b.len(), "{h}×{w} {what}");
+                let scale = a.iter().fold(0f32, |m, v| m.max(v.abs())).max(1e-3);
+                for (i, (p, q)) in a.iter().zip(b).enumerate() {
+                    assert!(
+                        (p - q).abs() <= 1e-4 * scale,
+                        "{h}×{w} {what}[{i}]: {p} vs {q}"
+                    );
+                }
+            };
+            close(&want.0, &got.0, "logits");
+            close(&want.1, &got.1, "values");
+            assert_eq!(want.2.len(), got.2.len());
+            for (i, (a, b)) in want.2.iter().zip(&got.2).enumerate() {
+                close(a, b, &format!("gradient of parameter {i}"));
+            }
+        }
     }
 
     /// On a map that needs no padding, every cell's logits depend on the observation (no cell

@@ -79,6 +79,7 @@ fn component(l: &[f32], m: &[f32], lp: &mut [f32], p: &mut [f32]) -> bool {
 const ROWS_PER_TASK: usize = 8;
 
 /// (log π, entropy) of one sample's cells.
+#[inline(never)]
 fn head_row(l: &[f32], m: &[f32], a: &[f32]) -> (f32, f32) {
     let cells = l.len() / CELL;
     let (mut lp, mut p) = ([0f32; 49], [0f32; 49]);
@@ -102,6 +103,7 @@ fn head_row(l: &[f32], m: &[f32], a: &[f32]) -> (f32, f32) {
 }
 
 /// d/d logits of one sample's g_lp·log π + g_ent·H into `dl` (zeros where masked).
+#[inline(never)]
 fn head_row_backward(l: &[f32], m: &[f32], a: &[f32], g_lp: f32, g_ent: f32, dl: &mut [f32]) {
     let cells = l.len() / CELL;
     let (mut lp, mut p) = ([0f32; 49], [0f32; 49]);

@@ -18,6 +18,8 @@
 //! (FusedAdam: burn's `Optimizer` trait and `AdamState`, one pass per tensor).
 
 pub mod adam;
+#[cfg(not(target_arch = "wasm32"))]
+pub mod conv;
 pub mod dense;
 pub mod gaussian;
 pub mod loss;
