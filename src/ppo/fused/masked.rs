@@ -75,6 +75,12 @@ fn component(l: &[f32], m: &[f32], lp: &mut [f32], p: &mut [f32]) -> bool {
     true
 }
 
+/// Whether a cell's mask has no valid value.
+#[inline]
+fn empty(m: &[f32]) -> bool {
+    m.iter().all(|v| *v <= 0.5)
+}
+
 /// Rows (samples) per parallel task: enough work per task that the split pays.
 const ROWS_PER_TASK: usize = 8;
 
@@ -87,6 +93,14 @@ fn head_row(l: &[f32], m: &[f32], a: &[f32]) -> (f32, f32) {
     for cell in 0..cells {
         let (lc, mc) = (&l[cell * CELL..][..CELL], &m[cell * CELL..][..CELL]);
         let ac = &a[cell * 7..][..7];
+        if empty(mc) {
+            // No valid value (a cell without a unit of the player's, most of a map): every
+            // component uniform, no entropy. The same sum as below, without the softmaxes.
+            for n in GRID_COMPONENTS {
+                logp += -(n as f32).ln();
+            }
+            continue;
+        }
         let mut off = 0;
         for (k, n) in GRID_COMPONENTS.into_iter().enumerate() {
             let any = component(&lc[off..off + n], &mc[off..off + n], &mut lp, &mut p);
@@ -110,6 +124,9 @@ fn head_row_backward(l: &[f32], m: &[f32], a: &[f32], g_lp: f32, g_ent: f32, dl:
     for cell in 0..cells {
         let (lc, mc) = (&l[cell * CELL..][..CELL], &m[cell * CELL..][..CELL]);
         let ac = &a[cell * 7..][..7];
+        if empty(mc) {
+            continue; // no gradient: every component's softmax is uniform over −1e8 logits
+        }
         let dc = &mut dl[cell * CELL..][..CELL];
         let mut off = 0;
         for (k, n) in GRID_COMPONENTS.into_iter().enumerate() {
