@@ -55,7 +55,7 @@ fn vec_steps_per_s(id: &str, n: usize, par: Parallelism, steps: usize) -> f64 {
     (iters * n) as f64 / t0.elapsed().as_secs_f64()
 }
 
-fn bench(c: &mut Criterion) {
+fn bench(c: &mut Criterion, full: bool) {
     let ids: Vec<&str> = env::registry().iter().map(|e| e.id).collect();
     let mut g = c.benchmark_group("env_step");
     g.throughput(Throughput::Elements(1));
@@ -90,7 +90,9 @@ fn bench(c: &mut Criterion) {
         "env", "single", "N=8 seq", "N=8 pool", "ratio", "N=32 seq", "N=32 pool", "ratio"
     );
     for id in &ids {
-        let steps = if env::registry().iter().any(|e| e.id == *id && e.native_only) {
+        let steps = if !full {
+            320 // `cargo test --benches`: a smoke test
+        } else if env::registry().iter().any(|e| e.id == *id && e.native_only) {
             40_000
         } else {
             200_000
@@ -115,7 +117,7 @@ fn bench(c: &mut Criterion) {
 /// Env steps/s through the port vs bare `mj_step` × frame_skip on the same data, alternating
 /// rounds so that both see the same machine state.
 #[cfg(feature = "mujoco")]
-fn mujoco_vs_raw() {
+fn mujoco_vs_raw(full: bool) {
     use pgae::env::mujoco::{Task, step_rates};
     println!("\nMuJoCo: env step vs bare mj_step x frame_skip (one thread, 5 alternating rounds)");
     println!(
@@ -123,17 +125,47 @@ fn mujoco_vs_raw() {
         "env", "env steps/s", "raw steps/s", "ratio"
     );
     for task in Task::ALL {
-        let (a, b) = step_rates(task, 4_000, 5).unwrap();
+        let (a, b) = step_rates(
+            task,
+            if full { 4_000 } else { 64 },
+            if full { 5 } else { 1 },
+        )
+        .unwrap();
         println!("{:<16} {a:>12.0} {b:>12.0} {:>7.2}x", task.id(), a / b);
+    }
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    println!(
+        "\nMuJoCo: VecEnv on rayon's pool vs the same threads' bare mj_step x frame_skip running \
+         at once (3 alternating rounds under `cargo bench`; the target is >= 0.9x at N = 32 on all {cores} cores)"
+    );
+    println!(
+        "{:<16} {:>4} {:>8} {:>12} {:>12} {:>8}",
+        "env", "N", "threads", "pool steps/s", "bare steps/s", "ratio"
+    );
+    for task in Task::ALL {
+        for (n, threads) in [(8usize, 1), (32, 1), (8, cores), (32, cores)] {
+            if threads > 1 && cores == 1 || !n.is_multiple_of(threads) {
+                continue;
+            }
+            let (steps, rounds) = if full { (32_000, 3) } else { (320, 1) };
+            let (a, b) = pgae::env::mujoco::pool_rates(task, n, threads, steps, rounds).unwrap();
+            println!(
+                "{:<16} {n:>4} {threads:>8} {a:>12.0} {b:>12.0} {:>7.2}x",
+                task.id(),
+                a / b
+            );
+        }
     }
 }
 
 #[cfg(not(feature = "mujoco"))]
-fn mujoco_vs_raw() {}
+fn mujoco_vs_raw(_full: bool) {}
 
 fn bench_all(c: &mut Criterion) {
-    bench(c);
-    mujoco_vs_raw();
+    // `cargo bench` passes `--bench`; `cargo test --benches` passes nothing: run briefly then.
+    let full = std::env::args().any(|a| a == "--bench");
+    bench(c, full);
+    mujoco_vs_raw(full);
 }
 
 criterion_group!(benches, bench_all);

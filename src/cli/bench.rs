@@ -95,6 +95,17 @@ pub fn bench(args: BenchArgs) -> Result<()> {
             sps / (bare * cores as f64),
             bare * cores as f64
         );
+        // The env part alone (what the pool does while the networks wait): its steps over its
+        // seconds, against the same ceiling.
+        if tm.env_s > 0.0 {
+            let env_sps = t.global_step() as f64 / tm.env_s;
+            println!(
+                "the env part alone: {env_sps:.0} steps/s = {:.2}x of {cores} cores' bare physics \
+                 (the rest of the run is the networks and GAE, which a synchronous PPO cannot \
+                 overlap with stepping)",
+                env_sps / (bare * cores as f64)
+            );
+        }
     }
     #[cfg(feature = "rerun")]
     let base = t.global_step() as f64 / wall;

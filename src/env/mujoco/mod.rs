@@ -42,7 +42,7 @@ use std::sync::Arc;
 use task::{QvelNoise, Rules, np_clip};
 
 pub use numpy::pairwise_sum;
-pub use rates::step_rates;
+pub use rates::{pool_rates, step_rates};
 
 /// The four tasks of the paper.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
