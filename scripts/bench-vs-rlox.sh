@@ -16,6 +16,7 @@ V="${PGAE_PYTHON_VENV:-$HOME/.cache/pgae/venv-python}"
 "$V/bin/python" -c "import rlox" 2>/dev/null || "$V/bin/pip" install --quiet "rlox==1.2.0"
 bash scripts/fetch-mujoco.sh >/dev/null
 cargo build --quiet --release --features mujoco
+cargo build --quiet --release --features mujoco --example pool_rates
 pgae="$CARGO_TARGET_DIR/release/pgae"
 export OMP_NUM_THREADS=1 MKL_NUM_THREADS=1
 work=$(mktemp -d)
@@ -44,3 +45,6 @@ for spec in "CartPole-v1 $CARTPOLE_STEPS" "Hopper-v5 $HOPPER_STEPS"; do
     echo "  $("$V/bin/python" -W ignore scripts/bench-vs-rlox.py sb3 "$env" "$steps" "$r" 2>/dev/null | tail -1)"
   done
 done
+# The ceiling on Hopper: with the envs on one thread no PPO steps faster than bare physics.
+"$CARGO_TARGET_DIR/release/examples/pool_rates" Hopper-v5 8 1 3 |
+  sed -E 's/.*1 x one thread.s bare physics ([0-9]+).*/Hopper-v5 ceiling: bare mj_step x frame_skip on one thread, \1 steps\/s (no PPO with its envs on one thread steps faster; divide by the peers'"'"' steps\/s above for the largest ratio possible)/'
