@@ -217,15 +217,20 @@ fn open_run(args: &TrainArgs) -> Result<(Trainer, RunDir, bool)> {
         let mut t = dir.load()?;
         let hp = PpoOverrides {
             total_steps: None,
+            cpu_budget_s: None,
             ..args.hp.clone()
         };
         if hp != PpoOverrides::default() {
             bail!(
-                "--resume keeps the run's own hyperparameters; only --total-steps (the new total) can be given"
+                "--resume keeps the run's own hyperparameters; only the budgets (--total-steps, \
+                 --cpu-budget-s: the new totals) can be given"
             );
         }
         if let Some(total) = args.hp.total_steps {
             t.set_total_steps(total);
+        }
+        if let Some(budget) = args.hp.cpu_budget_s {
+            t.set_cpu_budget_s(budget);
         }
         let (env, n) = (t.run_config().env_id.clone(), t.config().num_envs);
         t.set_threads(args.threads.resolve(&env, n));

@@ -72,7 +72,8 @@ pub struct Summary {
     /// The run's step budget (`total_steps` of its configuration).
     #[serde(default)]
     pub target_steps: u64,
-    /// The budget was reached (a finished run; an interrupted one is `false`).
+    /// The budget was reached: its steps, or its CPU seconds (a finished run; an
+    /// interrupted one is `false`).
     #[serde(default)]
     pub complete: bool,
     pub episodes: u64,
@@ -80,6 +81,13 @@ pub struct Summary {
     pub mean_return_last20: Option<f64>,
     pub best_mean_return_last20: Option<f64>,
     pub wall_s: f64,
+    /// CPU seconds used, all threads, over every session of the run.
+    #[serde(default)]
+    pub cpu_s: f64,
+    /// The run's CPU budget (`cpu_budget_s`), when it has one: it ends at the first iteration
+    /// that reaches it, whichever of the two budgets comes first.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cpu_budget_s: Option<f64>,
     pub sps: f64,
     pub horizon: usize,
     /// ε of the last window.
@@ -640,6 +648,8 @@ mod tests {
                 mean_return_last20: Some(ret),
                 best_mean_return_last20: Some(ret),
                 wall_s: 1.0,
+                cpu_s: 1.0,
+                cpu_budget_s: None,
                 sps: 10.0,
                 horizon,
                 partial: 0,

@@ -112,6 +112,11 @@ ppo_config! {
     recompute_logprob: bool = false,
     /// Total environment steps of the run.
     total_steps: usize = 1_000_000,
+    /// Also stop once the run has used this many seconds of CPU time (all its threads, summed
+    /// over resumes; 0: no limit): an equal-compute budget, as the paper's "after one hour of
+    /// training", that a paused or core-sharing run gets in full. The run is the unbudgeted one
+    /// step for step, cut at the first iteration that reaches it.
+    cpu_budget_s: f64 = 0.0,
     /// Seed of the run (networks, sampling, environments).
     seed: u64 = 1,
 }
@@ -320,6 +325,12 @@ impl PpoConfig {
             return Err(format!(
                 "num_minibatches = {} is larger than the smallest batch (num_envs × ε = {smallest}); lower --num-minibatches",
                 self.num_minibatches,
+            ));
+        }
+        if !(self.cpu_budget_s.is_finite() && self.cpu_budget_s >= 0.0) {
+            return Err(format!(
+                "cpu_budget_s must be a finite number of seconds ≥ 0 (0: no limit), got {}",
+                self.cpu_budget_s
             ));
         }
         let finite_nonneg = [

@@ -59,6 +59,9 @@ pub struct TrainState {
     pub bias: BiasTracker,
     /// Wall time of earlier sessions of this run.
     pub wall_s: f64,
+    /// CPU time (all the process's threads) of earlier sessions of this run.
+    #[serde(default)]
+    pub cpu_s: f64,
     pub skipped: u64,
     /// Non-finite updates in a row (three stop the run).
     pub nan_streak: u32,
@@ -196,6 +199,7 @@ impl Trainer {
         }
         let mut state = self.state.clone();
         state.wall_s = self.wall_s();
+        state.cpu_s = self.cpu_s();
         let saved = SavedRef {
             state: &state,
             envs: self.envs.envs().iter().map(|e| e.snapshot()).collect(),
@@ -369,6 +373,7 @@ impl Trainer {
             t.resumed_fresh = Some(t.state.start_fresh_games(raw));
         }
         t.started = web_time::Instant::now();
+        t.started_cpu = super::process_cpu_s();
         let buf = &t.state.buffer;
         t.boundary = buf.len.iter().all(|&l| l < buf.horizon);
         Ok(t)

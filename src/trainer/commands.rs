@@ -93,9 +93,7 @@ impl Trainer {
             self.state.partial = rule;
         }
         self.state.run.ppo = next;
-        if matches!(self.phase, Phase::Finished)
-            && self.state.global_step < self.config().total_steps as u64
-        {
+        if matches!(self.phase, Phase::Finished) && !self.budget_reached() {
             self.phase = Phase::Collect;
         }
         Ok(())

@@ -96,6 +96,24 @@ impl RunConfig {
     }
 }
 
+/// CPU seconds this process has used, all threads (`CLOCK_PROCESS_CPUTIME_ID`); where there
+/// is no such clock (the page), wall seconds since the first call.
+pub fn process_cpu_s() -> f64 {
+    #[cfg(unix)]
+    {
+        let mut ts = libc::timespec {
+            tv_sec: 0,
+            tv_nsec: 0,
+        };
+        // SAFETY: clock_gettime writes one timespec into the valid pointer it is given.
+        if unsafe { libc::clock_gettime(libc::CLOCK_PROCESS_CPUTIME_ID, &mut ts) } == 0 {
+            return ts.tv_sec as f64 + ts.tv_nsec as f64 * 1e-9;
+        }
+    }
+    static FIRST: std::sync::OnceLock<Instant> = std::sync::OnceLock::new();
+    FIRST.get_or_init(Instant::now).elapsed().as_secs_f64()
+}
+
 /// Why training stopped.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum TrainError {
@@ -161,6 +179,8 @@ pub struct Trainer {
     boundary: bool,
     /// Wall time of this session (the state holds the time of earlier ones).
     started: Instant,
+    /// The process's CPU time when this session of the run began ([`process_cpu_s`]).
+    started_cpu: f64,
     /// Emit an [`Event::Frame`] of env 0 every this many of its steps (0: never).
     pub render_every: u64,
     /// Set when this session resumed a run over fresh games (envs that cannot restore their
@@ -259,6 +279,7 @@ impl Trainer {
             partial: partial_schedule(&cfg),
             bias: BiasTracker::new(run.bias_episode_cap),
             wall_s: 0.0,
+            cpu_s: 0.0,
             skipped: 0,
             nan_streak: 0,
             env0_steps: 0,
@@ -279,6 +300,7 @@ impl Trainer {
             failure: None,
             boundary: true,
             started: Instant::now(),
+            started_cpu: process_cpu_s(),
             render_every: 0,
             resumed_fresh: None,
         };
@@ -338,6 +360,17 @@ impl Trainer {
     }
     pub fn wall_s(&self) -> f64 {
         self.state.wall_s + self.started.elapsed().as_secs_f64()
+    }
+    /// CPU seconds the run has used, all threads, over every session ([`process_cpu_s`]).
+    pub fn cpu_s(&self) -> f64 {
+        self.state.cpu_s + (process_cpu_s() - self.started_cpu).max(0.0)
+    }
+    /// Whether the run has reached its budget: its total steps, or its CPU seconds when it
+    /// has `cpu_budget_s`.
+    pub fn budget_reached(&self) -> bool {
+        let cfg = self.config();
+        self.state.global_step >= cfg.total_steps as u64
+            || (cfg.cpu_budget_s > 0.0 && self.cpu_s() >= cfg.cpu_budget_s)
     }
     /// The best mean return of 20 episodes seen at any iteration of the run.
     pub fn best_mean_return_last20(&self) -> Option<f64> {
@@ -400,7 +433,7 @@ impl Trainer {
                         if self.paused {
                             return Ok(Status::Paused);
                         }
-                        if self.state.global_step >= self.config().total_steps as u64 {
+                        if self.budget_reached() {
                             self.phase = Phase::Finished;
                             self.emit(Event::Finished);
                             return Ok(Status::Finished);
@@ -427,9 +460,17 @@ impl Trainer {
     /// Sets the total step budget (e.g. to continue a finished run for longer).
     pub fn set_total_steps(&mut self, total: usize) {
         self.state.run.ppo.total_steps = total;
-        if matches!(self.phase, Phase::Finished)
-            && self.state.global_step < total as u64
-            && self.failure.is_none()
+        self.continue_if_budget_left();
+    }
+
+    /// Sets the CPU budget in seconds (0: none), e.g. to continue a run that reached it.
+    pub fn set_cpu_budget_s(&mut self, budget: f64) {
+        self.state.run.ppo.cpu_budget_s = budget;
+        self.continue_if_budget_left();
+    }
+
+    fn continue_if_budget_left(&mut self) {
+        if matches!(self.phase, Phase::Finished) && !self.budget_reached() && self.failure.is_none()
         {
             self.phase = Phase::Collect;
         }

@@ -179,6 +179,8 @@ total_steps = 2048
             mean_return_last20: Some(ret),
             best_mean_return_last20: Some(ret),
             wall_s: 1.0,
+            cpu_s: 1.0,
+            cpu_budget_s: None,
             sps: 2048.0,
             horizon: c.config.horizon,
             partial: c.config.partial.initial(c.config.horizon),

@@ -245,3 +245,64 @@ fn the_ndarray_device_trains_cartpole_with_partial_t() {
         "ndarray run did not learn: best mean return {best}"
     );
 }
+
+/// `--cpu-budget-s`: a run with a step budget it cannot reach stops once it has used its CPU
+/// seconds, says so in summary.json (complete, cpu_s ≥ the budget, fewer steps than the
+/// target), and resuming with a larger budget continues it; a negative budget is refused
+/// naming the fix.
+#[test]
+fn a_cpu_budget_ends_a_run_and_a_larger_one_continues_it() {
+    let dir = tempdir("cpu-budget");
+    let out = dir.join("run");
+    let read = || -> serde_json::Value {
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap()
+    };
+    let o = pgae(&[
+        "train",
+        "--env",
+        "CartPole-v1",
+        "--total-steps",
+        "100000000",
+        "--cpu-budget-s",
+        "1.5",
+        "--horizon",
+        "64",
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let s = read();
+    assert_eq!(s["complete"], true, "{s}");
+    assert_eq!(s["cpu_budget_s"].as_f64(), Some(1.5));
+    let (cpu, steps) = (
+        s["cpu_s"].as_f64().unwrap(),
+        s["total_steps"].as_u64().unwrap(),
+    );
+    assert!(cpu >= 1.5, "stopped at {cpu} CPU seconds");
+    assert!(steps > 0 && steps < 100_000_000, "{steps} steps");
+    let o = pgae(&[
+        "train",
+        "--resume",
+        out.to_str().unwrap(),
+        "--cpu-budget-s",
+        "3",
+        "--quiet",
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let s = read();
+    assert_eq!(s["complete"], true, "{s}");
+    assert!(s["cpu_s"].as_f64().unwrap() >= 3.0, "{s}");
+    assert!(s["total_steps"].as_u64().unwrap() > steps, "{s}");
+    let o = pgae(&[
+        "train",
+        "--env",
+        "CartPole-v1",
+        "--cpu-budget-s=-1",
+        "--out",
+        dir.join("bad").to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert!(!o.status.success());
+    assert!(text(&o).contains("cpu_budget_s must be"), "{}", text(&o));
+}

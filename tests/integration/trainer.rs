@@ -128,6 +128,7 @@ fn resume_matches(run: RunConfig, stop_after: u64) {
     let timeless = |t: &Trainer| {
         let mut s = t.state().clone();
         s.wall_s = 0.0;
+        s.cpu_s = 0.0;
         s.timings = Default::default();
         s
     };
