@@ -270,6 +270,57 @@ pub fn stratified_bootstrap(
     Some((percentile(&stats, 0.025), percentile(&stats, 0.975)))
 }
 
+/// [`stratified_bootstrap`] of a vector-valued statistic: every resample feeds all its
+/// components (as rliable's `get_interval_estimates` on a metric that returns an array), and
+/// each component gets its own 95 % percentile interval. `None` as there.
+pub fn stratified_bootstrap_vec(
+    strata: &[Vec<f64>],
+    stat: impl Fn(&[Vec<f64>]) -> Vec<f64>,
+    reps: usize,
+    seed: u64,
+) -> Option<Vec<(f64, f64)>> {
+    if strata.is_empty() || strata.iter().any(|s| s.len() < MIN_SEEDS_FOR_BOOTSTRAP) {
+        return None;
+    }
+    let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
+    let mut resample: Vec<Vec<f64>> = strata.iter().map(|s| vec![0.0; s.len()]).collect();
+    let mut per: Vec<Vec<f64>> = Vec::new();
+    for _ in 0..reps {
+        for (r, s) in resample.iter_mut().zip(strata) {
+            for v in r.iter_mut() {
+                *v = s[rng.random_range(0..s.len())];
+            }
+        }
+        let values = stat(&resample);
+        if per.is_empty() {
+            per = vec![Vec::with_capacity(reps); values.len()];
+        }
+        for (p, v) in per.iter_mut().zip(values) {
+            p.push(v);
+        }
+    }
+    Some(
+        per.into_iter()
+            .map(|mut v| {
+                v.sort_by(|a, b| a.total_cmp(b));
+                (percentile(&v, 0.025), percentile(&v, 0.975))
+            })
+            .collect(),
+    )
+}
+
+/// 95 % stratified-bootstrap band of a performance profile ([`performance_profile`]) at each
+/// τ: runs resampled within each task, as rliable's `create_performance_profile`. `None` when
+/// a task has fewer than [`MIN_SEEDS_FOR_BOOTSTRAP`] runs.
+pub fn performance_profile_band(
+    scores: &[Vec<f64>],
+    taus: &[f64],
+    reps: usize,
+    seed: u64,
+) -> Option<Vec<(f64, f64)>> {
+    stratified_bootstrap_vec(scores, |s| performance_profile(s, taus), reps, seed)
+}
+
 /// 95 % interval of the IQM of one task's runs (a stratified bootstrap of one stratum).
 pub fn iqm_bootstrap(runs: &[f64], reps: usize, seed: u64) -> Option<(f64, f64)> {
     stratified_bootstrap(&[runs.to_vec()], |s| iqm(&s[0]), reps, seed)

@@ -75,7 +75,7 @@ point, ci = rly.get_interval_estimates({"a": scores_a}, lambda s: np.array([f(s)
 aggregate = {name: {"value": float(point["a"][i]), "ci": [float(ci["a"][0][i]), float(ci["a"][1][i])]} for i, name in enumerate(aggs)}
 poi_point, poi_ci = rly.get_interval_estimates({"a,b": (scores_a, scores_b)}, metrics.probability_of_improvement, reps=reps)
 taus = np.linspace(0.0, 1.2, 13)
-profile, _ = rly.create_performance_profile({"a": scores_a}, taus, reps=10)
+profile, profile_ci = rly.create_performance_profile({"a": scores_a}, taus, reps=reps)
 
 out = {
     "generator": f"tests/golden/gen_stats.py (scipy {scipy.__version__}, numpy {np.__version__}, rliable 1.2.0)",
@@ -88,7 +88,8 @@ out = {
     "scores_b": scores_b.T.tolist(),
     "aggregate": aggregate,
     "probability_of_improvement": {"value": float(poi_point["a,b"]), "ci": np.asarray(poi_ci["a,b"], float).ravel().tolist()},
-    "profile": {"taus": taus.tolist(), "fraction": profile["a"].tolist()},
+    "profile": {"taus": taus.tolist(), "fraction": profile["a"].tolist(),
+                "ci": np.asarray(profile_ci["a"], float).tolist()},
     "bootstrap_reps": reps,
     "bootstrap_tolerance": "each interval end within 0.02 (normalized scores ~0–1) of rliable's: the random draws differ",
 }

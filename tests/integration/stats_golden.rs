@@ -111,4 +111,26 @@ fn aggregates_and_their_bootstrap_match_rliable() {
     {
         close(*a, b, 1e-12, "performance profile");
     }
+    // The band: rliable's 95 % stratified-bootstrap interval at each τ. The fractions move in
+    // steps of one run in 40, so each end is compared to within one step.
+    let band = stats::performance_profile_band(&scores, &taus, reps, 11).unwrap();
+    let want = &g["profile"]["ci"];
+    let (wlo, whi) = (vecf(&want[0]), vecf(&want[1]));
+    assert_eq!(band.len(), taus.len());
+    for (i, (lo, hi)) in band.iter().enumerate() {
+        let step = 1.0 / 40.0 + 1e-9;
+        assert!(
+            (lo - wlo[i]).abs() <= step && (hi - whi[i]).abs() <= step,
+            "profile band at τ = {}: [{lo}, {hi}] vs rliable's [{}, {}]",
+            taus[i],
+            wlo[i],
+            whi[i]
+        );
+        assert!(*lo <= *hi);
+    }
+    // A band that cannot fail to be wide is no check: at some τ it is strictly inside [0, 1].
+    assert!(
+        band.iter()
+            .any(|(lo, hi)| *lo > 0.0 && *hi < 1.0 && lo < hi)
+    );
 }

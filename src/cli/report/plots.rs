@@ -596,6 +596,20 @@ pub(super) fn performance_profiles(
         .map(|(_, p)| p.iter().map(|v| v.len()).sum::<usize>())
         .max()
         .unwrap_or(0);
+    let bands: Vec<Option<Vec<(f64, f64)>>> = n
+        .by_rule
+        .iter()
+        .enumerate()
+        .map(|(k, (_, per))| {
+            let tasks: Vec<Vec<f64>> = per.iter().filter(|v| !v.is_empty()).cloned().collect();
+            pgae::experiments::stats::performance_profile_band(
+                &tasks,
+                &taus,
+                super::AGGREGATE_REPS,
+                23 + k as u64,
+            )
+        })
+        .collect();
     figure!(plots, "profiles".to_string(), (900, 520), |root| {
         let mut chart = ChartBuilder::on(&root)
             .caption(
@@ -621,6 +635,20 @@ pub(super) fn performance_profiles(
             .y_desc("fraction of runs with score > τ")
             .draw()
             .map_err(err)?;
+        // The 95 % stratified-bootstrap bands first, under every line (rliable's shading).
+        for (k, b) in bands.iter().enumerate() {
+            if let Some(b) = b {
+                let mut poly: Vec<(f64, f64)> =
+                    taus.iter().zip(b).map(|(t, (_, hi))| (*t, *hi)).collect();
+                poly.extend(taus.iter().zip(b).rev().map(|(t, (lo, _))| (*t, *lo)));
+                chart
+                    .draw_series(std::iter::once(Polygon::new(
+                        poly,
+                        palette(k).mix(0.15).filled(),
+                    )))
+                    .map_err(err)?;
+            }
+        }
         for (k, (rule, per)) in n.by_rule.iter().enumerate() {
             let ys = pgae::experiments::stats::performance_profile(per, &taus);
             let count: usize = per.iter().map(|v| v.len()).sum();
@@ -639,6 +667,24 @@ pub(super) fn performance_profiles(
             labelled_line(&mut chart, taus.iter().copied().zip(ys), &label, palette(k))?;
         }
         legend(&mut chart, SeriesLabelPosition::UpperRight)?;
+        // Say what the shading is, or why there is none.
+        let note = if bands.iter().any(Option::is_some) {
+            format!(
+                "shaded: 95 % stratified-bootstrap bands ({} resamples of the runs within each task)",
+                super::AGGREGATE_REPS
+            )
+        } else {
+            format!(
+                "no bands: a task has fewer than {} runs of an ε",
+                pgae::experiments::stats::MIN_SEEDS_FOR_BOOTSTRAP
+            )
+        };
+        root.draw(&Text::new(
+            note,
+            (100, 445),
+            ("sans-serif", 14).into_font().color(&BLACK.mix(0.7)),
+        ))
+        .map_err(err)?;
     });
     Ok(true)
 }
