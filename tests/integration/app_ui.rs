@@ -158,15 +158,26 @@ partial = [8, "T"]
 seed = [1, 3]
 total_steps = 2048
 "#;
+    // Final return = 100 T + (ε = T ? 50 : 0) + seed: cell means are known by hand.
+    write_sweep(dir, text, |c| {
+        let eps_t = c.config.partial.initial(c.config.horizon) == c.config.horizon;
+        100.0 * c.config.horizon as f64 + if eps_t { 50.0 } else { 0.0 } + c.config.seed as f64
+    })
+}
+
+/// The sweep file `text` expanded into `dir` with a finished summary per cell whose final
+/// return is `ret(cell)`.
+fn write_sweep(
+    dir: &std::path::Path,
+    text: &str,
+    ret: impl Fn(&pgae::sweep::Cell) -> f64,
+) -> pgae::sweep::Grid {
     let grid = pgae::sweep::expand(text).unwrap();
     std::fs::create_dir_all(dir).unwrap();
     std::fs::write(dir.join("sweep.toml"), text).unwrap();
     std::fs::write(dir.join("grid.json"), serde_json::to_string(&grid).unwrap()).unwrap();
     for c in &grid.cells {
-        // Final return = 100 T + (ε = T ? 50 : 0) + seed: cell means are known by hand.
-        let eps_t = c.config.partial.initial(c.config.horizon) == c.config.horizon;
-        let ret =
-            100.0 * c.config.horizon as f64 + if eps_t { 50.0 } else { 0.0 } + c.config.seed as f64;
+        let ret = ret(c);
         let run = dir.join(&c.name);
         std::fs::create_dir_all(&run).unwrap();
         let summary = pgae::experiments::Summary {
@@ -267,5 +278,40 @@ fn experiments_cell_reads_a_sweep_and_opens_a_run_in_the_notebook() {
     );
     assert_eq!((first.horizon, first.partial), (32, 8));
     assert_eq!(h.state().runner.config().ppo.horizon, 32);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// An ablation sweep (`[variant.*]` tables, no T × ε grid) gets the chart by variant, not a
+/// heat map: each variant's mean ± 95 % t-interval over its seeds is on screen, computed by
+/// hand here (seeds 1 and 3: returns 101, 103 and 201, 203; t(0.975, 1) = 12.706, s/√2 = 1).
+#[test]
+fn experiments_cell_charts_an_ablation_by_variant() {
+    let dir = std::env::temp_dir().join(format!("pgae-app-variants-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let text = r#"
+env = "CartPole-v1"
+seed = [1, 3]
+total_steps = 2048
+
+[variant.noent]
+ent_coef = 0.0
+
+[variant.ent2]
+ent_coef = 0.02
+"#;
+    write_sweep(&dir, text, |c| {
+        let v = c.values.iter().find(|(k, _)| k == "variant").unwrap();
+        (if v.1 == "noent" { 100.0 } else { 200.0 }) + c.config.seed as f64
+    });
+    let mut app = PgaeApp::new_paused(Settings::default());
+    app.open_experiment(&dir);
+    let mut h = Harness::builder()
+        .with_size([1000.0, 4200.0])
+        .build_ui_state(|ui, app: &mut PgaeApp| app.ui(ui), app);
+    h.run_steps(3);
+    h.get_by_label_contains("4 runs read: 4 done");
+    h.get_by_label_contains("final return by variant");
+    h.get_by_label("noent: 102.0 ± 12.7 (2 seeds)");
+    h.get_by_label("ent2: 202.0 ± 12.7 (2 seeds)");
     let _ = std::fs::remove_dir_all(&dir);
 }

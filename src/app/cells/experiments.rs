@@ -7,13 +7,13 @@ use crate::app::Request;
 use crate::experiments::stats::{iqm, mean_ci};
 use crate::experiments::{
     ByConfig, CHECKPOINT_FILE, CurveKind, Experiment, HeatMap, PALETTE, Run, RunState,
-    config_label, final_returns, final_win_rates, mean_abs_biases, mean_curve,
+    config_label, final_returns, final_win_rates, mean_abs_biases, mean_curve, variants,
 };
 use egui::{Color32, RichText};
-use egui_plot::{Legend, Line, Plot, PlotPoints, Polygon};
+use egui_plot::{Legend, Line, Plot, PlotPoints, Points, Polygon};
 use std::path::{Path, PathBuf};
 
-const TEXT: &str = "A sweep folder (`pgae sweep FILE --out DIR`, also one still running) read back as `pgae report` reads it. The heat map is mean final return (last 20 training episodes) over seeds by T and ε, the ε = T column framed in red as plain PPO; click a cell (or a configuration below) to select it. The curves are each configuration's mean over seeds, the selected one with its 95 % band. \"Open\" continues a run from its checkpoint in this notebook, so the cells above show that run's policy, advantages and bias.";
+const TEXT: &str = "A sweep folder (`pgae sweep FILE --out DIR`, also one still running) read back as `pgae report` reads it. The heat map is mean final return (last 20 training episodes) over seeds by T and ε, the ε = T column framed in red as plain PPO (an ablation sweep of `[variant.*]` tables gets a chart by variant instead); click a cell (or a configuration below) to select it. The curves are each configuration's mean over seeds, the selected one with its 95 % band. \"Open\" continues a run from its checkpoint in this notebook, so the cells above show that run's policy, advantages and bias.";
 
 /// Folders the cell offers without typing: sweep folders (with a `grid.json`) one level
 /// under these.
@@ -195,6 +195,8 @@ impl Cell for ExperimentsCell {
         let mut clicked: Option<String> = None;
         if let Some(map) = HeatMap::of(&runs) {
             heat_map(ui, &map, &runs, self.selected.as_deref(), &mut clicked);
+        } else {
+            variant_chart(ui, env, &runs);
         }
         configurations(ui, env, &by_cfg, self.selected.as_deref(), &mut clicked);
         if let Some(c) = clicked {
@@ -346,6 +348,88 @@ fn configurations(
                     format!("{:.3e}", mean_ci(&b).0)
                 });
                 ui.end_row();
+            }
+        });
+}
+
+/// A sweep of `[variant.*]` tables (an ablation): final return by variant, each seed a dot and
+/// the mean with its 95 % t-interval, where a T × ε map would average the variants into one
+/// cell (as `pgae report`'s variants chart).
+fn variant_chart(ui: &mut egui::Ui, env: &str, runs: &[&Run]) {
+    let names = variants(runs);
+    if names.len() < 2 {
+        return;
+    }
+    let per: Vec<Vec<f64>> = names
+        .iter()
+        .map(|n| {
+            runs.iter()
+                .filter(|r| r.values.iter().any(|(k, v)| k == "variant" && v == n))
+                .filter_map(|r| r.final_return())
+                .collect()
+        })
+        .collect();
+    ui.small(format!(
+        "{env}: final return by variant (mean of the last 20 training episodes; each dot a \
+         seed, right of its bar: the mean's 95 % t-interval where a variant has ≥ 2 seeds)"
+    ));
+    for (n, v) in names.iter().zip(&per) {
+        let (m, h) = mean_ci(v);
+        ui.label(if v.is_empty() {
+            format!("{n}: no finished run yet")
+        } else if h.is_finite() {
+            format!("{n}: {m:.1} ± {h:.1} ({} seeds)", v.len())
+        } else {
+            format!("{n}: {m:.1} (1 seed)")
+        });
+    }
+    let labels = names.clone();
+    Plot::new(("experiment_variants", env))
+        .height(240.0)
+        .allow_scroll(false)
+        .x_axis_label("variant")
+        .y_axis_label("final return")
+        .x_axis_formatter(move |mark, _| {
+            let i = mark.value.round();
+            if (mark.value - i).abs() < 1e-6 && i >= 0.0 {
+                labels.get(i as usize).cloned().unwrap_or_default()
+            } else {
+                String::new()
+            }
+        })
+        .include_x(-0.5)
+        .include_x(names.len() as f64 - 0.5)
+        .show(ui, |p| {
+            for (k, (n, v)) in names.iter().zip(&per).enumerate() {
+                let [r, g, b] = PALETTE[k % PALETTE.len()];
+                let color = Color32::from_rgb(r, g, b);
+                let x = k as f64;
+                // The seeds just right of the bar, so neither hides the other.
+                let dots: Vec<[f64; 2]> = v.iter().map(|f| [x + 0.25, *f]).collect();
+                p.points(
+                    Points::new(format!("{n} seeds"), PlotPoints::from(dots))
+                        .radius(3.0)
+                        .color(color.gamma_multiply(0.6)),
+                );
+                if v.len() >= 2 {
+                    let (m, h) = mean_ci(v);
+                    p.line(
+                        Line::new(
+                            format!("{n} 95 % CI"),
+                            PlotPoints::from(vec![[x, m - h], [x, m + h]]),
+                        )
+                        .color(color)
+                        .width(3.0),
+                    );
+                    p.line(
+                        Line::new(
+                            format!("{n} mean"),
+                            PlotPoints::from(vec![[x - 0.12, m], [x + 0.12, m]]),
+                        )
+                        .color(color)
+                        .width(3.0),
+                    );
+                }
             }
         });
 }
