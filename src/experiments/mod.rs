@@ -507,6 +507,21 @@ pub fn variants(runs: &[&Run]) -> Vec<String> {
     out
 }
 
+/// Each variant's final returns ([`variants`] order), for the charts of an ablation sweep.
+pub fn finals_by_variant(runs: &[&Run]) -> Vec<(String, Vec<f64>)> {
+    variants(runs)
+        .into_iter()
+        .map(|n| {
+            let finals = runs
+                .iter()
+                .filter(|r| r.values.iter().any(|(k, v)| k == "variant" && *v == n))
+                .filter_map(|r| r.final_return())
+                .collect();
+            (n, finals)
+        })
+        .collect()
+}
+
 /// A heat map cell's comparison with ε = T at the same T (its row's `T` column).
 #[derive(Debug, Clone, PartialEq)]
 pub struct CellTest {

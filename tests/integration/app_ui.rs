@@ -211,6 +211,20 @@ fn write_sweep(
     grid
 }
 
+/// The app, paused, with the sweep folder `dir` open in its experiments cell, a few frames in.
+/// Paused: a training run's growing plots would move the cells between the frame a node's
+/// place is read and the frame its click lands (a click then missed, seen once in CI). Tall
+/// enough that the last cell is on screen (clicks land where a node is drawn).
+fn sweep_harness(dir: &std::path::Path) -> Harness<'static, PgaeApp> {
+    let mut app = PgaeApp::new_paused(Settings::default());
+    app.open_experiment(dir);
+    let mut h = Harness::builder()
+        .with_size([1000.0, 4200.0])
+        .build_ui_state(|ui, app: &mut PgaeApp| app.ui(ui), app);
+    h.run_steps(3);
+    h
+}
+
 #[test]
 fn experiments_cell_reads_a_sweep_and_opens_a_run_in_the_notebook() {
     let dir = std::env::temp_dir().join(format!("pgae-app-sweep-{}", std::process::id()));
@@ -238,15 +252,7 @@ fn experiments_cell_reads_a_sweep_and_opens_a_run_in_the_notebook() {
     )
     .unwrap();
 
-    // Paused: a training run's growing plots would move the cells between the frame a node's
-    // place is read and the frame its click lands (a click then missed, seen once in CI).
-    let mut app = PgaeApp::new_paused(Settings::default());
-    app.open_experiment(&dir);
-    // Tall enough that the last cell is on screen (clicks land where a node is drawn).
-    let mut h = Harness::builder()
-        .with_size([1000.0, 4200.0])
-        .build_ui_state(|ui, app: &mut PgaeApp| app.ui(ui), app);
-    h.run_steps(3);
+    let mut h = sweep_harness(&dir);
     h.get_by_label_contains("8 runs read: 8 done");
     // Heat map cells: mean over seeds 1 and 3 of 100 T (+ 50 at ε = T) + seed.
     h.get_by_label("1602  (2)"); // T = 16, ε = 8
@@ -303,12 +309,7 @@ ent_coef = 0.02
         let v = c.values.iter().find(|(k, _)| k == "variant").unwrap();
         (if v.1 == "noent" { 100.0 } else { 200.0 }) + c.config.seed as f64
     });
-    let mut app = PgaeApp::new_paused(Settings::default());
-    app.open_experiment(&dir);
-    let mut h = Harness::builder()
-        .with_size([1000.0, 4200.0])
-        .build_ui_state(|ui, app: &mut PgaeApp| app.ui(ui), app);
-    h.run_steps(3);
+    let h = sweep_harness(&dir);
     h.get_by_label_contains("4 runs read: 4 done");
     h.get_by_label_contains("final return by variant");
     h.get_by_label("noent: 102.0 ± 12.7 (2 seeds)");

@@ -7,7 +7,7 @@ use crate::app::Request;
 use crate::experiments::stats::{iqm, mean_ci};
 use crate::experiments::{
     ByConfig, CHECKPOINT_FILE, CurveKind, Experiment, HeatMap, PALETTE, Run, RunState,
-    config_label, final_returns, final_win_rates, mean_abs_biases, mean_curve, variants,
+    config_label, final_returns, final_win_rates, finals_by_variant, mean_abs_biases, mean_curve,
 };
 use egui::{Color32, RichText};
 use egui_plot::{Legend, Line, Plot, PlotPoints, Points, Polygon};
@@ -356,19 +356,10 @@ fn configurations(
 /// the mean with its 95 % t-interval, where a T × ε map would average the variants into one
 /// cell (as `pgae report`'s variants chart).
 fn variant_chart(ui: &mut egui::Ui, env: &str, runs: &[&Run]) {
-    let names = variants(runs);
+    let (names, per): (Vec<String>, Vec<Vec<f64>>) = finals_by_variant(runs).into_iter().unzip();
     if names.len() < 2 {
         return;
     }
-    let per: Vec<Vec<f64>> = names
-        .iter()
-        .map(|n| {
-            runs.iter()
-                .filter(|r| r.values.iter().any(|(k, v)| k == "variant" && v == n))
-                .filter_map(|r| r.final_return())
-                .collect()
-        })
-        .collect();
     ui.small(format!(
         "{env}: final return by variant (mean of the last 20 training episodes; each dot a \
          seed, right of its bar: the mean's 95 % t-interval where a variant has ≥ 2 seeds)"

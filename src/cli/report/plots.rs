@@ -352,19 +352,12 @@ pub(super) fn heatmap(
 /// where a variant has ≥ 2 seeds, each seed a dot); false when the runs have fewer than two
 /// variants.
 pub(super) fn variant_chart(plots: &Path, stem: &str, env: &str, runs: &[&Run]) -> Result<bool> {
-    let names = pgae::experiments::variants(runs);
+    let (names, per): (Vec<String>, Vec<Vec<f64>>) = pgae::experiments::finals_by_variant(runs)
+        .into_iter()
+        .unzip();
     if names.len() < 2 {
         return Ok(false);
     }
-    let per: Vec<Vec<f64>> = names
-        .iter()
-        .map(|n| {
-            runs.iter()
-                .filter(|r| r.values.iter().any(|(k, v)| k == "variant" && v == n))
-                .filter_map(|r| r.final_return())
-                .collect()
-        })
-        .collect();
     let all: Vec<f64> = per.iter().flatten().copied().collect();
     if all.is_empty() {
         return Ok(false);

@@ -13,15 +13,7 @@ pub fn step_rates(task: Task, steps: usize, rounds: usize) -> Result<(f64, f64),
     use std::time::Instant;
     let mut e = MujocoEnv::new(task)?;
     let mut obs = vec![0.0; e.spec().observation_space.flat_dim()];
-    let acts: Vec<Vec<f32>> = match &e.spec().action_space {
-        crate::env::Space::Box { low, high } => (0..64)
-            .map(|t| {
-                let f = ((t * 7919) % 97) as f32 / 97.0;
-                low.iter().zip(high).map(|(l, h)| l + (h - l) * f).collect()
-            })
-            .collect(),
-        _ => unreachable!("MuJoCo tasks have Box actions"),
-    };
+    let acts = controls(&e);
     let (mut env_t, mut raw_t) = (0.0, 0.0);
     for _ in 0..rounds {
         e.reset(Some(0), &mut obs)?;

@@ -626,56 +626,101 @@ impl ConvOps for Flex {
 // ---------------------------------------------------------------------------------------------
 // Autodiff: one node per fused operation.
 
+/// Which of the two weighted layers an autodiff node is.
+#[derive(Debug, Clone, Copy)]
+enum Layer {
+    Conv,
+    Deconv,
+}
+
+/// The autodiff node of a layer with input, weight and bias (`conv3x3`, `deconv3x3`, the
+/// latter with its ReLU when `relu`): the forward pass on the inner backend, and a backward
+/// pass that computes only the gradients whose parents are tracked.
+fn xwb_node<B: Backend + ConvOps, C: CheckpointStrategy>(
+    layer: Layer,
+    x: FloatTensor<Autodiff<B, C>>,
+    w: FloatTensor<Autodiff<B, C>>,
+    b: FloatTensor<Autodiff<B, C>>,
+    relu: bool,
+) -> FloatTensor<Autodiff<B, C>> {
+    #[derive(Debug)]
+    struct Node(Layer);
+
+    impl<B: Backend + ConvOps> Backward<B, 3> for Node {
+        /// x (for W's gradient), W (for x's), each kept only when needed; the output when a
+        /// ReLU follows (its backward reads it).
+        type State = (
+            Option<FloatTensor<B>>,
+            Option<FloatTensor<B>>,
+            Option<FloatTensor<B>>,
+        );
+
+        fn backward(
+            self,
+            ops: Ops<Self::State, 3>,
+            grads: &mut Gradients,
+            _checkpointer: &mut Checkpointer,
+        ) {
+            let (x, w, y) = ops.state;
+            let [node_x, node_w, node_b] = ops.parents;
+            let gy = grads.consume::<B>(&ops.node);
+            let gz = match y {
+                Some(y) => B::relu_output_backward(y, gy),
+                None => gy,
+            };
+            if let (Some(node), Some(x)) = (node_w, x) {
+                let gw = match self.0 {
+                    Layer::Conv => B::conv3x3_backward_weight(x, gz.clone()),
+                    Layer::Deconv => B::deconv3x3_backward_weight(x, gz.clone()),
+                };
+                grads.register::<B>(node.id, gw);
+            }
+            if let Some(node) = node_b {
+                grads.register::<B>(node.id, B::rows_sum(gz.clone()));
+            }
+            if let (Some(node), Some(w)) = (node_x, w) {
+                let gx = match self.0 {
+                    Layer::Conv => B::conv3x3_backward_input(gz, w),
+                    Layer::Deconv => B::deconv3x3_backward_input(gz, w),
+                };
+                grads.register::<B>(node.id, gx);
+            }
+        }
+    }
+
+    let forward = |x, w, b| match layer {
+        Layer::Conv => B::conv3x3(x, w, b),
+        Layer::Deconv => B::deconv3x3(x, w, b, relu),
+    };
+    let (x_tracked, w_tracked) = (x.is_tracked(), w.is_tracked());
+    let (xp, x_node) = x.into_parts();
+    let (wp, w_node) = w.into_parts();
+    let (bp, b_node) = b.into_parts();
+    match Node(layer)
+        .prepare::<C>([x_node, w_node, b_node])
+        .compute_bound()
+        .stateful()
+    {
+        OpsKind::Tracked(prep) => {
+            let y = forward(xp.clone(), wp.clone(), bp);
+            let state = (
+                w_tracked.then_some(xp),
+                x_tracked.then_some(wp),
+                relu.then(|| y.clone()),
+            );
+            prep.finish(state, y)
+        }
+        OpsKind::UnTracked(prep) => prep.finish(forward(xp, wp, bp)),
+    }
+}
+
 impl<B: Backend + ConvOps, C: CheckpointStrategy> ConvOps for Autodiff<B, C> {
     fn conv3x3(
         x: FloatTensor<Self>,
         w: FloatTensor<Self>,
         b: FloatTensor<Self>,
     ) -> FloatTensor<Self> {
-        #[derive(Debug)]
-        struct Conv;
-
-        impl<B: Backend + ConvOps> Backward<B, 3> for Conv {
-            /// x (for W's gradient) and W (for x's), each kept only when needed.
-            type State = (Option<FloatTensor<B>>, Option<FloatTensor<B>>);
-
-            fn backward(
-                self,
-                ops: Ops<Self::State, 3>,
-                grads: &mut Gradients,
-                _checkpointer: &mut Checkpointer,
-            ) {
-                let (x, w) = ops.state;
-                let [node_x, node_w, node_b] = ops.parents;
-                let gz = grads.consume::<B>(&ops.node);
-                if let (Some(node), Some(x)) = (node_w, x) {
-                    grads.register::<B>(node.id, B::conv3x3_backward_weight(x, gz.clone()));
-                }
-                if let Some(node) = node_b {
-                    grads.register::<B>(node.id, B::rows_sum(gz.clone()));
-                }
-                if let (Some(node), Some(w)) = (node_x, w) {
-                    grads.register::<B>(node.id, B::conv3x3_backward_input(gz, w));
-                }
-            }
-        }
-
-        let (x_tracked, w_tracked) = (x.is_tracked(), w.is_tracked());
-        let (xp, x_node) = x.into_parts();
-        let (wp, w_node) = w.into_parts();
-        let (bp, b_node) = b.into_parts();
-        match Conv
-            .prepare::<C>([x_node, w_node, b_node])
-            .compute_bound()
-            .stateful()
-        {
-            OpsKind::Tracked(prep) => {
-                let z = B::conv3x3(xp.clone(), wp.clone(), bp);
-                let state = (w_tracked.then_some(xp), x_tracked.then_some(wp));
-                prep.finish(state, z)
-            }
-            OpsKind::UnTracked(prep) => prep.finish(B::conv3x3(xp, wp, bp)),
-        }
+        xwb_node::<B, C>(Layer::Conv, x, w, b, false)
     }
 
     fn pool_relu(z: FloatTensor<Self>, relu: bool) -> FloatTensor<Self> {
@@ -716,65 +761,7 @@ impl<B: Backend + ConvOps, C: CheckpointStrategy> ConvOps for Autodiff<B, C> {
         b: FloatTensor<Self>,
         relu: bool,
     ) -> FloatTensor<Self> {
-        #[derive(Debug)]
-        struct Deconv;
-
-        impl<B: Backend + ConvOps> Backward<B, 3> for Deconv {
-            /// x (for W's gradient), W (for x's), the output (for the ReLU), relu.
-            type State = (
-                Option<FloatTensor<B>>,
-                Option<FloatTensor<B>>,
-                FloatTensor<B>,
-                bool,
-            );
-
-            fn backward(
-                self,
-                ops: Ops<Self::State, 3>,
-                grads: &mut Gradients,
-                _checkpointer: &mut Checkpointer,
-            ) {
-                let (x, w, y, relu) = ops.state;
-                let [node_x, node_w, node_b] = ops.parents;
-                let gy = grads.consume::<B>(&ops.node);
-                let gz = if relu {
-                    B::relu_output_backward(y, gy)
-                } else {
-                    gy
-                };
-                if let (Some(node), Some(x)) = (node_w, x) {
-                    grads.register::<B>(node.id, B::deconv3x3_backward_weight(x, gz.clone()));
-                }
-                if let Some(node) = node_b {
-                    grads.register::<B>(node.id, B::rows_sum(gz.clone()));
-                }
-                if let (Some(node), Some(w)) = (node_x, w) {
-                    grads.register::<B>(node.id, B::deconv3x3_backward_input(gz, w));
-                }
-            }
-        }
-
-        let (x_tracked, w_tracked) = (x.is_tracked(), w.is_tracked());
-        let (xp, x_node) = x.into_parts();
-        let (wp, w_node) = w.into_parts();
-        let (bp, b_node) = b.into_parts();
-        match Deconv
-            .prepare::<C>([x_node, w_node, b_node])
-            .compute_bound()
-            .stateful()
-        {
-            OpsKind::Tracked(prep) => {
-                let y = B::deconv3x3(xp.clone(), wp.clone(), bp, relu);
-                let state = (
-                    w_tracked.then_some(xp),
-                    x_tracked.then_some(wp),
-                    y.clone(),
-                    relu,
-                );
-                prep.finish(state, y)
-            }
-            OpsKind::UnTracked(prep) => prep.finish(B::deconv3x3(xp, wp, bp, relu)),
-        }
+        xwb_node::<B, C>(Layer::Deconv, x, w, b, relu)
     }
 
     fn conv3x3_backward_input(_gz: FloatTensor<Self>, _w: FloatTensor<Self>) -> FloatTensor<Self> {
