@@ -488,6 +488,7 @@ mod tests {
     #[test]
     #[allow(deprecated)] // Device::ndarray: a backend without the fused path, as the reference
     fn the_fused_network_matches_the_composed_one_and_its_gradients() {
+        use crate::ppo::fused::vals;
         use burn::module::{ModuleVisitor, Param};
         struct Grads<'a>(&'a burn::tensor::Gradients, Vec<Vec<f32>>);
         impl ModuleVisitor for Grads<'_> {
@@ -496,12 +497,7 @@ mod tests {
                     .val()
                     .grad(self.0)
                     .expect("every parameter gets a gradient");
-                self.1.push(
-                    g.into_data()
-                        .convert::<f32>()
-                        .try_into_vec::<f32>()
-                        .unwrap(),
-                );
+                self.1.push(vals(g));
             }
         }
         for (h, w) in [(8, 8), (12, 12), (5, 7)] {
@@ -528,20 +524,7 @@ mod tests {
                 let g = loss.backward();
                 let mut grads = Grads(&g, Vec::new());
                 net.visit(&mut grads);
-                let f = |t: Tensor<3>| {
-                    t.into_data()
-                        .convert::<f32>()
-                        .try_into_vec::<f32>()
-                        .unwrap()
-                };
-                (
-                    f(logits),
-                    v.into_data()
-                        .convert::<f32>()
-                        .try_into_vec::<f32>()
-                        .unwrap(),
-                    grads.1,
-                )
+                (vals(logits), vals(v), grads.1)
             };
             let want = run(Device::ndarray().autodiff());
             let got = run(Device::flex().autodiff());
