@@ -44,109 +44,579 @@ pub trait MaskedHeadOps: Backend {
     ) -> FloatTensor<Self>;
 }
 
-/// One component of one cell: its log-softmax over the valid values into `lp` (masked
-/// entries as the −1e8 logit gives them) and the probabilities into `p` (0 where masked), with
-/// one `exp` per valid value; returns whether any value is valid.
-#[inline]
-fn component(l: &[f32], m: &[f32], lp: &mut [f32], p: &mut [f32]) -> bool {
-    let n = l.len();
-    let mut max = f32::NEG_INFINITY;
-    for i in 0..n {
-        if m[i] > 0.5 && l[i] > max {
-            max = l[i];
+/// Lanes per vector: the head works on 8-float groups (AVX2's width). Each cell is copied
+/// into a padded layout, its softmaxes computed group by group with selects instead of
+/// branches (random masks made the branchy form mispredict about every other value), and its
+/// gradient copied back.
+const LANES: usize = 8;
+
+/// Where each component starts in a padded cell (in floats, a multiple of [`LANES`]) and how
+/// many floats it spans there: every component begins a new group of 8, so that its
+/// reductions are lane-wise over whole groups (6, 4, 4, 4, 4, 7 → one group each, 49 → 7).
+const PADDED_AT: [(usize, usize); 7] = padded_layout();
+/// Floats in a padded cell (13 groups of 8 for 78 logits).
+const PADDED: usize = PADDED_AT[6].0 + PADDED_AT[6].1;
+
+const fn padded_layout() -> [(usize, usize); 7] {
+    let mut out = [(0, 0); 7];
+    let (mut k, mut at) = (0, 0);
+    while k < 7 {
+        let span = GRID_COMPONENTS[k].div_ceil(LANES) * LANES;
+        out[k] = (at, span);
+        at += span;
+        k += 1;
+    }
+    out
+}
+
+/// What a padded lane stands for when its value is masked: −1e8 in a component's lanes,
+/// −∞ in the padding (so that padding is no part of any max, sum or softmax).
+const MASKED_OR_PAD: [f32; PADDED] = {
+    let mut out = [f32::NEG_INFINITY; PADDED];
+    let mut k = 0;
+    while k < 7 {
+        let mut i = 0;
+        while i < GRID_COMPONENTS[k] {
+            out[PADDED_AT[k].0 + i] = MASKED;
+            i += 1;
+        }
+        k += 1;
+    }
+    out
+};
+
+/// e^x for x ≤ 0 (the shifted logits), 0 below −87 (so e^{−1e8 − max} and e^{−∞} are 0), to a
+/// couple of ulp; branch-free and free of libm calls, so that the compiler vectorizes it.
+#[inline(always)]
+fn exp_nonpositive(x: f32) -> f32 {
+    let t = if x < -87.0 { -87.0 } else { x };
+    // k = round(t·log₂e) by the 1.5·2²³ trick (as `dense::tanh_f32`), 2^k built from bits.
+    let y = t * std::f32::consts::LOG2_E + 12_582_912.0;
+    let kf = y - 12_582_912.0;
+    let scale = f32::from_bits(y.to_bits().wrapping_sub(0x4B40_0000).wrapping_add(127) << 23);
+    let r = (t - kf * 0.693_145_75) - kf * 1.428_606_8e-6;
+    let er = 1.0
+        + r * (1.0
+            + r * (0.5
+                + r * (1.0 / 6.0
+                    + r * (1.0 / 24.0 + r * (1.0 / 120.0 + r * (1.0 / 720.0 + r / 5040.0))))));
+    if x < -87.0 { 0.0 } else { er * scale }
+}
+
+/// The largest of `x` (a whole number of groups): lane-wise over the groups, then a tree.
+#[inline(always)]
+fn group_max(x: &[f32]) -> f32 {
+    let mut acc = [f32::NEG_INFINITY; LANES];
+    for g in x.chunks_exact(LANES) {
+        for i in 0..LANES {
+            acc[i] = if g[i] > acc[i] { g[i] } else { acc[i] };
         }
     }
-    if max == f32::NEG_INFINITY {
-        // Nothing valid: every logit is −1e8, the softmax uniform.
-        lp[..n].fill(-(n as f32).ln());
-        p[..n].fill(0.0);
-        return false;
+    let mut w = LANES / 2;
+    while w > 0 {
+        for i in 0..w {
+            acc[i] = if acc[i + w] > acc[i] {
+                acc[i + w]
+            } else {
+                acc[i]
+            };
+        }
+        w /= 2;
     }
-    let mut z = 0f32;
-    for i in 0..n {
-        p[i] = if m[i] > 0.5 { (l[i] - max).exp() } else { 0.0 };
-        z += p[i];
+    acc[0]
+}
+
+/// The sum of `x` (a whole number of groups), in a fixed order: lane-wise, then a tree.
+#[inline(always)]
+fn group_sum(x: &[f32]) -> f32 {
+    let mut acc = [0f32; LANES];
+    for g in x.chunks_exact(LANES) {
+        for i in 0..LANES {
+            acc[i] += g[i];
+        }
     }
-    let (log_z, inv_z) = (z.ln(), 1.0 / z);
-    for i in 0..n {
-        lp[i] = if m[i] > 0.5 { l[i] - max } else { MASKED - max } - log_z;
-        p[i] *= inv_z;
+    let mut w = LANES / 2;
+    while w > 0 {
+        for i in 0..w {
+            acc[i] += acc[i + w];
+        }
+        w /= 2;
     }
-    true
+    acc[0]
+}
+
+/// One cell's softmaxes, padded: per lane the logit as the head sees it (`x`: −1e8 where
+/// masked, −∞ in padding), whether it is valid (`v`: 1 or 0), its log-softmax within its
+/// component (`lp`) and probability (`p`, 0 where masked).
+struct Cell {
+    v: [f32; PADDED],
+    lp: [f32; PADDED],
+    p: [f32; PADDED],
+}
+
+impl Cell {
+    #[inline(always)]
+    fn new() -> Self {
+        Cell {
+            v: [0.0; PADDED],
+            lp: [0.0; PADDED],
+            p: [0.0; PADDED],
+        }
+    }
+
+    /// Fills the cell from its 78 logits and mask values. A component with nothing valid
+    /// comes out uniform over its values (every logit −1e8), as `CategoricalMasked` has it.
+    #[inline(always)]
+    fn softmax(&mut self, l: &[f32], m: &[f32]) {
+        let mut x = MASKED_OR_PAD;
+        self.v = [0.0; PADDED];
+        let mut off = 0;
+        for (k, n) in GRID_COMPONENTS.into_iter().enumerate() {
+            let at = PADDED_AT[k].0;
+            x[at..at + n].copy_from_slice(&l[off..off + n]);
+            self.v[at..at + n].copy_from_slice(&m[off..off + n]);
+            off += n;
+        }
+        for i in 0..PADDED {
+            self.v[i] = if self.v[i] > 0.5 { 1.0 } else { 0.0 };
+            x[i] = if self.v[i] > 0.5 {
+                x[i]
+            } else {
+                MASKED_OR_PAD[i]
+            };
+        }
+        for (at, span) in PADDED_AT {
+            let xs = &x[at..at + span];
+            let max = group_max(xs);
+            let (lp, p) = (&mut self.lp[at..at + span], &mut self.p[at..at + span]);
+            for i in 0..span {
+                p[i] = exp_nonpositive(xs[i] - max);
+            }
+            let z = group_sum(p);
+            let (log_z, inv_z) = (z.ln(), 1.0 / z);
+            for i in 0..span {
+                lp[i] = xs[i] - max - log_z;
+                p[i] *= inv_z;
+            }
+        }
+    }
 }
 
 /// Whether a cell's mask has no valid value.
-#[inline]
+#[inline(always)]
 fn empty(m: &[f32]) -> bool {
-    m.iter().all(|v| *v <= 0.5)
+    let mut acc = [0f32; LANES];
+    let mut groups = m.chunks_exact(LANES);
+    for g in &mut groups {
+        for i in 0..LANES {
+            acc[i] = if g[i] > acc[i] { g[i] } else { acc[i] };
+        }
+    }
+    acc.iter().chain(groups.remainder()).all(|v| *v <= 0.5)
 }
 
 /// Rows (samples) per parallel task: enough work per task that the split pays.
 const ROWS_PER_TASK: usize = 8;
 
-/// (log π, entropy) of one sample's cells.
-#[inline(never)]
+/// Σ over the components of log(1/n): a cell's log π when nothing in it is valid.
+fn uniform_cell_log_prob() -> f32 {
+    GRID_COMPONENTS.into_iter().map(|n| -(n as f32).ln()).sum()
+}
+
+/// (log π, entropy) of one sample's cells: with AVX2 intrinsics on x86-64 CPUs that have it,
+/// else the portable code (the same layout and formulas; the two agree to float rounding).
 fn head_row(l: &[f32], m: &[f32], a: &[f32]) -> (f32, f32) {
+    #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2 (checked just above).
+        return unsafe { avx2::head_row(l, m, a) };
+    }
+    head_row_lanes(l, m, a)
+}
+
+#[inline(always)]
+fn head_row_lanes(l: &[f32], m: &[f32], a: &[f32]) -> (f32, f32) {
     let cells = l.len() / CELL;
-    let (mut lp, mut p) = ([0f32; 49], [0f32; 49]);
-    let (mut logp, mut ent) = (0f32, 0f32);
+    let uniform = uniform_cell_log_prob();
+    let mut c = Cell::new();
+    let mut logp = 0f32;
+    let mut ent = [0f32; LANES];
     for cell in 0..cells {
         let (lc, mc) = (&l[cell * CELL..][..CELL], &m[cell * CELL..][..CELL]);
         let ac = &a[cell * 7..][..7];
         if empty(mc) {
             // No valid value (a cell without a unit of the player's, most of a map): every
-            // component uniform, no entropy. The same sum as below, without the softmaxes.
-            for n in GRID_COMPONENTS {
-                logp += -(n as f32).ln();
-            }
+            // component uniform, no entropy, no softmax to compute.
+            logp += uniform;
             continue;
         }
-        let mut off = 0;
-        for (k, n) in GRID_COMPONENTS.into_iter().enumerate() {
-            let any = component(&lc[off..off + n], &mc[off..off + n], &mut lp, &mut p);
-            logp += lp[ac[k] as usize];
-            if any {
-                for i in 0..n {
-                    ent -= p[i] * lp[i];
-                }
+        c.softmax(lc, mc);
+        for (k, (at, _)) in PADDED_AT.into_iter().enumerate() {
+            let chosen = ac[k] as usize;
+            debug_assert!(
+                chosen < GRID_COMPONENTS[k],
+                "action {chosen} of component {k}"
+            );
+            logp += c.lp[at + chosen];
+        }
+        // H = −Σ p log p over the valid values (lane-wise; masked and padding lanes add 0).
+        for g in 0..PADDED / LANES {
+            for i in 0..LANES {
+                let j = g * LANES + i;
+                ent[i] -= if c.v[j] > 0.5 { c.p[j] * c.lp[j] } else { 0.0 };
             }
-            off += n;
         }
     }
-    (logp, ent)
+    (logp, group_sum(&ent))
 }
 
-/// d/d logits of one sample's g_lp·log π + g_ent·H into `dl` (zeros where masked).
-#[inline(never)]
+/// d/d logits of one sample's g_lp·log π + g_ent·H into `dl` (zeros where masked; AVX2 or
+/// portable as [`head_row`]).
 fn head_row_backward(l: &[f32], m: &[f32], a: &[f32], g_lp: f32, g_ent: f32, dl: &mut [f32]) {
+    #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2 (checked just above).
+        return unsafe { avx2::head_row_backward(l, m, a, g_lp, g_ent, dl) };
+    }
+    head_row_backward_lanes(l, m, a, g_lp, g_ent, dl)
+}
+
+#[inline(always)]
+fn head_row_backward_lanes(l: &[f32], m: &[f32], a: &[f32], g_lp: f32, g_ent: f32, dl: &mut [f32]) {
     let cells = l.len() / CELL;
-    let (mut lp, mut p) = ([0f32; 49], [0f32; 49]);
+    let mut c = Cell::new();
+    let (mut q, mut d) = ([0f32; PADDED], [0f32; PADDED]);
     for cell in 0..cells {
         let (lc, mc) = (&l[cell * CELL..][..CELL], &m[cell * CELL..][..CELL]);
         let ac = &a[cell * 7..][..7];
         if empty(mc) {
             continue; // no gradient: every component's softmax is uniform over −1e8 logits
         }
+        c.softmax(lc, mc);
+        // H = −Σ p log p over the valid values; with S = Σ p (log p + 1):
+        // dH/dl_j = −p_j (log p_j + 1 − S), d log p_a/dl_j = [j = a] − p_j (valid j only).
+        for i in 0..PADDED {
+            q[i] = if c.v[i] > 0.5 {
+                c.p[i] * (c.lp[i] + 1.0)
+            } else {
+                0.0
+            };
+        }
+        for (k, (at, span)) in PADDED_AT.into_iter().enumerate() {
+            let s = group_sum(&q[at..at + span]);
+            for i in at..at + span {
+                let g = -g_lp * c.p[i] - g_ent * c.p[i] * (c.lp[i] + 1.0 - s);
+                d[i] = if c.v[i] > 0.5 { g } else { 0.0 };
+            }
+            let chosen = at + ac[k] as usize;
+            if c.v[chosen] > 0.5 {
+                d[chosen] += g_lp;
+            }
+        }
         let dc = &mut dl[cell * CELL..][..CELL];
         let mut off = 0;
         for (k, n) in GRID_COMPONENTS.into_iter().enumerate() {
-            let mk = &mc[off..off + n];
-            if component(&lc[off..off + n], mk, &mut lp, &mut p) {
-                // H = −Σ p log p over the valid values; with S = Σ p (log p + 1):
-                // dH/dl_j = −p_j (log p_j + 1 − S), d log p_a/dl_j = [j = a] − p_j.
-                let mut s = 0f32;
-                for i in 0..n {
-                    s += p[i] * (lp[i] + 1.0);
+            let at = PADDED_AT[k].0;
+            dc[off..off + n].copy_from_slice(&d[at..at + n]);
+            off += n;
+        }
+    }
+}
+
+/// The head 8 lanes wide with AVX2 intrinsics: the same padded layout, masks, exp and order
+/// of operations per lane as the portable code above, each component's groups in vector
+/// registers from load to store (the portable code's selects and small loops do not all
+/// vectorize). Reductions within a group go by a fixed tree, so a run's numbers are the same
+/// at any thread count; they differ from the portable code's in the last bits.
+#[cfg(target_arch = "x86_64")]
+mod avx2 {
+    use super::{CELL, GRID_COMPONENTS, LANES, MASKED, PADDED, PADDED_AT};
+    use std::arch::x86_64::*;
+
+    /// Groups of 8 in a padded cell.
+    const GROUPS: usize = PADDED / LANES;
+
+    /// Per group: where its values start among the cell's 78 and how many of its lanes are
+    /// values (the rest padding).
+    const GROUP_SRC: [(usize, usize); GROUPS] = {
+        let mut out = [(0, 0); GROUPS];
+        let (mut k, mut off) = (0, 0);
+        while k < 7 {
+            let (at, span) = PADDED_AT[k];
+            let mut g = 0;
+            while g < span / LANES {
+                let left = GRID_COMPONENTS[k] - g * LANES;
+                out[at / LANES + g] = (off + g * LANES, if left < LANES { left } else { LANES });
+                g += 1;
+            }
+            off += GRID_COMPONENTS[k];
+            k += 1;
+        }
+        out
+    };
+
+    /// Lane masks for a group's first 0..=8 lanes.
+    const FIRST: [[i32; LANES]; LANES + 1] = {
+        let mut out = [[0; LANES]; LANES + 1];
+        let mut n = 0;
+        while n <= LANES {
+            let mut i = 0;
+            while i < n {
+                out[n][i] = -1;
+                i += 1;
+            }
+            n += 1;
+        }
+        out
+    };
+
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn first(n: usize) -> __m256i {
+        // SAFETY: FIRST[n] is 8 i32s; loadu has no alignment requirement.
+        unsafe { _mm256_loadu_si256(FIRST[n].as_ptr().cast()) }
+    }
+
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn hmax(v: __m256) -> f32 {
+        let m = _mm_max_ps(_mm256_castps256_ps128(v), _mm256_extractf128_ps::<1>(v));
+        let m = _mm_max_ps(m, _mm_movehl_ps(m, m));
+        _mm_cvtss_f32(_mm_max_ss(m, _mm_shuffle_ps::<1>(m, m)))
+    }
+
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn hsum(v: __m256) -> f32 {
+        let s = _mm_add_ps(_mm256_castps256_ps128(v), _mm256_extractf128_ps::<1>(v));
+        let s = _mm_add_ps(s, _mm_movehl_ps(s, s));
+        _mm_cvtss_f32(_mm_add_ss(s, _mm_shuffle_ps::<1>(s, s)))
+    }
+
+    /// `super::exp_nonpositive`, 8 lanes.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn exp_nonpositive(x: __m256) -> __m256 {
+        let set = _mm256_set1_ps;
+        let low = set(-87.0);
+        let t = _mm256_max_ps(x, low);
+        let y = _mm256_add_ps(
+            _mm256_mul_ps(t, set(std::f32::consts::LOG2_E)),
+            set(12_582_912.0),
+        );
+        let kf = _mm256_sub_ps(y, set(12_582_912.0));
+        let bits = _mm256_add_epi32(
+            _mm256_sub_epi32(_mm256_castps_si256(y), _mm256_set1_epi32(0x4B40_0000)),
+            _mm256_set1_epi32(127),
+        );
+        let scale = _mm256_castsi256_ps(_mm256_slli_epi32::<23>(bits));
+        let r = _mm256_sub_ps(
+            _mm256_sub_ps(t, _mm256_mul_ps(kf, set(0.693_145_75))),
+            _mm256_mul_ps(kf, set(1.428_606_8e-6)),
+        );
+        let mut p = set(1.0 / 5040.0);
+        for c in [
+            1.0 / 720.0,
+            1.0 / 120.0,
+            1.0 / 24.0,
+            1.0 / 6.0,
+            0.5,
+            1.0,
+            1.0,
+        ] {
+            p = _mm256_add_ps(_mm256_mul_ps(p, r), set(c));
+        }
+        let e = _mm256_mul_ps(p, scale);
+        _mm256_and_ps(e, _mm256_cmp_ps::<_CMP_GE_OQ>(x, low))
+    }
+
+    /// One cell's softmaxes in registers: per group the valid lanes (all-ones bits), the
+    /// log-softmax and the probabilities; `None` when nothing in the cell is valid.
+    struct Soft {
+        valid: [__m256; GROUPS],
+        lp: [__m256; GROUPS],
+        p: [__m256; GROUPS],
+    }
+
+    /// # Safety
+    /// `l` and `m` point at a cell's 78 logits and mask values.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    unsafe fn softmax(l: *const f32, m: *const f32) -> Option<Soft> {
+        let zero = _mm256_setzero_ps();
+        let (mut valid, mut any) = ([zero; GROUPS], zero);
+        for g in 0..GROUPS {
+            let (src, n) = GROUP_SRC[g];
+            // SAFETY: lanes beyond the group's n values are not read (masked load).
+            let mv = unsafe { _mm256_maskload_ps(m.add(src), first(n)) };
+            valid[g] = _mm256_cmp_ps::<_CMP_GT_OQ>(mv, _mm256_set1_ps(0.5));
+            any = _mm256_or_ps(any, valid[g]);
+        }
+        if _mm256_movemask_ps(any) == 0 {
+            return None;
+        }
+        let mut x = [zero; GROUPS];
+        for g in 0..GROUPS {
+            let (src, n) = GROUP_SRC[g];
+            let lanes = first(n);
+            // SAFETY: as above.
+            let lv = unsafe { _mm256_maskload_ps(l.add(src), lanes) };
+            // Masked: −1e8; padding: −∞ (no part of any max, sum or softmax).
+            let base = _mm256_blendv_ps(
+                _mm256_set1_ps(f32::NEG_INFINITY),
+                _mm256_set1_ps(MASKED),
+                _mm256_castsi256_ps(lanes),
+            );
+            x[g] = _mm256_blendv_ps(base, lv, valid[g]);
+        }
+        // Per component its max, broadcast to each of its groups; then every group's exp at
+        // once (independent chains), then per component its sum.
+        let mut max = [zero; GROUPS];
+        for (at, span) in PADDED_AT {
+            let gs = at / LANES..(at + span) / LANES;
+            let mut mx = x[gs.start];
+            for g in gs.clone() {
+                mx = _mm256_max_ps(mx, x[g]);
+            }
+            let mx = _mm256_set1_ps(hmax(mx));
+            for g in gs {
+                max[g] = mx;
+            }
+        }
+        let (mut lp, mut p) = ([zero; GROUPS], [zero; GROUPS]);
+        for g in 0..GROUPS {
+            lp[g] = _mm256_sub_ps(x[g], max[g]);
+            p[g] = exp_nonpositive(lp[g]);
+        }
+        let mut z = [0f32; 8];
+        for (k, (at, span)) in PADDED_AT.into_iter().enumerate() {
+            let gs = at / LANES..(at + span) / LANES;
+            let mut zs = p[gs.start];
+            for g in gs.start + 1..gs.end {
+                zs = _mm256_add_ps(zs, p[g]);
+            }
+            z[k] = hsum(zs);
+        }
+        let (mut log_z, mut inv_z) = ([zero; GROUPS], [zero; GROUPS]);
+        for (k, (at, span)) in PADDED_AT.into_iter().enumerate() {
+            let (lz, iz) = (_mm256_set1_ps(z[k].ln()), _mm256_set1_ps(1.0 / z[k]));
+            for g in at / LANES..(at + span) / LANES {
+                (log_z[g], inv_z[g]) = (lz, iz);
+            }
+        }
+        for g in 0..GROUPS {
+            lp[g] = _mm256_sub_ps(lp[g], log_z[g]);
+            p[g] = _mm256_mul_ps(p[g], inv_z[g]);
+        }
+        Some(Soft { valid, lp, p })
+    }
+
+    /// `super::head_row` with AVX2.
+    #[target_feature(enable = "avx2")]
+    pub(super) fn head_row(l: &[f32], m: &[f32], a: &[f32]) -> (f32, f32) {
+        let cells = l.len() / CELL;
+        assert!(
+            m.len() == cells * CELL && a.len() == cells * 7,
+            "head: shapes"
+        );
+        let uniform = super::uniform_cell_log_prob();
+        let (mut logp, mut ent) = (0f32, _mm256_setzero_ps());
+        let mut lp = [0f32; PADDED];
+        for cell in 0..cells {
+            // SAFETY: the cell's 78 values are inside `l` and `m` (asserted above).
+            let soft = unsafe { softmax(l.as_ptr().add(cell * CELL), m.as_ptr().add(cell * CELL)) };
+            let Some(s) = soft else {
+                logp += uniform; // nothing valid: every component uniform, no entropy
+                continue;
+            };
+            for g in 0..GROUPS {
+                // −Σ p log p over the valid lanes (the others' bits are cleared).
+                let plp = _mm256_and_ps(s.valid[g], _mm256_mul_ps(s.p[g], s.lp[g]));
+                ent = _mm256_sub_ps(ent, plp);
+                // SAFETY: group g's 8 floats are inside `lp`.
+                unsafe { _mm256_storeu_ps(lp.as_mut_ptr().add(g * LANES), s.lp[g]) };
+            }
+            let ac = &a[cell * 7..][..7];
+            for (k, (at, _)) in PADDED_AT.into_iter().enumerate() {
+                let chosen = ac[k] as usize;
+                debug_assert!(
+                    chosen < GRID_COMPONENTS[k],
+                    "action {chosen} of component {k}"
+                );
+                logp += lp[at + chosen];
+            }
+        }
+        (logp, hsum(ent))
+    }
+
+    /// `super::head_row_backward` with AVX2.
+    #[target_feature(enable = "avx2")]
+    pub(super) fn head_row_backward(
+        l: &[f32],
+        m: &[f32],
+        a: &[f32],
+        g_lp: f32,
+        g_ent: f32,
+        dl: &mut [f32],
+    ) {
+        let cells = l.len() / CELL;
+        assert!(
+            m.len() == cells * CELL && a.len() == cells * 7 && dl.len() == cells * CELL,
+            "head backward: shapes"
+        );
+        let (glp, gent, one) = (
+            _mm256_set1_ps(g_lp),
+            _mm256_set1_ps(g_ent),
+            _mm256_set1_ps(1.0),
+        );
+        let mut d = [0f32; PADDED];
+        for cell in 0..cells {
+            // SAFETY: the cell's 78 values are inside `l` and `m` (asserted above).
+            let soft = unsafe { softmax(l.as_ptr().add(cell * CELL), m.as_ptr().add(cell * CELL)) };
+            let Some(s) = soft else {
+                continue; // no gradient: every component's softmax is uniform over −1e8 logits
+            };
+            let (ac, mc) = (&a[cell * 7..][..7], &m[cell * CELL..][..CELL]);
+            let mut off = 0;
+            for (k, (at, span)) in PADDED_AT.into_iter().enumerate() {
+                let gs = at / LANES..(at + span) / LANES;
+                // dH/dl_j = −p_j (log p_j + 1 − S) with S = Σ_valid p (log p + 1);
+                // d log p_a/dl_j = [j = a] − p_j (valid j only).
+                let mut qs = _mm256_setzero_ps();
+                for g in gs.clone() {
+                    let q = _mm256_mul_ps(s.p[g], _mm256_add_ps(s.lp[g], one));
+                    qs = _mm256_add_ps(qs, _mm256_and_ps(s.valid[g], q));
+                }
+                let sum = _mm256_set1_ps(hsum(qs));
+                for g in gs {
+                    let h = _mm256_sub_ps(_mm256_add_ps(s.lp[g], one), sum);
+                    let dg = _mm256_sub_ps(
+                        _mm256_mul_ps(_mm256_sub_ps(_mm256_setzero_ps(), glp), s.p[g]),
+                        _mm256_mul_ps(gent, _mm256_mul_ps(s.p[g], h)),
+                    );
+                    // SAFETY: group g's 8 floats are inside `d`.
+                    unsafe {
+                        _mm256_storeu_ps(
+                            d.as_mut_ptr().add(g * LANES),
+                            _mm256_and_ps(s.valid[g], dg),
+                        )
+                    };
                 }
                 let chosen = ac[k] as usize;
-                for j in 0..n {
-                    if mk[j] > 0.5 {
-                        let hit = if j == chosen { 1.0 } else { 0.0 };
-                        dc[off + j] = g_lp * (hit - p[j]) - g_ent * p[j] * (lp[j] + 1.0 - s);
-                    }
+                if mc[off + chosen] > 0.5 {
+                    d[at + chosen] += g_lp;
+                }
+                off += GRID_COMPONENTS[k];
+            }
+            let dc = &mut dl[cell * CELL..][..CELL];
+            for g in 0..GROUPS {
+                let (src, n) = GROUP_SRC[g];
+                // SAFETY: only the group's n values are written (masked store), inside `dc`.
+                unsafe {
+                    let v = _mm256_loadu_ps(d.as_ptr().add(g * LANES));
+                    _mm256_maskstore_ps(dc.as_mut_ptr().add(src), first(n), v);
                 }
             }
-            off += n;
         }
     }
 }
@@ -371,6 +841,79 @@ mod tests {
             if mask[i] < 0.5 {
                 assert_eq!(*d, 0.0, "masked logit {i}");
             }
+        }
+    }
+
+    /// The AVX2 head and the portable one, on the same rows (cells with nothing valid,
+    /// components with one valid value or none, all-valid cells): the same log-probs,
+    /// entropies and gradients to float rounding.
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn avx2_and_portable_heads_agree() {
+        if !std::is_x86_feature_detected!("avx2") {
+            eprintln!("no AVX2 on this CPU: only the portable head runs here");
+            return;
+        }
+        let mut rng = ChaCha8Rng::seed_from_u64(9);
+        let cells = 40;
+        let n = cells * 78;
+        let l: Vec<f32> = (0..n).map(|_| rng.random_range(-6.0..6.0)).collect();
+        let mut m: Vec<f32> = (0..n)
+            .map(|i| {
+                let p = [0.35, 1.0, 0.05, 0.0][(i / 78) % 4];
+                rng.random_bool(p) as u8 as f32
+            })
+            .collect();
+        m[78..78 + 6].fill(0.0); // a cell whose action types are all masked
+        m[78 * 5 + 29..78 * 5 + 78].fill(0.0); // a cell whose 49 attack targets are masked
+        m[78 * 5 + 40] = 1.0; // ... but one
+        let a: Vec<f32> = (0..cells)
+            .flat_map(|_| super::GRID_COMPONENTS.map(|k| rng.random_range(0..k) as f32))
+            .collect();
+        let (g_lp, g_ent) = (0.7, -0.3);
+        let want = super::head_row_lanes(&l, &m, &a);
+        // SAFETY: AVX2 checked above.
+        let got = unsafe { super::avx2::head_row(&l, &m, &a) };
+        assert!(
+            (want.0 - got.0).abs() <= 1e-5 * want.0.abs(),
+            "log π {want:?} vs {got:?}"
+        );
+        assert!(
+            (want.1 - got.1).abs() <= 1e-5 * want.1.abs(),
+            "H {want:?} vs {got:?}"
+        );
+        let (mut dw, mut dg) = (vec![0f32; n], vec![0f32; n]);
+        super::head_row_backward_lanes(&l, &m, &a, g_lp, g_ent, &mut dw);
+        // SAFETY: as above.
+        unsafe { super::avx2::head_row_backward(&l, &m, &a, g_lp, g_ent, &mut dg) };
+        for i in 0..n {
+            assert!(
+                (dw[i] - dg[i]).abs() <= 1e-6,
+                "d logits[{i}]: {} vs {}",
+                dw[i],
+                dg[i]
+            );
+            if m[i] < 0.5 {
+                assert_eq!(dg[i], 0.0, "masked logit {i}");
+            }
+        }
+        assert!(dg.iter().filter(|d| **d != 0.0).count() > n / 4);
+    }
+
+    /// The head's exp against f64's: a few ulp on [−87, 0], exactly 0 below (where e^{−1e8}
+    /// and e^{−∞} must vanish, not come out as the smallest normal).
+    #[test]
+    fn the_heads_exp_is_within_a_few_ulp() {
+        let mut worst = 0f64;
+        for i in 0..=200_000 {
+            let x = -87.0 * i as f32 / 200_000.0;
+            let want = (x as f64).exp();
+            let got = super::exp_nonpositive(x) as f64;
+            worst = worst.max((got - want).abs() / want);
+        }
+        assert!(worst < 4e-7, "worst relative error {worst}");
+        for x in [-87.01f32, -1e3, -1e8, f32::NEG_INFINITY] {
+            assert_eq!(super::exp_nonpositive(x), 0.0, "e^{x}");
         }
     }
 }
