@@ -77,6 +77,7 @@ fn fma_peak_gflops() -> Option<f64> {
 }
 
 fn main() {
+    pgae::ppo::fused::keep_freed_memory();
     let arg = |i: usize, d: usize| {
         std::env::args()
             .nth(i)

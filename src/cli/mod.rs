@@ -67,6 +67,7 @@ pub struct AppArgs {
 pub struct InputError(pub String);
 
 pub fn main() -> ExitCode {
+    pgae::ppo::fused::keep_freed_memory();
     tracing_subscriber::fmt()
         .with_env_filter(
             tracing_subscriber::EnvFilter::try_from_default_env()

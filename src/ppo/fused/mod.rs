@@ -39,6 +39,24 @@ pub fn is_flex(device: &Device) -> bool {
     )
 }
 
+/// Tells glibc's malloc to keep freed memory for reuse (Linux with glibc; elsewhere nothing).
+/// Its defaults give every block over the mmap threshold fresh pages and hand the heap's top
+/// back above twice that, so the gridnet's multi-megabyte tensors (a minibatch's activations,
+/// im2col tiles, gradients) were faulted in and zeroed by the kernel again on every minibatch.
+/// Sets `M_MMAP_THRESHOLD` to 32 MiB (glibc's largest) and `M_TRIM_THRESHOLD` to 1 GiB: a
+/// process keeps up to that much freed memory. Measured (`examples/gridnet_update`, 8×8, one
+/// thread, alternating): 0.33–0.41 → 0.26–0.30 ms per sample; PyTorch's update is the same
+/// under both settings. The `pgae` binary and the examples call it first thing; a library
+/// user (the Python module) keeps the host's settings.
+pub fn keep_freed_memory() {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    // SAFETY: mallopt only changes two of malloc's thresholds; no thread allocates yet.
+    unsafe {
+        libc::mallopt(libc::M_MMAP_THRESHOLD, 32 << 20);
+        libc::mallopt(libc::M_TRIM_THRESHOLD, 1 << 30);
+    }
+}
+
 /// A contiguous f32 Flex tensor's values, if it is one.
 pub(crate) fn f32s(t: &burn_flex::FlexTensor) -> Option<&[f32]> {
     (t.dtype() == DType::F32)
