@@ -6,7 +6,8 @@
 #     gradient clipping, Adam): ms per sample;
 #   - the inference that picks actions during collection (forward pass, masks applied, one
 #     action per cell sampled) for ENVS observations: ms per batch.
-# Prints each round, the medians of 3 rounds and the ratios (pgae's time / PyTorch's time), then
+# Prints each round, the medians of ROUNDS rounds (env var, default 5: this shared machine's
+# timings vary by ±30 % between runs) and the ratios (pgae's time / PyTorch's time), then
 # pgae's speed-up from 1 to 2 threads where both were run.
 # Usage: bash scripts/bench-gridnet.sh [SIZES] [MINIBATCH] [THREADS] [ENVS]
 #   (defaults "16 8" 256 "1 2" 8). PyTorch comes from the CleanRL peer venv
@@ -30,14 +31,15 @@ fi
 cargo build --release --quiet --example gridnet_update
 bin="$CARGO_TARGET_DIR/release/examples/gridnet_update"
 num() { sed -nE "s/.*$1: ([0-9.]+) ms per.*/\1/p"; }
-median() { printf '%s\n' "$@" | sort -g | sed -n 2p; }
+rounds="${ROUNDS:-5}"
+median() { printf '%s\n' "$@" | sort -g | sed -n "$(( ($# + 1) / 2 ))p"; }
 ratio() { python3 -c "print(f'{$1/$2:.2f}')"; }
 declare -A upd inf
 for size in $sizes; do
   for threads in $threads_list; do
     export RAYON_NUM_THREADS="$threads" OMP_NUM_THREADS="$threads" MKL_NUM_THREADS="$threads"
     ou=(); tu=(); oi=(); ti=()
-    for round in 1 2 3; do
+    for round in $(seq "$rounds"); do
       o=$("$bin" "$size" "$mb" 5 flex "$envs"); echo "round $round, $threads thread(s): $o" | tr '\n' ' '; echo
       t=$("$py" -c "import torch; torch.set_num_threads($threads); import runpy, sys; sys.argv=['x','$size','$mb','5','$envs']; runpy.run_path('benches/peers/gridnet_torch.py', run_name='__main__')")
       echo "round $round, $threads thread(s): $t" | tr '\n' ' '; echo
@@ -45,9 +47,9 @@ for size in $sizes; do
       oi+=("$(echo "$o" | num "inference $envs envs")"); ti+=("$(echo "$t" | num "inference $envs envs")")
     done
     o=$(median "${ou[@]}"); t=$(median "${tu[@]}"); upd[$size,$threads]=$o
-    echo "${size}x${size}, $threads thread(s), update (median of 3): pgae $o ms/sample, PyTorch $t ms/sample: pgae takes $(ratio "$o" "$t")× PyTorch's time"
+    echo "${size}x${size}, $threads thread(s), update (median of $rounds): pgae $o ms/sample, PyTorch $t ms/sample: pgae takes $(ratio "$o" "$t")× PyTorch's time"
     o=$(median "${oi[@]}"); t=$(median "${ti[@]}"); inf[$size,$threads]=$o
-    echo "${size}x${size}, $threads thread(s), inference of $envs envs (median of 3): pgae $o ms, PyTorch $t ms: pgae takes $(ratio "$o" "$t")× PyTorch's time"
+    echo "${size}x${size}, $threads thread(s), inference of $envs envs (median of $rounds): pgae $o ms, PyTorch $t ms: pgae takes $(ratio "$o" "$t")× PyTorch's time"
   done
   if [[ -n "${upd[$size,1]:-}" && -n "${upd[$size,2]:-}" ]]; then
     echo "${size}x${size}: pgae's update from 1 to 2 threads: $(ratio "${upd[$size,1]}" "${upd[$size,2]}")× faster; inference $(ratio "${inf[$size,1]}" "${inf[$size,2]}")×"
