@@ -153,6 +153,22 @@ impl ModuleVisitor for ScaleGrads<'_> {
     }
 }
 
+/// Runs `f` on one of rayon's worker threads while the calling thread waits, so that the
+/// dozens of parallel loops of a gridnet forward and backward pass start from inside the pool:
+/// started from an outside thread, each one is handed to the pool and back (a wake-up per
+/// operation), and that thread is a third one competing with the pool's two for two cores.
+/// Measured (`examples/gridnet_update 8 256 9`, RAYON_NUM_THREADS=2, alternating): 0.25–0.27 →
+/// 0.22–0.23 ms per sample; inference of 8 envs 3.0–3.1 → 1.9–2.8 ms.
+fn on_pool<R: Send>(f: impl FnOnce() -> R + Send) -> R {
+    #[cfg(not(target_arch = "wasm32"))]
+    {
+        // Runs `f` on a worker (or right here when this already is one).
+        rayon::scope(|_| f())
+    }
+    #[cfg(target_arch = "wasm32")]
+    f()
+}
+
 impl Agent {
     pub fn new(
         obs_dim: usize,
@@ -261,6 +277,21 @@ impl Agent {
         }
     }
 
+    /// Whether this agent's network splits its work across rayon's pool: the gridnet on Flex
+    /// (its fused convolutions and head). The MLP runs on the calling thread.
+    fn uses_pool(&self) -> bool {
+        #[cfg(not(target_arch = "wasm32"))]
+        if matches!(self.model, Net::Grid(_)) {
+            return super::fused::is_flex(&self.device);
+        }
+        false
+    }
+
+    /// `f`, on rayon's pool where [`Agent::uses_pool`] says so (see [`on_pool`]).
+    fn pooled<R: Send>(&self, f: impl FnOnce() -> R + Send) -> R {
+        if self.uses_pool() { on_pool(f) } else { f() }
+    }
+
     /// Samples actions for a batch of observations (`rows × obs_dim`): returns the actions
     /// (`rows × act_dim`, indices as floats for Discrete and grids) and their
     /// log-probabilities. `deterministic` takes the mode (argmax / mean) instead. `masks`
@@ -270,12 +301,14 @@ impl Agent {
         &self,
         obs: &[f32],
         masks: Option<&[u8]>,
-        rng: &mut impl Rng,
+        rng: &mut (impl Rng + Send),
         deterministic: bool,
     ) -> (Vec<f32>, Vec<f32>) {
-        self.valid
-            .policy()
-            .act(self.cx(false), obs, masks, rng, deterministic)
+        self.pooled(|| {
+            self.valid
+                .policy()
+                .act(self.cx(false), obs, masks, rng, deterministic)
+        })
     }
 
     /// V(s) for `rows × obs_dim` observations, on the validation model.
@@ -283,7 +316,7 @@ impl Agent {
         if obs.is_empty() {
             return vec![];
         }
-        self.valid.policy().values(self.cx(false), obs)
+        self.pooled(|| self.valid.policy().values(self.cx(false), obs))
     }
 
     /// log π(a|s) under the current policy (for `recompute_logprob`); `masks` as in
@@ -292,14 +325,32 @@ impl Agent {
         if obs.is_empty() {
             return vec![];
         }
-        self.valid
-            .policy()
-            .log_probs(self.cx(false), obs, actions, masks)
+        self.pooled(|| {
+            self.valid
+                .policy()
+                .log_probs(self.cx(false), obs, actions, masks)
+        })
     }
 
     /// One PPO step on the samples `idx` of `batch`. Returns `None` (and leaves the model
     /// untouched) when the loss or the gradient is not finite.
     pub fn train_minibatch(
+        &mut self,
+        batch: &TrainBatch,
+        idx: &[usize],
+        coefs: &LossCoefs,
+        lr: f32,
+        max_grad_norm: f32,
+        norm_adv: bool,
+    ) -> Option<StepStats> {
+        if self.uses_pool() {
+            on_pool(|| self.minibatch_step(batch, idx, coefs, lr, max_grad_norm, norm_adv))
+        } else {
+            self.minibatch_step(batch, idx, coefs, lr, max_grad_norm, norm_adv)
+        }
+    }
+
+    fn minibatch_step(
         &mut self,
         batch: &TrainBatch,
         idx: &[usize],
