@@ -292,6 +292,15 @@ impl Agent {
         if self.uses_pool() { on_pool(f) } else { f() }
     }
 
+    /// [`Agent::pooled`] for a step that changes the agent.
+    fn pooled_mut<R: Send>(&mut self, f: impl FnOnce(&mut Agent) -> R + Send) -> R {
+        if self.uses_pool() {
+            on_pool(|| f(self))
+        } else {
+            f(self)
+        }
+    }
+
     /// Samples actions for a batch of observations (`rows × obs_dim`): returns the actions
     /// (`rows × act_dim`, indices as floats for Discrete and grids) and their
     /// log-probabilities. `deterministic` takes the mode (argmax / mean) instead. `masks`
@@ -343,105 +352,91 @@ impl Agent {
         max_grad_norm: f32,
         norm_adv: bool,
     ) -> Option<StepStats> {
-        if self.uses_pool() {
-            on_pool(|| self.minibatch_step(batch, idx, coefs, lr, max_grad_norm, norm_adv))
-        } else {
-            self.minibatch_step(batch, idx, coefs, lr, max_grad_norm, norm_adv)
-        }
-    }
-
-    fn minibatch_step(
-        &mut self,
-        batch: &TrainBatch,
-        idx: &[usize],
-        coefs: &LossCoefs,
-        lr: f32,
-        max_grad_norm: f32,
-        norm_adv: bool,
-    ) -> Option<StepStats> {
-        let d = self.obs_dim;
-        let a = self.act_dim();
-        let gather = |src: &[f32], w: usize| -> Vec<f32> {
-            let mut v = Vec::with_capacity(idx.len() * w);
-            for &i in idx {
-                v.extend_from_slice(&src[i * w..(i + 1) * w]);
-            }
-            v
-        };
-        let mut adv = gather(&batch.advantages, 1);
-        // Normalizing needs a spread: a minibatch of one sample keeps its raw advantage
-        // (with torch's unbiased std it would become NaN, SB3 #325).
-        if norm_adv && adv.len() > 1 {
-            let n = adv.len() as f32;
-            let mean = adv.iter().sum::<f32>() / n;
-            let std = (adv.iter().map(|x| (x - mean).powi(2)).sum::<f32>() / (n - 1.0)).sqrt();
-            adv.iter_mut().for_each(|x| *x = (*x - mean) / (std + 1e-8));
-        }
-        let md = self.mask_dim();
-        let mut masks = Vec::with_capacity(idx.len() * md);
-        for &i in idx {
-            masks.extend_from_slice(&batch.masks[i * md..(i + 1) * md]);
-        }
-        let TrainTerms {
-            log_prob: new_lp,
-            entropy,
-            value: new_v,
-        } = self.model.policy().train_terms(
-            self.cx(true),
-            &gather(&batch.obs, d),
-            &gather(&batch.actions, a),
-            &masks,
-        );
-        let LossOutput {
-            loss,
-            loss_value,
-            policy_loss,
-            value_loss,
-            entropy,
-            approx_kl,
-            clip_fraction,
-        } = ppo_loss(
-            new_lp,
-            entropy,
-            new_v,
-            LossTargets {
-                old_logprob: &gather(&batch.old_logprob, 1),
-                advantages: &adv,
-                returns: &gather(&batch.returns, 1),
-                old_values: &gather(&batch.old_values, 1),
-            },
-            coefs,
-        );
-        if !loss_value.is_finite() {
-            return None;
-        }
-        let mut grads = self.model.grads(loss);
-        let mut sq = GradSquares {
-            grads: &grads,
-            sum: None,
-        };
-        self.model.visit(&mut sq);
-        let grad_norm = sq
-            .sum
-            .map_or(0.0, |s| (s.into_scalar::<f32>() as f64).sqrt()) as f32;
-        if !grad_norm.is_finite() {
-            return None;
-        }
-        if max_grad_norm > 0.0 && grad_norm > max_grad_norm {
-            let mut scale = ScaleGrads {
-                grads: &mut grads,
-                scale: max_grad_norm / (grad_norm + 1e-6),
+        self.pooled_mut(|agent| {
+            let d = agent.obs_dim;
+            let a = agent.act_dim();
+            let gather = |src: &[f32], w: usize| -> Vec<f32> {
+                let mut v = Vec::with_capacity(idx.len() * w);
+                for &i in idx {
+                    v.extend_from_slice(&src[i * w..(i + 1) * w]);
+                }
+                v
             };
-            self.model.visit(&mut scale);
-        }
-        self.model = self.model.clone().step(&mut self.optim, lr as f64, grads);
-        Some(StepStats {
-            policy_loss,
-            value_loss,
-            entropy,
-            approx_kl,
-            clip_fraction,
-            grad_norm,
+            let mut adv = gather(&batch.advantages, 1);
+            // Normalizing needs a spread: a minibatch of one sample keeps its raw advantage
+            // (with torch's unbiased std it would become NaN, SB3 #325).
+            if norm_adv && adv.len() > 1 {
+                let n = adv.len() as f32;
+                let mean = adv.iter().sum::<f32>() / n;
+                let std = (adv.iter().map(|x| (x - mean).powi(2)).sum::<f32>() / (n - 1.0)).sqrt();
+                adv.iter_mut().for_each(|x| *x = (*x - mean) / (std + 1e-8));
+            }
+            let md = agent.mask_dim();
+            let mut masks = Vec::with_capacity(idx.len() * md);
+            for &i in idx {
+                masks.extend_from_slice(&batch.masks[i * md..(i + 1) * md]);
+            }
+            let TrainTerms {
+                log_prob: new_lp,
+                entropy,
+                value: new_v,
+            } = agent.model.policy().train_terms(
+                agent.cx(true),
+                &gather(&batch.obs, d),
+                &gather(&batch.actions, a),
+                &masks,
+            );
+            let LossOutput {
+                loss,
+                loss_value,
+                policy_loss,
+                value_loss,
+                entropy,
+                approx_kl,
+                clip_fraction,
+            } = ppo_loss(
+                new_lp,
+                entropy,
+                new_v,
+                LossTargets {
+                    old_logprob: &gather(&batch.old_logprob, 1),
+                    advantages: &adv,
+                    returns: &gather(&batch.returns, 1),
+                    old_values: &gather(&batch.old_values, 1),
+                },
+                coefs,
+            );
+            if !loss_value.is_finite() {
+                return None;
+            }
+            let mut grads = agent.model.grads(loss);
+            let mut sq = GradSquares {
+                grads: &grads,
+                sum: None,
+            };
+            agent.model.visit(&mut sq);
+            let grad_norm =
+                sq.sum
+                    .map_or(0.0, |s| (s.into_scalar::<f32>() as f64).sqrt()) as f32;
+            if !grad_norm.is_finite() {
+                return None;
+            }
+            if max_grad_norm > 0.0 && grad_norm > max_grad_norm {
+                let mut scale = ScaleGrads {
+                    grads: &mut grads,
+                    scale: max_grad_norm / (grad_norm + 1e-6),
+                };
+                agent.model.visit(&mut scale);
+            }
+            agent.model = agent.model.clone().step(&mut agent.optim, lr as f64, grads);
+            Some(StepStats {
+                policy_loss,
+                value_loss,
+                entropy,
+                approx_kl,
+                clip_fraction,
+                grad_norm,
+            })
         })
     }
 

@@ -213,6 +213,24 @@ fn tanh_in_place_avx2(v: &mut [f32]) {
     }
 }
 
+/// e^t for t in [−87, 88] (normal results), within a few ulp, branch-free and without libm
+/// calls, so that loops over it vectorize: e^t = 2^k · e^r with k = round(t·log₂e), |r| ≤ ln2/2,
+/// e^r to r⁷. k is found by the 1.5·2²³ trick (it sits in the low mantissa bits of `y`), so 2^k
+/// is built from bits without a float-to-int conversion (which would not vectorize).
+#[inline(always)]
+pub(crate) fn exp_in_range(t: f32) -> f32 {
+    let y = t * std::f32::consts::LOG2_E + 12_582_912.0;
+    let kf = y - 12_582_912.0;
+    let scale = f32::from_bits(y.to_bits().wrapping_sub(0x4B40_0000).wrapping_add(127) << 23);
+    let r = (t - kf * 0.693_145_75) - kf * 1.428_606_8e-6;
+    let er = 1.0
+        + r * (1.0
+            + r * (0.5
+                + r * (1.0 / 6.0
+                    + r * (1.0 / 24.0 + r * (1.0 / 120.0 + r * (1.0 / 720.0 + r / 5040.0))))));
+    er * scale
+}
+
 /// tanh(x): an odd Taylor polynomial for |x| < 0.3, `1 − 2/(e^{2|x|} + 1)` above (|x| capped
 /// at 10, where tanh is 1 in f32), with its own branch-free exp.
 #[inline(always)]
@@ -224,19 +242,7 @@ pub fn tanh_f32(x: f32) -> f32 {
         + s * (2.0 / 15.0 + s * (-17.0 / 315.0 + s * (62.0 / 2835.0 + s * (-1382.0 / 155925.0))));
     let small = a + a * s * p;
     // Large |x|: e = exp(2|x|) by 2^k · exp(r), |r| ≤ ln2/2, exp(r) to r⁷.
-    let t = 2.0 * a.min(10.0);
-    // k = round(t·log₂e) by the 1.5·2²³ trick: k sits in the low mantissa bits of `y`, so
-    // 2^k is built from bits without a float-to-int conversion (which would not vectorize).
-    let y = t * std::f32::consts::LOG2_E + 12_582_912.0;
-    let kf = y - 12_582_912.0;
-    let scale = f32::from_bits(y.to_bits().wrapping_sub(0x4B40_0000).wrapping_add(127) << 23);
-    let r = (t - kf * 0.693_145_75) - kf * 1.428_606_8e-6;
-    let er = 1.0
-        + r * (1.0
-            + r * (0.5
-                + r * (1.0 / 6.0
-                    + r * (1.0 / 24.0 + r * (1.0 / 120.0 + r * (1.0 / 720.0 + r / 5040.0))))));
-    let e = er * scale;
+    let e = exp_in_range(2.0 * a.min(10.0));
     let large = 1.0 - 2.0 / (e + 1.0);
     let y = if a < 0.3 { small } else { large };
     let y = f32::from_bits(y.to_bits() | (x.to_bits() & 0x8000_0000));

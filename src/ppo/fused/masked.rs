@@ -86,21 +86,12 @@ const MASKED_OR_PAD: [f32; PADDED] = {
 };
 
 /// e^x for x ≤ 0 (the shifted logits), 0 below −87 (so e^{−1e8 − max} and e^{−∞} are 0), to a
-/// couple of ulp; branch-free and free of libm calls, so that the compiler vectorizes it.
+/// couple of ulp; branch-free and free of libm calls (`dense::exp_in_range`), so that the
+/// compiler vectorizes it.
 #[inline(always)]
 fn exp_nonpositive(x: f32) -> f32 {
-    let t = if x < -87.0 { -87.0 } else { x };
-    // k = round(t·log₂e) by the 1.5·2²³ trick (as `dense::tanh_f32`), 2^k built from bits.
-    let y = t * std::f32::consts::LOG2_E + 12_582_912.0;
-    let kf = y - 12_582_912.0;
-    let scale = f32::from_bits(y.to_bits().wrapping_sub(0x4B40_0000).wrapping_add(127) << 23);
-    let r = (t - kf * 0.693_145_75) - kf * 1.428_606_8e-6;
-    let er = 1.0
-        + r * (1.0
-            + r * (0.5
-                + r * (1.0 / 6.0
-                    + r * (1.0 / 24.0 + r * (1.0 / 120.0 + r * (1.0 / 720.0 + r / 5040.0))))));
-    if x < -87.0 { 0.0 } else { er * scale }
+    let e = super::dense::exp_in_range(if x < -87.0 { -87.0 } else { x });
+    if x < -87.0 { 0.0 } else { e }
 }
 
 /// The largest of `x` (a whole number of groups): lane-wise over the groups, then a tree.
