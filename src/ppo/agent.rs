@@ -157,8 +157,8 @@ impl ModuleVisitor for ScaleGrads<'_> {
 /// dozens of parallel loops of a gridnet forward and backward pass start from inside the pool:
 /// started from an outside thread, each one is handed to the pool and back (a wake-up per
 /// operation), and that thread is a third one competing with the pool's two for two cores.
-/// Measured (`examples/gridnet_update 8 256 9`, RAYON_NUM_THREADS=2, alternating): 0.25–0.27 →
-/// 0.22–0.23 ms per sample; inference of 8 envs 3.0–3.1 → 1.9–2.8 ms.
+/// Measured (`examples/gridnet_update 8 256 9`, RAYON_NUM_THREADS=2, 6 alternating runs each,
+/// medians): 0.2705 → 0.2305 ms per sample; inference of 8 envs 2.90 → 2.73 ms.
 fn on_pool<R: Send>(f: impl FnOnce() -> R + Send) -> R {
     #[cfg(not(target_arch = "wasm32"))]
     {

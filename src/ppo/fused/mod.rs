@@ -46,7 +46,7 @@ pub fn is_flex(device: &Device) -> bool {
 /// Sets `M_MMAP_THRESHOLD` to 32 MiB (glibc's largest) and `M_TRIM_THRESHOLD` to 1 GiB: a
 /// process keeps up to that much freed memory. Measured (`examples/gridnet_update`, 8×8, one
 /// thread, alternating): 0.33–0.41 → 0.26–0.30 ms per sample; PyTorch's update is the same
-/// under both settings. The `pgae` binary and the examples call it first thing; a library
+/// under both settings. The `pgae` binary and `examples/gridnet_update` call it first thing; a library
 /// user (the Python module) keeps the host's settings.
 pub fn keep_freed_memory() {
     #[cfg(all(target_os = "linux", target_env = "gnu"))]
