@@ -4,7 +4,7 @@
 
 pub use super::device::DeviceKind;
 use super::fused::adam::FusedAdam;
-use super::fused::loss::{LossCoefs, LossOutput, LossTargets, ppo_loss};
+use super::fused::loss::{LossCoefs, LossTargets, ppo_loss};
 #[cfg(not(target_arch = "wasm32"))]
 use super::gridnet::Gridnet;
 use super::model::{ActionKind, ActorCritic, LayerNoise};
@@ -96,6 +96,11 @@ impl Net {
         each_net!(self, m => GradientsParams::from_grads(loss.backward(), m))
     }
 
+    /// A copy whose parameters are new autodiff leaves ([`Releaf`]).
+    fn releafed(&self) -> Net {
+        map_net!(self, m => m.clone().map(&mut Releaf))
+    }
+
     fn step(self, optim: &mut burn::optim::ModuleOptimizer, lr: f64, g: GradientsParams) -> Net {
         map_net!(self, m => optim.step(lr, m, g))
     }
@@ -120,7 +125,13 @@ pub struct Agent {
     pub noise: Vec<LayerNoise>,
     device: Device,
     train_device: Device,
+    /// Samples per piece of a gridnet minibatch on Flex ([`Agent::minibatch_grads`]).
+    piece: usize,
 }
+
+/// The gridnet's minibatch piece: small enough that a minibatch of 256 (the benchmark's)
+/// splits in two for two threads, large enough that a piece's GEMMs stay efficient.
+pub const GRID_PIECE: usize = 128;
 
 /// Σ g² over every parameter's gradient, kept on the device until one read at the end.
 struct GradSquares<'a> {
@@ -150,6 +161,34 @@ impl ModuleVisitor for ScaleGrads<'_> {
         if let Some(g) = self.grads.remove::<D>(p.id) {
             self.grads.register(p.id, g.mul_scalar(self.scale));
         }
+    }
+}
+
+/// Adds `from`'s gradients to `into`'s, parameter by parameter.
+struct AddGrads<'a> {
+    into: &'a mut GradientsParams,
+    from: &'a mut GradientsParams,
+}
+
+impl ModuleVisitor for AddGrads<'_> {
+    fn visit_float<const D: usize>(&mut self, p: &Param<Tensor<D>>) {
+        if let Some(g) = self.from.remove::<D>(p.id) {
+            let sum = match self.into.remove::<D>(p.id) {
+                Some(acc) => acc + g,
+                None => g,
+            };
+            self.into.register(p.id, sum);
+        }
+    }
+}
+
+/// Each parameter as a new leaf of the autodiff graph (same id and values, no copy), so that
+/// a forward pass through this copy builds a graph of its own.
+struct Releaf;
+
+impl burn::module::ModuleMapper for Releaf {
+    fn map_float<const D: usize>(&mut self, p: Param<Tensor<D>>) -> Param<Tensor<D>> {
+        p.map(|t| t.detach().require_grad())
     }
 }
 
@@ -227,6 +266,7 @@ impl Agent {
             noise: vec![],
             device,
             train_device,
+            piece: GRID_PIECE,
         })
     }
 
@@ -352,64 +392,13 @@ impl Agent {
         max_grad_norm: f32,
         norm_adv: bool,
     ) -> Option<StepStats> {
+        let piece = if self.uses_pool() {
+            self.piece
+        } else {
+            usize::MAX
+        };
         self.pooled_mut(|agent| {
-            let d = agent.obs_dim;
-            let a = agent.act_dim();
-            let gather = |src: &[f32], w: usize| -> Vec<f32> {
-                let mut v = Vec::with_capacity(idx.len() * w);
-                for &i in idx {
-                    v.extend_from_slice(&src[i * w..(i + 1) * w]);
-                }
-                v
-            };
-            let mut adv = gather(&batch.advantages, 1);
-            // Normalizing needs a spread: a minibatch of one sample keeps its raw advantage
-            // (with torch's unbiased std it would become NaN, SB3 #325).
-            if norm_adv && adv.len() > 1 {
-                let n = adv.len() as f32;
-                let mean = adv.iter().sum::<f32>() / n;
-                let std = (adv.iter().map(|x| (x - mean).powi(2)).sum::<f32>() / (n - 1.0)).sqrt();
-                adv.iter_mut().for_each(|x| *x = (*x - mean) / (std + 1e-8));
-            }
-            let md = agent.mask_dim();
-            let mut masks = Vec::with_capacity(idx.len() * md);
-            for &i in idx {
-                masks.extend_from_slice(&batch.masks[i * md..(i + 1) * md]);
-            }
-            let TrainTerms {
-                log_prob: new_lp,
-                entropy,
-                value: new_v,
-            } = agent.model.policy().train_terms(
-                agent.cx(true),
-                &gather(&batch.obs, d),
-                &gather(&batch.actions, a),
-                &masks,
-            );
-            let LossOutput {
-                loss,
-                loss_value,
-                policy_loss,
-                value_loss,
-                entropy,
-                approx_kl,
-                clip_fraction,
-            } = ppo_loss(
-                new_lp,
-                entropy,
-                new_v,
-                LossTargets {
-                    old_logprob: &gather(&batch.old_logprob, 1),
-                    advantages: &adv,
-                    returns: &gather(&batch.returns, 1),
-                    old_values: &gather(&batch.old_values, 1),
-                },
-                coefs,
-            );
-            if !loss_value.is_finite() {
-                return None;
-            }
-            let mut grads = agent.model.grads(loss);
+            let (mut grads, s) = agent.minibatch_grads(batch, idx, coefs, norm_adv, piece)?;
             let mut sq = GradSquares {
                 grads: &grads,
                 sum: None,
@@ -429,15 +418,145 @@ impl Agent {
                 agent.model.visit(&mut scale);
             }
             agent.model = agent.model.clone().step(&mut agent.optim, lr as f64, grads);
-            Some(StepStats {
+            Some(StepStats { grad_norm, ..s })
+        })
+    }
+
+    /// The loss's gradient over the samples `idx` of `batch` (advantages normalized over all
+    /// of them when `norm_adv`) and the step's statistics (`grad_norm` 0), or `None` when the
+    /// loss is not finite. The samples are differentiated in pieces of `piece` samples, each on
+    /// its own copy of the network (the same weights, its own autodiff graph), in parallel on
+    /// rayon's pool; each piece's loss is weighted by its share of the samples and the
+    /// gradients are summed in piece order, so the result is the minibatch's gradient and its
+    /// bits do not depend on the number of threads (only on `piece`). This is how a gridnet
+    /// update uses both cores for the whole pass, burn's serial parts (layout copies, buffer
+    /// set-up, the autodiff graph) included, instead of only inside each fused operation.
+    fn minibatch_grads(
+        &self,
+        batch: &TrainBatch,
+        idx: &[usize],
+        coefs: &LossCoefs,
+        norm_adv: bool,
+        piece: usize,
+    ) -> Option<(GradientsParams, StepStats)> {
+        let d = self.obs_dim;
+        let a = self.act_dim();
+        let md = self.mask_dim();
+        let gather = |src: &[f32], w: usize, ids: &[usize]| -> Vec<f32> {
+            let mut v = Vec::with_capacity(ids.len() * w);
+            for &i in ids {
+                v.extend_from_slice(&src[i * w..(i + 1) * w]);
+            }
+            v
+        };
+        let mut adv = gather(&batch.advantages, 1, idx);
+        // Normalizing needs a spread: a minibatch of one sample keeps its raw advantage
+        // (with torch's unbiased std it would become NaN, SB3 #325).
+        if norm_adv && adv.len() > 1 {
+            let n = adv.len() as f32;
+            let mean = adv.iter().sum::<f32>() / n;
+            let std = (adv.iter().map(|x| (x - mean).powi(2)).sum::<f32>() / (n - 1.0)).sqrt();
+            adv.iter_mut().for_each(|x| *x = (*x - mean) / (std + 1e-8));
+        }
+        let total = idx.len() as f32;
+        // One piece's weighted gradient and statistics (loss value first).
+        let run = |net: &Net, ids: &[usize], adv: &[f32]| -> Option<(GradientsParams, [f32; 6])> {
+            let mut masks = Vec::with_capacity(ids.len() * md);
+            for &i in ids {
+                masks.extend_from_slice(&batch.masks[i * md..(i + 1) * md]);
+            }
+            let TrainTerms {
+                log_prob,
+                entropy,
+                value,
+            } = net.policy().train_terms(
+                self.cx(true),
+                &gather(&batch.obs, d, ids),
+                &gather(&batch.actions, a, ids),
+                &masks,
+            );
+            let out = ppo_loss(
+                log_prob,
+                entropy,
+                value,
+                LossTargets {
+                    old_logprob: &gather(&batch.old_logprob, 1, ids),
+                    advantages: adv,
+                    returns: &gather(&batch.returns, 1, ids),
+                    old_values: &gather(&batch.old_values, 1, ids),
+                },
+                coefs,
+            );
+            if !out.loss_value.is_finite() {
+                return None;
+            }
+            let w = ids.len() as f32 / total;
+            let loss = if w == 1.0 {
+                out.loss
+            } else {
+                out.loss.mul_scalar(w)
+            };
+            let stats = [
+                out.loss_value,
+                out.policy_loss,
+                out.value_loss,
+                out.entropy,
+                out.approx_kl,
+                out.clip_fraction,
+            ]
+            .map(|x| x * w);
+            Some((net.grads(loss), stats))
+        };
+        let parts: Vec<Option<(GradientsParams, [f32; 6])>> = if idx.len() <= piece {
+            vec![run(&self.model, idx, &adv)]
+        } else {
+            let job = |(ids, adv): (&[usize], &[f32])| run(&self.model.releafed(), ids, adv);
+            #[cfg(not(target_arch = "wasm32"))]
+            {
+                use rayon::prelude::*;
+                idx.par_chunks(piece)
+                    .zip(adv.par_chunks(piece))
+                    .map(job)
+                    .collect()
+            }
+            #[cfg(target_arch = "wasm32")]
+            {
+                idx.chunks(piece).zip(adv.chunks(piece)).map(job).collect()
+            }
+        };
+        let mut parts = parts.into_iter().collect::<Option<Vec<_>>>()?.into_iter();
+        let (mut grads, mut st) = parts.next()?;
+        for (mut g, s) in parts {
+            self.model.visit(&mut AddGrads {
+                into: &mut grads,
+                from: &mut g,
+            });
+            for (a, b) in st.iter_mut().zip(s) {
+                *a += b;
+            }
+        }
+        if !st[0].is_finite() {
+            return None;
+        }
+        let [
+            _,
+            policy_loss,
+            value_loss,
+            entropy,
+            approx_kl,
+            clip_fraction,
+        ] = st;
+        Some((
+            grads,
+            StepStats {
                 policy_loss,
                 value_loss,
                 entropy,
                 approx_kl,
                 clip_fraction,
-                grad_norm,
-            })
-        })
+                grad_norm: 0.0,
+            },
+        ))
     }
 
     /// Refreshes the acting copy after the parameters changed.
@@ -481,5 +600,134 @@ impl Agent {
         self.optim = o;
         self.sync();
         Ok(())
+    }
+}
+
+#[cfg(all(test, not(target_arch = "wasm32")))]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
+
+    const COEFS: LossCoefs = LossCoefs {
+        clip_coef: 0.1,
+        clip_vloss: true,
+        vf_coef: 0.5,
+        ent_coef: 0.01,
+    };
+
+    /// An 8×8 gridnet agent on Flex and a minibatch of `n` samples it collected itself
+    /// (one-hot observations, a third of the action values valid).
+    fn gridnet_batch(n: usize) -> (Agent, TrainBatch) {
+        let (h, w) = (8, 8);
+        let cells = h * w;
+        let kind = ActionKind::Gridnet {
+            height: h,
+            width: w,
+        };
+        let agent = Agent::new(cells * 27, kind, 64, 2, false, 7, DeviceKind::Flex).unwrap();
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        let mut obs = vec![0f32; n * cells * 27];
+        for cell in obs.chunks_mut(27) {
+            for (from, k) in [(0, 5), (5, 5), (10, 3), (13, 8), (21, 6)] {
+                cell[from + rng.random_range(0..k)] = 1.0;
+            }
+        }
+        let masks: Vec<u8> = (0..n * cells * 78)
+            .map(|_| rng.random_bool(0.35) as u8)
+            .collect();
+        let (actions, lp) = agent.act(&obs, Some(&masks), &mut rng, false);
+        let batch = TrainBatch {
+            obs,
+            actions,
+            // Shifted, so that ratios differ from 1 and some are clipped.
+            old_logprob: lp.iter().map(|x| x + rng.random_range(-0.3..0.3)).collect(),
+            advantages: (0..n).map(|_| rng.random_range(-2.0..2.0)).collect(),
+            returns: (0..n).map(|_| rng.random_range(-1.0..1.0)).collect(),
+            old_values: (0..n).map(|_| rng.random_range(-1.0..1.0)).collect(),
+            masks,
+        };
+        (agent, batch)
+    }
+
+    /// Every parameter's gradient, flattened, in visiting order.
+    fn flat(agent: &Agent, g: &GradientsParams) -> Vec<Vec<f32>> {
+        struct Collect<'a>(&'a GradientsParams, Vec<Vec<f32>>);
+        impl ModuleVisitor for Collect<'_> {
+            fn visit_float<const D: usize>(&mut self, p: &Param<Tensor<D>>) {
+                let g = self
+                    .0
+                    .get::<D>(p.id)
+                    .expect("every parameter has a gradient");
+                self.1
+                    .push(g.into_data().convert::<f32>().try_to_vec::<f32>().unwrap());
+            }
+        }
+        let mut c = Collect(g, vec![]);
+        agent.model.visit(&mut c);
+        c.1
+    }
+
+    #[test]
+    fn a_minibatch_in_pieces_has_the_gradient_of_the_whole() {
+        // 300 samples: pieces of 128, 128 and 44 (unequal weights), against one graph over
+        // all 300 (itself checked against burn's composed ops in the gridnet's tests).
+        let (agent, batch) = gridnet_batch(300);
+        let idx: Vec<usize> = (0..300).rev().collect();
+        let (whole, sw) = agent
+            .minibatch_grads(&batch, &idx, &COEFS, true, usize::MAX)
+            .unwrap();
+        let (parts, sp) = agent
+            .minibatch_grads(&batch, &idx, &COEFS, true, 128)
+            .unwrap();
+        let (whole, parts) = (flat(&agent, &whole), flat(&agent, &parts));
+        assert_eq!(whole.len(), parts.len());
+        for (w, p) in whole.iter().zip(&parts) {
+            let scale = w.iter().fold(0f32, |m, x| m.max(x.abs()));
+            assert!(scale > 0.0, "a parameter without gradient");
+            for (a, b) in w.iter().zip(p) {
+                assert!(
+                    (a - b).abs() <= 1e-4 * scale,
+                    "{a} vs {b} (largest {scale})"
+                );
+            }
+        }
+        for (a, b) in [
+            (sw.policy_loss, sp.policy_loss),
+            (sw.value_loss, sp.value_loss),
+            (sw.entropy, sp.entropy),
+            (sw.approx_kl, sp.approx_kl),
+            (sw.clip_fraction, sp.clip_fraction),
+        ] {
+            assert!((a - b).abs() <= 1e-5 * a.abs().max(1e-2), "{a} vs {b}");
+        }
+        assert!(sw.clip_fraction > 0.0 && sw.clip_fraction < 1.0);
+    }
+
+    #[test]
+    fn a_gridnet_step_gives_the_same_bits_on_any_number_of_threads() {
+        let (agent, batch) = gridnet_batch(260);
+        let idx: Vec<usize> = (0..260).collect();
+        let run = |threads: usize| {
+            let mut a = Agent {
+                model: agent.model.clone(),
+                optim: FusedAdam::init(1e-5),
+                valid: agent.valid.clone(),
+                noise: vec![],
+                device: agent.device.clone(),
+                train_device: agent.train_device.clone(),
+                ..agent
+            };
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            let s = pool.install(|| a.train_minibatch(&batch, &idx, &COEFS, 1e-3, 0.5, true));
+            (s.unwrap(), a.to_bytes().unwrap().0)
+        };
+        let one = run(1);
+        assert!(one.0.grad_norm > 0.0);
+        assert_eq!(one, run(2));
+        assert_eq!(one, run(3));
     }
 }
