@@ -128,6 +128,25 @@ impl RunDir {
 }
 
 /// What a resume over fresh games says (microRTS).
+/// A run's config.toml: the PPO fields, and above them, as comments (so the file still reads
+/// back as `--config`), what they do not hold: the env id, its `--env-arg`s and the run the
+/// policy started from.
+pub fn config_toml(
+    env: &str,
+    env_args: &pgae::env::EnvArgs,
+    init_from: Option<&std::path::Path>,
+    cfg: &pgae::ppo::PpoConfig,
+) -> Result<String> {
+    let mut s = format!("# env = {env:?}\n");
+    for (k, v) in env_args {
+        s += &format!("# --env-arg {k}={v}\n");
+    }
+    if let Some(from) = init_from {
+        s += &format!("# --init-from {}\n", from.display());
+    }
+    Ok(s + &toml::to_string(cfg)?)
+}
+
 pub fn fresh_games_note(f: pgae::trainer::FreshGames) -> String {
     format!(
         "resumed with fresh games (the microRTS engine cannot restore a game): dropped {} \

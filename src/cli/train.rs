@@ -266,7 +266,7 @@ fn open_run(args: &TrainArgs) -> Result<(Trainer, RunDir, bool)> {
             dir.path.display()
         );
     }
-    let config_toml = toml::to_string(&cfg)?;
+    let config_toml = run_dir::config_toml(&args.env, &env_args, args.init_from.as_deref(), &cfg)?;
     let mut run = RunConfig::new(&args.env, cfg);
     run.env_args = env_args;
     run.device = args.device;

@@ -311,6 +311,14 @@ fn train_then_eval_vs_bots_writes_the_table() {
     assert!(o.status.success(), "{}", text(&o));
     let csv = std::fs::read_to_string(out.join("metrics.csv")).unwrap();
     assert!(csv.lines().next().unwrap().contains("win_rate_last100"));
+    // config.toml records the env and its arguments (as comments: it stays a `--config`).
+    let cfg = std::fs::read_to_string(out.join("config.toml")).unwrap();
+    assert!(
+        cfg.starts_with(&format!("# env = \"{ID}\"\n# --env-arg max_steps=40\n")),
+        "{cfg}"
+    );
+    let parsed: pgae::ppo::PpoConfig = toml::from_str(&cfg).unwrap();
+    assert_eq!((parsed.num_envs, parsed.horizon), (2, 32));
     let o = pgae(&[
         "eval",
         "--run",

@@ -356,7 +356,12 @@ fn train_cell(cell: &Cell, rd: &RunDir, marker: &Path) -> Result<()> {
         }
         t
     } else {
-        rd.create(&toml::to_string(&cell.config)?)?;
+        rd.create(&super::run_dir::config_toml(
+            &cell.env,
+            &cell.env_args,
+            cell.init_from.as_deref().map(Path::new),
+            &cell.config,
+        )?)?;
         // One core per run: the sweep runs several at a time.
         let mut run = RunConfig::new(&cell.env, cell.config.clone());
         run.env_args = cell.env_args.clone();
