@@ -72,7 +72,8 @@ pub struct Grid {
 /// ```toml
 /// [study]
 /// hypothesis = "each ε < T gives a higher final return than ε = T"
-/// metric = "final_return"    # final_return | eval_return | win_rate
+/// metric = "final_return"    # final_return | eval_return | win_rate | eval_win_rate |
+///                            # steps_to_win_rate_50 | steps_to_win_rate_90, or a list of them
 /// compare = "partial"        # the grid key whose values are the arms
 /// baseline = "T"             # the arm every other is compared with ("T": ε = T)
 /// test = "paired_t"          # paired_t | wilcoxon (seed-matched) | welch (unpaired)
@@ -83,8 +84,14 @@ pub struct Grid {
 #[serde(deny_unknown_fields)]
 pub struct Study {
     pub hypothesis: String,
-    #[serde(default = "Study::default_metric")]
-    pub metric: StudyMetric,
+    /// One metric, or several (written as a list): each arm is compared on each, and the
+    /// correction runs over all of those comparisons together.
+    #[serde(
+        default = "Study::default_metric",
+        deserialize_with = "one_or_many",
+        serialize_with = "as_many"
+    )]
+    pub metric: Vec<StudyMetric>,
     #[serde(default = "Study::default_compare")]
     pub compare: String,
     #[serde(default = "Study::default_baseline")]
@@ -107,6 +114,65 @@ pub enum StudyMetric {
     EvalReturn,
     /// Games won of the last 100 at the run's end (envs with games).
     WinRate,
+    /// Games won of all the games of `pgae sweep eval --vs` (`eval-vs.json`, every bot
+    /// together; a tie is not a win): the end-of-run win rate over fresh games.
+    EvalWinRate,
+    /// Env steps until the training win rate over the last 100 games first reached 0.5
+    /// (counted once 100 games were played); a run that never reached it counts at its last
+    /// step (censored: a lower bound, said in the report).
+    #[serde(rename = "steps_to_win_rate_50")]
+    StepsToWinRate50,
+    /// The same for 0.9.
+    #[serde(rename = "steps_to_win_rate_90")]
+    StepsToWinRate90,
+}
+
+impl StudyMetric {
+    /// The threshold of a steps-to-win-rate metric.
+    pub fn win_threshold(self) -> Option<f64> {
+        match self {
+            StudyMetric::StepsToWinRate50 => Some(0.5),
+            StudyMetric::StepsToWinRate90 => Some(0.9),
+            _ => None,
+        }
+    }
+
+    /// The name a sweep file gives it (`final_return`, …).
+    pub fn name(self) -> &'static str {
+        match self {
+            StudyMetric::FinalReturn => "final_return",
+            StudyMetric::EvalReturn => "eval_return",
+            StudyMetric::WinRate => "win_rate",
+            StudyMetric::EvalWinRate => "eval_win_rate",
+            StudyMetric::StepsToWinRate50 => "steps_to_win_rate_50",
+            StudyMetric::StepsToWinRate90 => "steps_to_win_rate_90",
+        }
+    }
+}
+
+/// A metric as one name or a list of names.
+fn one_or_many<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Vec<StudyMetric>, D::Error> {
+    #[derive(Deserialize)]
+    #[serde(untagged)]
+    enum OneOrMany {
+        One(StudyMetric),
+        Many(Vec<StudyMetric>),
+    }
+    match OneOrMany::deserialize(d) {
+        Ok(OneOrMany::One(m)) => Ok(vec![m]),
+        Ok(OneOrMany::Many(v)) if !v.is_empty() => Ok(v),
+        Ok(OneOrMany::Many(_)) => Err(serde::de::Error::custom(
+            "metric = []: name at least one metric",
+        )),
+        Err(_) => Err(serde::de::Error::custom(
+            "metric: give one of final_return, eval_return, win_rate, eval_win_rate, \
+             steps_to_win_rate_50, steps_to_win_rate_90, or a list of them",
+        )),
+    }
+}
+
+fn as_many<S: serde::Serializer>(m: &[StudyMetric], s: S) -> Result<S::Ok, S::Error> {
+    m.serialize(s)
 }
 
 /// The pre-declared test.
@@ -130,8 +196,8 @@ pub enum Correction {
 }
 
 impl Study {
-    fn default_metric() -> StudyMetric {
-        StudyMetric::FinalReturn
+    fn default_metric() -> Vec<StudyMetric> {
+        vec![StudyMetric::FinalReturn]
     }
     fn default_compare() -> String {
         "partial".into()
@@ -155,7 +221,8 @@ impl Study {
         };
         let study: Study = v.clone().try_into().map_err(|e: toml::de::Error| {
             format!(
-                "[study]: {e} (fields: hypothesis, metric = final_return|eval_return|win_rate, \
+                "[study]: {e} (fields: hypothesis, metric = final_return|eval_return|win_rate|\
+                 eval_win_rate|steps_to_win_rate_50|steps_to_win_rate_90 or a list, \
                  compare, baseline, test = paired_t|wilcoxon|welch, alpha, correction = holm|none)"
             )
         })?;
@@ -586,6 +653,50 @@ total_steps = 1000
         assert!(e.contains("every cell of the grid was skipped"), "{e}");
         let e = expand("horizon = 8").unwrap_err();
         assert!(e.contains("needs `env`"), "{e}");
+    }
+
+    #[test]
+    fn a_study_takes_one_metric_or_a_list() {
+        let base = "env = \"CartPole-v1\"\npartial = [8, \"T\"]\nhorizon = 16\n[study]\nhypothesis = \"h\"\n";
+        let g = expand(base).unwrap();
+        assert_eq!(g.study.unwrap().metric, vec![StudyMetric::FinalReturn]);
+        let g = expand(&format!("{base}metric = \"eval_win_rate\"")).unwrap();
+        assert_eq!(g.study.unwrap().metric, vec![StudyMetric::EvalWinRate]);
+        let g = expand(&format!(
+            "{base}metric = [\"eval_win_rate\", \"steps_to_win_rate_50\", \"steps_to_win_rate_90\"]"
+        ))
+        .unwrap();
+        let study = g.study.unwrap();
+        assert_eq!(
+            study.metric,
+            vec![
+                StudyMetric::EvalWinRate,
+                StudyMetric::StepsToWinRate50,
+                StudyMetric::StepsToWinRate90
+            ]
+        );
+        // The grid file (grid.json) keeps the list and reads back.
+        let json = serde_json::to_string(&study).unwrap();
+        assert!(
+            json.contains(
+                r#""metric":["eval_win_rate","steps_to_win_rate_50","steps_to_win_rate_90"]"#
+            ),
+            "{json}"
+        );
+        assert_eq!(serde_json::from_str::<Study>(&json).unwrap(), study);
+        // A grid file of before the lists: one name.
+        let old = json.replace(
+            r#"["eval_win_rate","steps_to_win_rate_50","steps_to_win_rate_90"]"#,
+            r#""win_rate""#,
+        );
+        assert_eq!(
+            serde_json::from_str::<Study>(&old).unwrap().metric,
+            vec![StudyMetric::WinRate]
+        );
+        let e = expand(&format!("{base}metric = \"steps_to_win\"")).unwrap_err();
+        assert!(e.contains("steps_to_win_rate_90, or a list"), "{e}");
+        let e = expand(&format!("{base}metric = []")).unwrap_err();
+        assert!(e.contains("name at least one metric"), "{e}");
     }
 
     #[test]

@@ -3,7 +3,6 @@
 use super::run_dir::RunDir;
 use anyhow::{Context, Result};
 use clap::Args;
-use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 
 #[derive(Debug, Args)]
@@ -34,28 +33,7 @@ pub struct EvalArgs {
     pub env_arg: Vec<(String, String)>,
 }
 
-/// One row of the `--vs` table.
-#[derive(Debug, Clone, Serialize, Deserialize)]
-pub struct VsRow {
-    pub opponent: String,
-    pub env: String,
-    pub games: usize,
-    pub wins: usize,
-    pub ties: usize,
-    pub losses: usize,
-    pub win_rate: f64,
-    pub mean_return: f64,
-    pub mean_length: f64,
-}
-
-/// What `pgae eval --vs` writes (`eval-vs.json`).
-#[derive(Debug, Clone, Serialize, Deserialize)]
-pub struct VsRecord {
-    pub run_env: String,
-    pub global_step: u64,
-    pub seed: u64,
-    pub rows: Vec<VsRow>,
-}
+pub use pgae::experiments::{VsRecord, VsRow};
 
 /// Plays the run in `dir` against each bot of `bots` and writes `eval-vs.json`.
 pub fn eval_vs(

@@ -128,6 +128,43 @@ pub struct EvalRecord {
     pub lengths: Vec<usize>,
 }
 
+/// One row of `pgae eval --vs`'s table: the games against one bot.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct VsRow {
+    pub opponent: String,
+    pub env: String,
+    pub games: usize,
+    pub wins: usize,
+    pub ties: usize,
+    pub losses: usize,
+    pub win_rate: f64,
+    pub mean_return: f64,
+    pub mean_length: f64,
+}
+
+/// What `pgae eval --vs` writes into the run folder (`eval-vs.json`).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct VsRecord {
+    pub run_env: String,
+    pub global_step: u64,
+    pub seed: u64,
+    pub rows: Vec<VsRow>,
+}
+
+impl VsRecord {
+    /// Games won of all games played, every row together (a tie is not a win), and the games;
+    /// `None` without games.
+    pub fn win_rate(&self) -> Option<(f64, usize)> {
+        let games: usize = self.rows.iter().map(|r| r.games).sum();
+        let wins: usize = self.rows.iter().map(|r| r.wins).sum();
+        (games > 0).then(|| (wins as f64 / games as f64, games))
+    }
+}
+
+/// Games a "last 100 games" window must hold before its win rate counts as one: before that,
+/// the window averages over the whole run so far.
+pub const WIN_WINDOW: u64 = 100;
+
 /// Where a run stands.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
 pub enum RunState {
@@ -212,6 +249,8 @@ pub struct Run {
     pub curve: Vec<(f64, f64)>,
     /// Games won of the last 100 by env step (envs with games: microRTS); empty otherwise.
     pub win_curve: Vec<(f64, f64)>,
+    /// Games played by then, one per point of `win_curve`.
+    pub win_curve_games: Vec<u64>,
     /// Mean over the run's iterations of the share of windows in which ε bound
     /// ([`crate::events::IterationMetrics::partial_bound_share`]); `None` for ε = T and for
     /// runs recorded before it was measured.
@@ -219,6 +258,8 @@ pub struct Run {
     pub bias: Option<BiasSummary>,
     /// `pgae eval` of the final policy (deterministic), if `eval.json` exists.
     pub eval: Option<EvalRecord>,
+    /// `pgae eval --vs` of the final policy (microRTS bots), if `eval-vs.json` exists.
+    pub eval_vs: Option<VsRecord>,
     pub state: RunState,
 }
 
@@ -230,6 +271,16 @@ impl Run {
     /// Games won of the last 100 at the run's last iteration (envs with games).
     pub fn final_win_rate(&self) -> Option<f64> {
         self.win_curve.last().map(|p| p.1)
+    }
+    /// The first env step at which the training win rate over the last [`WIN_WINDOW`] games
+    /// reached `threshold`, counting only points where that many games had been played (the
+    /// window is full); `None` if it never did, or the run has no games.
+    pub fn steps_to_win_rate(&self, threshold: f64) -> Option<f64> {
+        self.win_curve
+            .iter()
+            .zip(&self.win_curve_games)
+            .find(|((_, w), g)| **g >= WIN_WINDOW && *w >= threshold)
+            .map(|((s, _), _)| *s)
     }
     /// ε as a heat map column: `T` for plain PPO (ε = T), else the rule as written.
     pub fn partial_label(&self) -> String {
@@ -280,10 +331,13 @@ impl Experiment {
                 .iter()
                 .filter_map(|m| m.mean_return_last20.map(|r| (m.global_step as f64, r)))
                 .collect();
-            let win_curve = metrics
+            let (win_curve, win_curve_games) = metrics
                 .iter()
-                .filter_map(|m| m.win_rate_last100.map(|w| (m.global_step as f64, w)))
-                .collect();
+                .filter_map(|m| {
+                    m.win_rate_last100
+                        .map(|w| ((m.global_step as f64, w), m.episodes))
+                })
+                .unzip();
             let bound: Vec<f64> = metrics
                 .iter()
                 .filter_map(|m| m.partial_bound_share)
@@ -293,6 +347,7 @@ impl Experiment {
             let json = |f: &str| std::fs::read_to_string(path.join(f)).ok();
             let bias = json("bias.json").and_then(|t| serde_json::from_str(&t).ok());
             let eval = json("eval.json").and_then(|t| serde_json::from_str(&t).ok());
+            let eval_vs = json("eval-vs.json").and_then(|t| serde_json::from_str(&t).ok());
             let config = c.name.rsplit_once('/').map(|x| x.0).unwrap_or(&c.name);
             runs.push(Run {
                 name: c.name.clone(),
@@ -307,9 +362,11 @@ impl Experiment {
                 summary,
                 curve,
                 win_curve,
+                win_curve_games,
                 partial_bound_share,
                 bias,
                 eval,
+                eval_vs,
                 state,
             });
         }
@@ -677,11 +734,120 @@ mod tests {
             },
             curve: vec![],
             win_curve: vec![],
+            win_curve_games: vec![],
             partial_bound_share: None,
             bias: None,
             eval: None,
+            eval_vs: None,
             state: RunState::Done,
         }
+    }
+
+    /// A microRTS-like study on two metrics: the evaluation win rate (eval-vs.json) and the
+    /// steps to a 50 % training win rate (censored where never reached), paired t over 4 seeds,
+    /// Holm over both. References from scipy 1.x: `ttest_rel([.62, .55, .71, .48], [.50, .52,
+    /// .60, .49])` p = 0.14112193971403442; `ttest_rel([20000, 30000, 10000, 50000], [40000,
+    /// 50000, 30000, 40000])` p = 0.19417134561205848; Holm: both 2 × 0.14112… = 0.28224….
+    #[test]
+    fn a_study_compares_evaluation_win_rates_and_steps_to_a_win_rate() {
+        let vs = |wins: usize| VsRecord {
+            run_env: "E".into(),
+            global_step: 50_000,
+            seed: 1,
+            rows: vec![VsRow {
+                opponent: "WorkerRush".into(),
+                env: "E".into(),
+                games: 100,
+                wins,
+                ties: 1,
+                losses: 99 - wins,
+                win_rate: wins as f64 / 100.0,
+                mean_return: 0.0,
+                mean_length: 0.0,
+            }],
+        };
+        // (step, win rate of the last 100, games so far): the first point's 0.8 comes before
+        // 100 games were played and must not count.
+        let curve = |reach: Option<f64>| -> Vec<(f64, f64, u64)> {
+            let mut c = vec![(5_000.0, 0.8, 40), (8_000.0, 0.3, 120)];
+            for step in (10_000..=50_000).step_by(10_000) {
+                let w = match reach {
+                    Some(at) if step as f64 >= at => 0.5 + (step as f64 - at) / 1e6,
+                    _ => 0.45,
+                };
+                c.push((step as f64, w, 200 + step as u64 / 100));
+            }
+            c
+        };
+        let arm_wins = [62, 55, 71, 48];
+        let base_wins = [50, 52, 60, 49];
+        let arm_reach = [Some(20_000.0), Some(30_000.0), Some(10_000.0), None];
+        let base_reach = [Some(40_000.0), None, Some(30_000.0), Some(40_000.0)];
+        let mut runs = vec![];
+        for s in 0..4 {
+            for (partial, wins, reach) in [
+                ("256", arm_wins[s], arm_reach[s]),
+                ("512", base_wins[s], base_reach[s]),
+            ] {
+                let mut r = run(512, partial, s as u64 + 1, 0.0, None);
+                r.summary.total_steps = 50_000;
+                let c = curve(reach);
+                r.win_curve = c.iter().map(|p| (p.0, p.1)).collect();
+                r.win_curve_games = c.iter().map(|p| p.2).collect();
+                r.eval_vs = Some(vs(wins));
+                runs.push(r);
+            }
+        }
+        assert_eq!(runs[0].steps_to_win_rate(0.5), Some(20_000.0));
+        assert_eq!(runs[6].steps_to_win_rate(0.5), None);
+        assert_eq!(
+            runs[0].eval_vs.as_ref().unwrap().win_rate(),
+            Some((0.62, 100))
+        );
+        let exp = Experiment {
+            dir: PathBuf::new(),
+            runs,
+            missing: vec![],
+        };
+        let study: crate::sweep::Study = toml::from_str(
+            "hypothesis = \"h\"\nmetric = [\"eval_win_rate\", \"steps_to_win_rate_50\"]",
+        )
+        .unwrap();
+        let c = study::evaluate(&exp, &study);
+        assert_eq!(c.len(), 2);
+        let (e, s50) = (&c[0], &c[1]);
+        assert_eq!(
+            (e.metric, s50.metric),
+            (
+                crate::sweep::StudyMetric::EvalWinRate,
+                crate::sweep::StudyMetric::StepsToWinRate50
+            )
+        );
+        assert!((e.diff - 0.0625).abs() < 1e-12 && (s50.diff + 12_500.0).abs() < 1e-9);
+        assert!(
+            (e.test.p / 0.14112193971403442 - 1.0).abs() < 1e-6,
+            "{}",
+            e.test.p
+        );
+        assert!(
+            (s50.test.p / 0.19417134561205848 - 1.0).abs() < 1e-6,
+            "{}",
+            s50.test.p
+        );
+        for x in [e, s50] {
+            assert!(
+                (x.p_adjusted - 0.28224387942806884).abs() < 1e-6,
+                "{}",
+                x.p_adjusted
+            );
+        }
+        assert_eq!((e.censored, s50.censored), (0, 2));
+        let line = s50.sentence(&study);
+        assert!(
+            line.starts_with("steps_to_win_rate_50: partial = 256 vs T"),
+            "{line}"
+        );
+        assert!(line.contains("2 of the runs never reached 50 %"), "{line}");
     }
 
     /// The heat map's tests against scipy's: ε = 64 at T = 128 is +100 on every seed with a

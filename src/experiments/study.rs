@@ -10,6 +10,8 @@ use std::collections::BTreeMap;
 /// One arm against the baseline in one context.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Comparison {
+    /// The metric compared (one of the study's).
+    pub metric: StudyMetric,
     pub env: String,
     /// The other grid values that hold this comparison fixed (e.g. `horizon=512`), or empty.
     pub context: String,
@@ -24,6 +26,9 @@ pub struct Comparison {
     pub test: TestResult,
     /// The p-value after the study's correction over all its comparisons.
     pub p_adjusted: f64,
+    /// Runs of this comparison (both arms) whose value is censored: a steps-to-win-rate
+    /// metric that the run never reached, counted at its last step.
+    pub censored: usize,
 }
 
 impl Comparison {
@@ -52,8 +57,22 @@ impl Comparison {
             StudyTest::Welch => "runs in the smaller arm",
             _ => "seed pairs",
         };
+        let metric = if study.metric.len() > 1 {
+            format!("{}: ", self.metric.name())
+        } else {
+            String::new()
+        };
+        let censored = if self.censored > 0 {
+            format!(
+                "; {} of the runs never reached {:.0} %, counted at their last step",
+                self.censored,
+                100.0 * self.metric.win_threshold().unwrap_or(0.0)
+            )
+        } else {
+            String::new()
+        };
         format!(
-            "{} = {} vs {} on {}{ctx}: {:+.1} [{:.1}, {:.1}], {test} p = {:.3}{adj}: {} at α = {} ({} {unit})",
+            "{metric}{} = {} vs {} on {}{ctx}: {:+.1} [{:.1}, {:.1}], {test} p = {:.3}{adj}: {} at α = {} ({} {unit}{censored})",
             study.compare,
             self.arm,
             self.baseline,
@@ -73,11 +92,26 @@ impl Comparison {
     }
 }
 
-fn metric(r: &Run, m: StudyMetric) -> Option<f64> {
+/// A run's value of `m`, and whether it is censored (a win rate the run never reached).
+fn metric(r: &Run, m: StudyMetric) -> Option<(f64, bool)> {
+    let plain = |v: Option<f64>| v.map(|v| (v, false));
     match m {
-        StudyMetric::FinalReturn => r.final_return(),
-        StudyMetric::EvalReturn => r.eval.as_ref().map(|e| e.mean_return),
-        StudyMetric::WinRate => r.final_win_rate(),
+        StudyMetric::FinalReturn => plain(r.final_return()),
+        StudyMetric::EvalReturn => plain(r.eval.as_ref().map(|e| e.mean_return)),
+        StudyMetric::WinRate => plain(r.final_win_rate()),
+        StudyMetric::EvalWinRate => {
+            plain(r.eval_vs.as_ref().and_then(|e| e.win_rate()).map(|w| w.0))
+        }
+        StudyMetric::StepsToWinRate50 | StudyMetric::StepsToWinRate90 => {
+            if r.win_curve.is_empty() {
+                return None;
+            }
+            let threshold = m.win_threshold().expect("a steps-to metric");
+            Some(match r.steps_to_win_rate(threshold) {
+                Some(s) => (s, false),
+                None => (r.summary.total_steps as f64, true),
+            })
+        }
     }
 }
 
@@ -110,8 +144,24 @@ fn context(r: &Run, study: &Study, constant: &[String]) -> String {
 /// The study's comparisons (those with at least 2 pairs, or 2 runs per arm for Welch), the
 /// correction applied over all of them.
 pub fn evaluate(exp: &Experiment, study: &Study) -> Vec<Comparison> {
-    // (env, context) → arm → seed → value
-    type Arms = BTreeMap<String, BTreeMap<u64, f64>>;
+    let mut out: Vec<Comparison> = study
+        .metric
+        .iter()
+        .flat_map(|m| evaluate_metric(exp, study, *m))
+        .collect();
+    if study.correction == Correction::Holm {
+        let p: Vec<f64> = out.iter().map(|c| c.test.p).collect();
+        for (c, a) in out.iter_mut().zip(stats::holm(&p)) {
+            c.p_adjusted = a;
+        }
+    }
+    out
+}
+
+/// The comparisons on one metric, uncorrected.
+fn evaluate_metric(exp: &Experiment, study: &Study, m: StudyMetric) -> Vec<Comparison> {
+    // (env, context) → arm → seed → (value, censored)
+    type Arms = BTreeMap<String, BTreeMap<u64, (f64, bool)>>;
     let mut groups: BTreeMap<(String, String), Arms> = BTreeMap::new();
     let mut seen: BTreeMap<&str, std::collections::BTreeSet<&str>> = BTreeMap::new();
     for r in &exp.runs {
@@ -132,7 +182,7 @@ pub fn evaluate(exp: &Experiment, study: &Study) -> Vec<Comparison> {
     // Only finished runs count: a run still going (or interrupted) has not had its budget,
     // and its metric would move.
     for r in exp.runs.iter().filter(|r| r.state == super::RunState::Done) {
-        let (Some(a), Some(v)) = (arm(r, study), metric(r, study.metric)) else {
+        let (Some(a), Some(v)) = (arm(r, study), metric(r, m)) else {
             continue;
         };
         groups
@@ -153,34 +203,45 @@ pub fn evaluate(exp: &Experiment, study: &Study) -> Vec<Comparison> {
             }
             let c = match study.test {
                 StudyTest::PairedT | StudyTest::Wilcoxon => {
-                    let (x, y): (Vec<f64>, Vec<f64>) = runs
+                    let pairs: Vec<((f64, bool), (f64, bool))> = runs
                         .iter()
                         .filter_map(|(s, v)| base.get(s).map(|b| (*v, *b)))
-                        .unzip();
-                    if x.len() < 2 {
+                        .collect();
+                    if pairs.len() < 2 {
                         continue;
                     }
+                    let censored = pairs.iter().map(|(a, b)| a.1 as usize + b.1 as usize).sum();
+                    let (x, y): (Vec<f64>, Vec<f64>) =
+                        pairs.iter().map(|(a, b)| (a.0, b.0)).unzip();
                     let d: Vec<f64> = x.iter().zip(&y).map(|(a, b)| a - b).collect();
-                    let (m, half) = stats::mean_ci(&d);
+                    let (mean, half) = stats::mean_ci(&d);
                     let test = if study.test == StudyTest::PairedT {
                         stats::paired_t(&x, &y)
                     } else {
                         stats::wilcoxon(&x, &y)
                     };
-                    (x.len(), m, (m - half, m + half), test)
+                    (x.len(), mean, (mean - half, mean + half), test, censored)
                 }
                 StudyTest::Welch => {
-                    let x: Vec<f64> = runs.values().copied().collect();
-                    let y: Vec<f64> = base.values().copied().collect();
+                    let x: Vec<f64> = runs.values().map(|v| v.0).collect();
+                    let y: Vec<f64> = base.values().map(|v| v.0).collect();
                     if x.len() < 2 || y.len() < 2 {
                         continue;
                     }
+                    let censored = runs.values().chain(base.values()).filter(|v| v.1).count();
                     let test = stats::welch_t(&x, &y);
                     let (diff, half) = stats::welch_ci(&x, &y);
-                    (x.len().min(y.len()), diff, (diff - half, diff + half), test)
+                    (
+                        x.len().min(y.len()),
+                        diff,
+                        (diff - half, diff + half),
+                        test,
+                        censored,
+                    )
                 }
             };
             out.push(Comparison {
+                metric: m,
                 env: env.clone(),
                 context: ctx.clone(),
                 arm: a.clone(),
@@ -190,13 +251,8 @@ pub fn evaluate(exp: &Experiment, study: &Study) -> Vec<Comparison> {
                 ci: c.2,
                 test: c.3,
                 p_adjusted: c.3.p,
+                censored: c.4,
             });
-        }
-    }
-    if study.correction == Correction::Holm {
-        let p: Vec<f64> = out.iter().map(|c| c.test.p).collect();
-        for (c, a) in out.iter_mut().zip(stats::holm(&p)) {
-            c.p_adjusted = a;
         }
     }
     out

@@ -529,3 +529,53 @@ fn a_microrts_run_is_reproducible_on_the_same_threads() {
     assert!(a.len() >= 4, "{a:?}");
     assert_eq!(a, b);
 }
+
+/// A microRTS sweep evaluated against a bot (`pgae sweep eval --vs`, each run's
+/// eval-vs.json) and its study on the evaluation win rate and the steps to a 50 % training
+/// win rate, reported first.
+#[cfg(feature = "report")]
+#[test]
+fn a_microrts_sweep_is_evaluated_vs_a_bot_and_its_study_reported() {
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR"))
+        .join(format!("microrts-sweep-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("sweep.toml");
+    std::fs::write(
+        &file,
+        format!(
+            "env = \"{ID}\"\nnum_envs = 2\nhorizon = 32\npartial = [16, \"T\"]\nseed = [1, 2]\n\
+             total_steps = 128\nupdate_epochs = 1\nnum_minibatches = 2\n\
+             [env_args]\nmax_steps = \"40\"\n\
+             [study]\nhypothesis = \"h\"\nmetric = [\"eval_win_rate\", \"steps_to_win_rate_50\"]\n"
+        ),
+    )
+    .unwrap();
+    let out = dir.join("out");
+    let (f, o) = (file.to_str().unwrap(), out.to_str().unwrap());
+    let r = pgae(&["sweep", f, "--out", o, "--jobs", "1"]);
+    assert!(r.status.success(), "{}", text(&r));
+    let r = pgae(&["sweep", "eval", o, "--vs", "WorkerRush", "--games", "2"]);
+    assert!(r.status.success(), "{}", text(&r));
+    assert!(text(&r).contains("evaluated 4 runs"), "{}", text(&r));
+    let run = out.join(ID).join("horizon32-partial16").join("seed1");
+    let rec: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(run.join("eval-vs.json")).unwrap()).unwrap();
+    assert_eq!(rec["rows"][0]["games"], 2);
+    // Again: every run has its eval-vs.json, nothing plays.
+    let r = pgae(&["sweep", "eval", o, "--vs", "WorkerRush", "--games", "2"]);
+    assert!(text(&r).contains("evaluated 0 runs"), "{}", text(&r));
+    let r = pgae(&["report", o]);
+    assert!(r.status.success(), "{}", text(&r));
+    let md = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(
+        md.contains("Metrics `eval_win_rate`, `steps_to_win_rate_50`"),
+        "{md}"
+    );
+    assert!(md.contains("- eval_win_rate: partial = 16 vs T on"), "{md}");
+    // 128 steps: no run has played 100 games, so none reached 50 %: all four censored.
+    assert!(
+        md.contains("4 of the runs never reached 50 %, counted at their last step"),
+        "{md}"
+    );
+}

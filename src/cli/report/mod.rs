@@ -124,10 +124,16 @@ pub fn report(args: ReportArgs) -> Result<()> {
         writeln!(md, "## The declared study\n")?;
         writeln!(
             md,
-            "Declared in the sweep file before the runs: **{}**. Metric `{}`, {} against \
+            "Declared in the sweep file before the runs: **{}**. Metric{} `{}`, {} against \
              `{} = {}`, test `{}`, α = {}, correction `{}` over the {} comparisons below.\n",
             study.hypothesis.trim_end_matches('.'),
-            spelled(&study.metric),
+            if study.metric.len() > 1 { "s" } else { "" },
+            study
+                .metric
+                .iter()
+                .map(|m| m.name())
+                .collect::<Vec<_>>()
+                .join("`, `"),
             study.compare,
             study.compare,
             study.baseline,
@@ -163,14 +169,16 @@ pub fn report(args: ReportArgs) -> Result<()> {
                 (arm != study.baseline && !base).then(|| (c.env.clone(), arm))
             })
             .collect();
-        if !comparisons.is_empty() && comparisons.len() < declared.len() {
+        // … on each of the study's metrics.
+        let declared = declared.len() * study.metric.len();
+        if !comparisons.is_empty() && comparisons.len() < declared {
             let line = format!(
                 "Interim: {} of the {} declared comparisons can be made so far (the others' runs \
                  have not finished); the adjusted p-values above are over those {} and can only \
                  rise as the family fills, so no difference is called significant until it is \
                  complete.",
                 comparisons.len(),
-                declared.len(),
+                declared,
                 comparisons.len()
             );
             println!("{line}");

@@ -83,9 +83,17 @@ pub enum SweepCommand {
         /// Seed of the first episode.
         #[arg(long, default_value_t = 1_000_000)]
         seed: u64,
-        /// Evaluate again runs that have an eval.json.
+        /// Evaluate again runs that have an eval.json (eval-vs.json with --vs).
         #[arg(long)]
         again: bool,
+        /// microRTS: play these bots instead (comma-separated, as `pgae eval --vs`), --games
+        /// games each, actions sampled: `eval-vs.json` in each run folder, which a study's
+        /// `eval_win_rate` metric reads.
+        #[arg(long, value_delimiter = ',')]
+        vs: Vec<String>,
+        /// Games per bot with --vs.
+        #[arg(long, default_value_t = 100)]
+        games: usize,
     },
 }
 
@@ -184,7 +192,9 @@ pub fn run(args: SweepArgs) -> Result<()> {
             episodes,
             seed,
             again,
-        }) => return eval_all(&dir, episodes, seed, again),
+            vs,
+            games,
+        }) => return eval_all(&dir, episodes, seed, again, &vs, games),
         None => {}
     }
     let file = args
@@ -258,21 +268,41 @@ fn run_one(dir: &Path, index: usize) -> Result<()> {
 }
 
 /// `pgae sweep eval DIR`.
-fn eval_all(dir: &Path, episodes: usize, seed: u64, again: bool) -> Result<()> {
+/// `pgae sweep eval DIR --vs BOTS`: each run's games against `vs`, written as it finishes
+/// (an interrupted evaluation keeps the runs done and goes on from the next one).
+fn eval_all(
+    dir: &Path,
+    episodes: usize,
+    seed: u64,
+    again: bool,
+    vs: &[String],
+    games: usize,
+) -> Result<()> {
     let grid = load_grid(dir)?;
+    let file = if vs.is_empty() {
+        "eval.json"
+    } else {
+        "eval-vs.json"
+    };
     let (mut done, mut skipped) = (0, 0);
     for c in &grid.cells {
         let rd = RunDir::new(dir.join(&c.name));
-        if run_state(&rd) != RunState::Done || (!again && rd.path.join("eval.json").exists()) {
+        if run_state(&rd) != RunState::Done || (!again && rd.path.join(file).exists()) {
             skipped += 1;
             continue;
         }
-        let r = super::eval::eval_run(&rd, episodes, seed)
-            .with_context(|| format!("evaluating {}", c.name))?;
-        println!(
-            "{}: {:.1} ± {:.1} over {} episodes",
-            c.name, r.mean_return, r.std_return, r.episodes
-        );
+        if vs.is_empty() {
+            let r = super::eval::eval_run(&rd, episodes, seed)
+                .with_context(|| format!("evaluating {}", c.name))?;
+            println!(
+                "{}: {:.1} ± {:.1} over {} episodes",
+                c.name, r.mean_return, r.std_return, r.episodes
+            );
+        } else {
+            println!("{}:", c.name);
+            super::eval::eval_vs(&rd, vs, games, None, &[], seed)
+                .with_context(|| format!("evaluating {}", c.name))?;
+        }
         done += 1;
     }
     println!("evaluated {done} runs ({skipped} not finished or evaluated already)");
