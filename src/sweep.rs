@@ -114,8 +114,8 @@ pub enum StudyMetric {
     EvalReturn,
     /// Games won of the last 100 at the run's end (envs with games).
     WinRate,
-    /// Games won of all the games of `pgae sweep eval --vs` (`eval-vs.json`, every bot
-    /// together; a tie is not a win): the end-of-run win rate over fresh games.
+    /// Games won of the games against the run's own opponent in `eval-vs.json` (`pgae sweep
+    /// eval --vs`; a tie is not a win): the end-of-run win rate over fresh games.
     EvalWinRate,
     /// Env steps until the training win rate over the last 100 games first reached 0.5
     /// (counted once 100 games were played); a run that never reached it counts at its last

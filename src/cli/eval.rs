@@ -97,17 +97,36 @@ pub fn eval_vs(
         );
         rows.push(row);
     }
+    // Rows against other bots from an earlier `--vs` of the same policy (same step and seed)
+    // stay: a study's games against the training opponent survive a later table of others.
+    let path = dir.path.join("eval-vs.json");
+    if let Some(old) = std::fs::read_to_string(&path)
+        .ok()
+        .and_then(|t| serde_json::from_str::<VsRecord>(&t).ok())
+    {
+        if old.global_step == t.global_step() && old.seed == seed {
+            let mut kept: Vec<VsRow> = old
+                .rows
+                .into_iter()
+                .filter(|o| !rows.iter().any(|r| r.env == o.env))
+                .collect();
+            kept.append(&mut rows);
+            rows = kept;
+        } else {
+            println!(
+                "replacing eval-vs.json (step {}, seed {}): the policy or the seed differ",
+                old.global_step, old.seed
+            );
+        }
+    }
     let rec = VsRecord {
         run_env: run.env_id.clone(),
         global_step: t.global_step(),
         seed,
         rows,
     };
-    pgae::trainer::write_atomic(
-        &dir.path.join("eval-vs.json"),
-        serde_json::to_string_pretty(&rec)?.as_bytes(),
-    )
-    .context("writing eval-vs.json")?;
+    pgae::trainer::write_atomic(&path, serde_json::to_string_pretty(&rec)?.as_bytes())
+        .context("writing eval-vs.json")?;
     Ok(rec)
 }
 

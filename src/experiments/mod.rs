@@ -152,11 +152,11 @@ pub struct VsRecord {
 }
 
 impl VsRecord {
-    /// Games won of all games played, every row together (a tie is not a win), and the games;
-    /// `None` without games.
+    /// Games won against the run's own opponent (the rows whose env is the run's env id; a
+    /// tie is not a win) and those games; `None` without such games.
     pub fn win_rate(&self) -> Option<(f64, usize)> {
-        let games: usize = self.rows.iter().map(|r| r.games).sum();
-        let wins: usize = self.rows.iter().map(|r| r.wins).sum();
+        let own = self.rows.iter().filter(|r| r.env == self.run_env);
+        let (games, wins) = own.fold((0, 0), |(g, w), r| (g + r.games, w + r.wins));
         (games > 0).then(|| (wins as f64 / games as f64, games))
     }
 }
@@ -754,17 +754,31 @@ mod tests {
             run_env: "E".into(),
             global_step: 50_000,
             seed: 1,
-            rows: vec![VsRow {
-                opponent: "WorkerRush".into(),
-                env: "E".into(),
-                games: 100,
-                wins,
-                ties: 1,
-                losses: 99 - wins,
-                win_rate: wins as f64 / 100.0,
-                mean_return: 0.0,
-                mean_length: 0.0,
-            }],
+            rows: vec![
+                VsRow {
+                    opponent: "WorkerRush".into(),
+                    env: "E".into(),
+                    games: 100,
+                    wins,
+                    ties: 1,
+                    losses: 99 - wins,
+                    win_rate: wins as f64 / 100.0,
+                    mean_return: 0.0,
+                    mean_length: 0.0,
+                },
+                // Another bot (a later Fig. 6 table): not the run's opponent, not counted.
+                VsRow {
+                    opponent: "CoacAI".into(),
+                    env: "E-vs-CoacAI".into(),
+                    games: 100,
+                    wins: 0,
+                    ties: 0,
+                    losses: 100,
+                    win_rate: 0.0,
+                    mean_return: 0.0,
+                    mean_length: 0.0,
+                },
+            ],
         };
         // (step, win rate of the last 100, games so far): the first point's 0.8 comes before
         // 100 games were played and must not count.

@@ -565,6 +565,26 @@ fn a_microrts_sweep_is_evaluated_vs_a_bot_and_its_study_reported() {
     // Again: every run has its eval-vs.json, nothing plays.
     let r = pgae(&["sweep", "eval", o, "--vs", "WorkerRush", "--games", "2"]);
     assert!(text(&r).contains("evaluated 0 runs"), "{}", text(&r));
+    // A table against another bot keeps the WorkerRush row beside its own.
+    let r = pgae(&[
+        "eval",
+        "--run",
+        run.to_str().unwrap(),
+        "--vs",
+        "PassiveAI",
+        "--games",
+        "1",
+    ]);
+    assert!(r.status.success(), "{}", text(&r));
+    let rec: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(run.join("eval-vs.json")).unwrap()).unwrap();
+    let bots: Vec<&str> = rec["rows"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|r| r["opponent"].as_str().unwrap())
+        .collect();
+    assert_eq!(bots, ["WorkerRush", "PassiveAI"]);
     let r = pgae(&["report", o]);
     assert!(r.status.success(), "{}", text(&r));
     let md = std::fs::read_to_string(out.join("report.md")).unwrap();

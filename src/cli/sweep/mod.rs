@@ -287,7 +287,19 @@ fn eval_all(
     let (mut done, mut skipped) = (0, 0);
     for c in &grid.cells {
         let rd = RunDir::new(dir.join(&c.name));
-        if run_state(&rd) != RunState::Done || (!again && rd.path.join(file).exists()) {
+        let evaluated = if vs.is_empty() {
+            rd.path.join(file).exists()
+        } else {
+            // eval-vs.json keeps rows of earlier tables: done if every bot asked has one.
+            std::fs::read_to_string(rd.path.join(file))
+                .ok()
+                .and_then(|t| serde_json::from_str::<pgae::experiments::VsRecord>(&t).ok())
+                .is_some_and(|r| {
+                    vs.iter()
+                        .all(|b| r.rows.iter().any(|row| &row.opponent == b))
+                })
+        };
+        if run_state(&rd) != RunState::Done || (!again && evaluated) {
             skipped += 1;
             continue;
         }
