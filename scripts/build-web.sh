@@ -33,11 +33,13 @@ if [ "${PGAE_WASM_OPT:-1}" != 0 ]; then
     npm install --prefix "$bny" --no-audit --no-fund --silent binaryen@132.0.0
   fi
   before=$(stat -c %s web/dist/pgae_bg.wasm)
-  "$bny/node_modules/.bin/wasm-opt" -Oz --enable-bulk-memory --enable-nontrapping-float-to-int \
+  # -Oz twice: the second pass finds another 9 KiB (6 290 677 → 6 281 631 bytes on 2026-12-18,
+  # as much as --converge, in two thirds of its time), margin under test-web.sh's budget.
+  "$bny/node_modules/.bin/wasm-opt" -Oz -Oz --enable-bulk-memory --enable-nontrapping-float-to-int \
     --enable-sign-ext --enable-mutable-globals --enable-reference-types --enable-multivalue \
     --enable-simd web/dist/pgae_bg.wasm -o web/dist/pgae_bg.opt.wasm
   mv web/dist/pgae_bg.opt.wasm web/dist/pgae_bg.wasm
-  echo "wasm-opt -Oz: $((before / 1024)) KiB -> $(($(stat -c %s web/dist/pgae_bg.wasm) / 1024)) KiB"
+  echo "wasm-opt -Oz -Oz: $((before / 1024)) KiB -> $(($(stat -c %s web/dist/pgae_bg.wasm) / 1024)) KiB"
 fi
 cp web/index.html web/dist/
 raw=$(stat -c %s web/dist/pgae_bg.wasm)

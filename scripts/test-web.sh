@@ -14,7 +14,8 @@ if [ ! -x /usr/bin/chromium ]; then
 fi
 bash scripts/build-web.sh
 # The size budget: the page's wasm under 6 MiB (6 291 456 bytes; 6 260 427 measured on
-# 2026-12-15 after wasm-opt; PGAE_WASM_BUDGET overrides it for experiments).
+# 2026-12-15 after wasm-opt, 6 281 631 on 2026-12-18 with two -Oz passes; PGAE_WASM_BUDGET
+# overrides it for experiments).
 size=$(stat -c %s web/dist/pgae_bg.wasm)
 budget="${PGAE_WASM_BUDGET:-6291456}"
 if [ "$size" -ge "$budget" ]; then

@@ -97,6 +97,7 @@ impl Net {
     }
 
     /// A copy whose parameters are new autodiff leaves ([`Releaf`]).
+    #[cfg(not(target_arch = "wasm32"))]
     fn releafed(&self) -> Net {
         map_net!(self, m => m.clone().map(&mut Releaf))
     }
@@ -165,11 +166,13 @@ impl ModuleVisitor for ScaleGrads<'_> {
 }
 
 /// Adds `from`'s gradients to `into`'s, parameter by parameter.
+#[cfg(not(target_arch = "wasm32"))]
 struct AddGrads<'a> {
     into: &'a mut GradientsParams,
     from: &'a mut GradientsParams,
 }
 
+#[cfg(not(target_arch = "wasm32"))]
 impl ModuleVisitor for AddGrads<'_> {
     fn visit_float<const D: usize>(&mut self, p: &Param<Tensor<D>>) {
         if let Some(g) = self.from.remove::<D>(p.id) {
@@ -184,8 +187,10 @@ impl ModuleVisitor for AddGrads<'_> {
 
 /// Each parameter as a new leaf of the autodiff graph (same id and values, no copy), so that
 /// a forward pass through this copy builds a graph of its own.
+#[cfg(not(target_arch = "wasm32"))]
 struct Releaf;
 
+#[cfg(not(target_arch = "wasm32"))]
 impl burn::module::ModuleMapper for Releaf {
     fn map_float<const D: usize>(&mut self, p: Param<Tensor<D>>) -> Param<Tensor<D>> {
         p.map(|t| t.detach().require_grad())
@@ -507,34 +512,36 @@ impl Agent {
             .map(|x| x * w);
             Some((net.grads(loss), stats))
         };
-        let parts: Vec<Option<(GradientsParams, [f32; 6])>> = if idx.len() <= piece {
-            vec![run(&self.model, idx, &adv)]
-        } else {
-            let job = |(ids, adv): (&[usize], &[f32])| run(&self.model.releafed(), ids, adv);
-            #[cfg(not(target_arch = "wasm32"))]
-            {
-                use rayon::prelude::*;
+        // The browser build has no gridnet, so one piece always (and no code for more).
+        #[cfg(target_arch = "wasm32")]
+        let (grads, st) = {
+            let _ = piece;
+            run(&self.model, idx, &adv)?
+        };
+        #[cfg(not(target_arch = "wasm32"))]
+        let (grads, st) = {
+            use rayon::prelude::*;
+            let parts: Vec<Option<(GradientsParams, [f32; 6])>> = if idx.len() <= piece {
+                vec![run(&self.model, idx, &adv)]
+            } else {
                 idx.par_chunks(piece)
                     .zip(adv.par_chunks(piece))
-                    .map(job)
+                    .map(|(ids, adv)| run(&self.model.releafed(), ids, adv))
                     .collect()
+            };
+            let mut parts = parts.into_iter().collect::<Option<Vec<_>>>()?.into_iter();
+            let (mut grads, mut st) = parts.next()?;
+            for (mut g, s) in parts {
+                self.model.visit(&mut AddGrads {
+                    into: &mut grads,
+                    from: &mut g,
+                });
+                for (a, b) in st.iter_mut().zip(s) {
+                    *a += b;
+                }
             }
-            #[cfg(target_arch = "wasm32")]
-            {
-                idx.chunks(piece).zip(adv.chunks(piece)).map(job).collect()
-            }
+            (grads, st)
         };
-        let mut parts = parts.into_iter().collect::<Option<Vec<_>>>()?.into_iter();
-        let (mut grads, mut st) = parts.next()?;
-        for (mut g, s) in parts {
-            self.model.visit(&mut AddGrads {
-                into: &mut grads,
-                from: &mut g,
-            });
-            for (a, b) in st.iter_mut().zip(s) {
-                *a += b;
-            }
-        }
         if !st[0].is_finite() {
             return None;
         }
