@@ -99,17 +99,7 @@ fn main() {
     let cells = size * size;
     let mut agent = Agent::new(cells * 27, kind, 64, 2, false, 1, device).unwrap();
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
-    // One-hot planes as the env gives them (a random valid-looking observation) and masks
-    // with about a third of the values valid.
-    let mut obs = vec![0f32; mb * cells * 27];
-    for cell in obs.chunks_mut(27) {
-        for (from, n) in [(0, 5), (5, 5), (10, 3), (13, 8), (21, 6)] {
-            cell[from + rng.random_range(0..n)] = 1.0;
-        }
-    }
-    let masks: Vec<u8> = (0..mb * cells * 78)
-        .map(|_| rng.random_bool(0.35) as u8)
-        .collect();
+    let (obs, masks) = pgae::ppo::gridnet::random_inputs(&mut rng, mb, cells);
     let (actions, old_logprob) = agent.act(&obs, Some(&masks), &mut rng, false);
     let envs = arg(5, 8).min(mb);
     let (env_obs, env_masks) = (&obs[..envs * cells * 27], &masks[..envs * cells * 78]);

@@ -137,16 +137,12 @@ impl StudyMetric {
         }
     }
 
-    /// The name a sweep file gives it (`final_return`, …).
-    pub fn name(self) -> &'static str {
-        match self {
-            StudyMetric::FinalReturn => "final_return",
-            StudyMetric::EvalReturn => "eval_return",
-            StudyMetric::WinRate => "win_rate",
-            StudyMetric::EvalWinRate => "eval_win_rate",
-            StudyMetric::StepsToWinRate50 => "steps_to_win_rate_50",
-            StudyMetric::StepsToWinRate90 => "steps_to_win_rate_90",
-        }
+    /// The name a sweep file gives it (`final_return`, …): its serde name, so the two agree.
+    pub fn name(self) -> String {
+        serde_json::to_value(self)
+            .ok()
+            .and_then(|v| v.as_str().map(str::to_string))
+            .unwrap_or_default()
     }
 }
 

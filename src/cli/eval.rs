@@ -99,11 +99,7 @@ pub fn eval_vs(
     }
     // Rows against other bots from an earlier `--vs` of the same policy (same step and seed)
     // stay: a study's games against the training opponent survive a later table of others.
-    let path = dir.path.join("eval-vs.json");
-    if let Some(old) = std::fs::read_to_string(&path)
-        .ok()
-        .and_then(|t| serde_json::from_str::<VsRecord>(&t).ok())
-    {
+    if let Some(old) = VsRecord::read(&dir.path) {
         if old.global_step == t.global_step() && old.seed == seed {
             let mut kept: Vec<VsRow> = old
                 .rows
@@ -125,8 +121,11 @@ pub fn eval_vs(
         seed,
         rows,
     };
-    pgae::trainer::write_atomic(&path, serde_json::to_string_pretty(&rec)?.as_bytes())
-        .context("writing eval-vs.json")?;
+    pgae::trainer::write_atomic(
+        &dir.path.join(pgae::experiments::EVAL_VS_FILE),
+        serde_json::to_string_pretty(&rec)?.as_bytes(),
+    )
+    .context("writing eval-vs.json")?;
     Ok(rec)
 }
 

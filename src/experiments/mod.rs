@@ -29,6 +29,8 @@ pub const GRID_FILE: &str = "grid.json";
 pub const CHECKPOINT_FILE: &str = "checkpoint.pgae";
 /// A run folder's outcome so far ([`Summary`]).
 pub const SUMMARY_FILE: &str = "summary.json";
+/// What `pgae eval --vs` writes into a run folder ([`VsRecord`]).
+pub const EVAL_VS_FILE: &str = "eval-vs.json";
 
 /// The colours of the configurations, in order, in every figure of a sweep (the report's
 /// PNG/SVG plots, report.rrd, the app's Experiments cell): matplotlib's tab10.
@@ -152,6 +154,12 @@ pub struct VsRecord {
 }
 
 impl VsRecord {
+    /// The record in run folder `run`, if it has one that parses.
+    pub fn read(run: &Path) -> Option<Self> {
+        let text = std::fs::read_to_string(run.join(EVAL_VS_FILE)).ok()?;
+        serde_json::from_str(&text).ok()
+    }
+
     /// Games won against the run's own opponent (the rows whose env is the run's env id; a
     /// tie is not a win) and those games; `None` without such games.
     pub fn win_rate(&self) -> Option<(f64, usize)> {
@@ -347,7 +355,7 @@ impl Experiment {
             let json = |f: &str| std::fs::read_to_string(path.join(f)).ok();
             let bias = json("bias.json").and_then(|t| serde_json::from_str(&t).ok());
             let eval = json("eval.json").and_then(|t| serde_json::from_str(&t).ok());
-            let eval_vs = json("eval-vs.json").and_then(|t| serde_json::from_str(&t).ok());
+            let eval_vs = VsRecord::read(&path);
             let config = c.name.rsplit_once('/').map(|x| x.0).unwrap_or(&c.name);
             runs.push(Run {
                 name: c.name.clone(),

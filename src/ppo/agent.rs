@@ -634,15 +634,7 @@ mod tests {
         };
         let agent = Agent::new(cells * 27, kind, 64, 2, false, 7, DeviceKind::Flex).unwrap();
         let mut rng = ChaCha8Rng::seed_from_u64(11);
-        let mut obs = vec![0f32; n * cells * 27];
-        for cell in obs.chunks_mut(27) {
-            for (from, k) in [(0, 5), (5, 5), (10, 3), (13, 8), (21, 6)] {
-                cell[from + rng.random_range(0..k)] = 1.0;
-            }
-        }
-        let masks: Vec<u8> = (0..n * cells * 78)
-            .map(|_| rng.random_bool(0.35) as u8)
-            .collect();
+        let (obs, masks) = crate::ppo::gridnet::random_inputs(&mut rng, n, cells);
         let (actions, lp) = agent.act(&obs, Some(&masks), &mut rng, false);
         let batch = TrainBatch {
             obs,

@@ -417,6 +417,23 @@ pub fn sample_masked(
     total
 }
 
+/// Synthetic gridnet inputs for benchmarks and tests: `samples` observations of `cells` cells,
+/// each cell one-hot in each of its five planes as the env gives them (a random valid-looking
+/// board), and action masks with about a third of the values valid.
+#[doc(hidden)]
+pub fn random_inputs(rng: &mut impl Rng, samples: usize, cells: usize) -> (Vec<f32>, Vec<u8>) {
+    let mut obs = vec![0f32; samples * cells * CHANNELS];
+    for cell in obs.chunks_mut(CHANNELS) {
+        for (from, n) in [(0, 5), (5, 5), (10, 3), (13, 8), (21, 6)] {
+            cell[from + rng.random_range(0..n)] = 1.0;
+        }
+    }
+    let masks = (0..samples * cells * CELL_LOGITS)
+        .map(|_| rng.random_bool(0.35) as u8)
+        .collect();
+    (obs, masks)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

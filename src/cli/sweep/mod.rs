@@ -279,25 +279,17 @@ fn eval_all(
     games: usize,
 ) -> Result<()> {
     let grid = load_grid(dir)?;
-    let file = if vs.is_empty() {
-        "eval.json"
-    } else {
-        "eval-vs.json"
-    };
     let (mut done, mut skipped) = (0, 0);
     for c in &grid.cells {
         let rd = RunDir::new(dir.join(&c.name));
         let evaluated = if vs.is_empty() {
-            rd.path.join(file).exists()
+            rd.path.join("eval.json").exists()
         } else {
             // eval-vs.json keeps rows of earlier tables: done if every bot asked has one.
-            std::fs::read_to_string(rd.path.join(file))
-                .ok()
-                .and_then(|t| serde_json::from_str::<pgae::experiments::VsRecord>(&t).ok())
-                .is_some_and(|r| {
-                    vs.iter()
-                        .all(|b| r.rows.iter().any(|row| &row.opponent == b))
-                })
+            pgae::experiments::VsRecord::read(&rd.path).is_some_and(|r| {
+                vs.iter()
+                    .all(|b| r.rows.iter().any(|row| &row.opponent == b))
+            })
         };
         if run_state(&rd) != RunState::Done || (!again && evaluated) {
             skipped += 1;
