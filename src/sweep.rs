@@ -15,6 +15,11 @@
 //! [variant.epochs2]
 //! update_epochs = 2
 //!
+//! # Optional: the order the runs go in. "grid" (the default): the last key varies fastest, so
+//! # each arm's seeds run one after another; "seed": each seed's runs go together (seed 1 of
+//! # every arm, then seed 2, …), so a study stopped halfway holds complete seed-matched pairs.
+//! order = "seed"
+//!
 //! # Optional: the environment's keyword arguments for every run (`--env-arg KEY=VALUE`).
 //! [env_args]
 //! max_steps = 1000
@@ -239,7 +244,9 @@ impl Study {
 }
 
 /// The keys a sweep file may hold besides the PpoConfig fields.
-const OWN_KEYS: [&str; 6] = ["env", "preset", "variant", "env_args", "init_from", "study"];
+const OWN_KEYS: [&str; 7] = [
+    "env", "preset", "variant", "env_args", "init_from", "study", "order",
+];
 
 /// The name a cell had before run folders spelled out their fields (`T512-e256` for
 /// `horizon512-partial256`, kept wherever it stands in the path), or `None` where nothing in the
@@ -326,6 +333,14 @@ pub fn expand(text_in: &str) -> Result<Grid, String> {
                     file.add_cell(&mut grid, env, *preset, variant, &base, &combo)?;
                 }
             }
+        }
+    }
+    if seed_order(&table)? {
+        // A stable sort keeps the grid's order within each seed.
+        let seed_of = |c: &Cell| c.config.seed;
+        grid.cells.sort_by_key(seed_of);
+        for (i, c) in grid.cells.iter_mut().enumerate() {
+            c.index = i;
         }
     }
     if grid.cells.is_empty() {
@@ -486,6 +501,19 @@ fn env_args(table: &toml::Table) -> Result<crate::env::EnvArgs, String> {
         Some(_) => {
             Err("`env_args` is a table: write `[env_args]` and KEY = VALUE lines below".into())
         }
+    }
+}
+
+/// Whether the file asks for `order = "seed"` (each seed's runs together).
+fn seed_order(table: &toml::Table) -> Result<bool, String> {
+    match table.get("order").map(|v| v.as_str()) {
+        None | Some(Some("grid")) => Ok(false),
+        Some(Some("seed")) => Ok(true),
+        Some(_) => Err(format!(
+            "`order` is \"grid\" (the last key varies fastest, the default) or \"seed\" (each \
+             seed's runs together, so a study stopped halfway holds complete pairs), got {}",
+            table["order"]
+        )),
     }
 }
 
@@ -693,6 +721,37 @@ total_steps = 1000
         assert!(e.contains("steps_to_win_rate_90, or a list"), "{e}");
         let e = expand(&format!("{base}metric = []")).unwrap_err();
         assert!(e.contains("name at least one metric"), "{e}");
+    }
+
+    #[test]
+    fn seed_order_puts_each_seeds_runs_together() {
+        let file = "env = [\"CartPole-v1\", \"Pendulum-v1\"]\nhorizon = 32\npartial = [16, \"T\"]\nseed = [1, 2]\n";
+        let names = |g: &Grid| -> Vec<String> { g.cells.iter().map(|c| c.name.clone()).collect() };
+        let grid = expand(file).unwrap();
+        let by_seed = expand(&format!("{file}order = \"seed\"\n")).unwrap();
+        assert_eq!(
+            names(&by_seed),
+            [
+                "CartPole-v1/horizon32-partial16/seed1",
+                "CartPole-v1/horizon32-partial32/seed1",
+                "Pendulum-v1/horizon32-partial16/seed1",
+                "Pendulum-v1/horizon32-partial32/seed1",
+                "CartPole-v1/horizon32-partial16/seed2",
+                "CartPole-v1/horizon32-partial32/seed2",
+                "Pendulum-v1/horizon32-partial16/seed2",
+                "Pendulum-v1/horizon32-partial32/seed2",
+            ]
+        );
+        assert_eq!(names(&grid)[1], "CartPole-v1/horizon32-partial16/seed2");
+        assert!(by_seed.cells.iter().enumerate().all(|(i, c)| c.index == i));
+        let mut a = names(&grid);
+        let mut b = names(&by_seed);
+        a.sort();
+        b.sort();
+        assert_eq!(a, b, "the same cells, in another order");
+        assert_eq!(expand(&format!("{file}order = \"grid\"\n")).unwrap(), grid);
+        let e = expand(&format!("{file}order = \"random\"\n")).unwrap_err();
+        assert!(e.contains("`order` is \"grid\"") && e.contains("\"seed\""), "{e}");
     }
 
     #[test]
