@@ -263,6 +263,9 @@ pub struct Run {
     /// ([`crate::events::IterationMetrics::partial_bound_share`]); `None` for ε = T and for
     /// runs recorded before it was measured.
     pub partial_bound_share: Option<f64>,
+    /// The smallest ε any of the run's windows used (metrics.csv's `partial`): positions below
+    /// it were trained on in every window. `None` for runs without metrics.
+    pub min_partial: Option<usize>,
     pub bias: Option<BiasSummary>,
     /// `pgae eval` of the final policy (deterministic), if `eval.json` exists.
     pub eval: Option<EvalRecord>,
@@ -290,6 +293,19 @@ impl Run {
             .find(|((_, w), g)| **g >= WIN_WINDOW && *w >= threshold)
             .map(|((s, _), _)| *s)
     }
+    /// Eq. 24 at the window's two ends: Var(Â_t) at t = 0 (T steps ahead) over Var(Â_t) at
+    /// t = T − 1 (one step ahead), for a run whose every window trained on every position
+    /// (ε = T throughout); `None` otherwise, or where either end was not measured.
+    pub fn variance_end_ratio(&self) -> Option<f64> {
+        let v = &self.bias.as_ref()?.advantage_var_by_position;
+        let every = self.min_partial.or_else(|| self.partial.parse().ok())?;
+        if v.len() < 2 || every < v.len() {
+            return None;
+        }
+        let (first, last) = ((*v.first()?)?, (*v.last()?)?);
+        (last > 0.0).then(|| first / last)
+    }
+
     /// ε as a heat map column: `T` for plain PPO (ε = T), else the rule as written.
     pub fn partial_label(&self) -> String {
         if self.partial == self.horizon.to_string() {
@@ -352,6 +368,7 @@ impl Experiment {
                 .collect();
             let partial_bound_share =
                 (!bound.is_empty()).then(|| bound.iter().sum::<f64>() / bound.len() as f64);
+            let min_partial = metrics.iter().map(|m| m.partial).min();
             let json = |f: &str| std::fs::read_to_string(path.join(f)).ok();
             let bias = json("bias.json").and_then(|t| serde_json::from_str(&t).ok());
             let eval = json("eval.json").and_then(|t| serde_json::from_str(&t).ok());
@@ -372,6 +389,7 @@ impl Experiment {
                 win_curve,
                 win_curve_games,
                 partial_bound_share,
+                min_partial,
                 bias,
                 eval,
                 eval_vs,
@@ -744,11 +762,36 @@ mod tests {
             win_curve: vec![],
             win_curve_games: vec![],
             partial_bound_share: None,
+            min_partial: None,
             bias: None,
             eval: None,
             eval_vs: None,
             state: RunState::Done,
         }
+    }
+
+    #[test]
+    fn variance_end_ratio_needs_every_position_trained() {
+        let bias = |v: Vec<Option<f64>>| BiasSummary {
+            advantage_var_by_position: v,
+            ..Default::default()
+        };
+        let mut r = run(4, "4", 1, 0.0, None);
+        assert_eq!(r.variance_end_ratio(), None, "no bias.json");
+        r.bias = Some(bias(vec![Some(6.0), Some(5.0), Some(4.0), Some(2.0)]));
+        assert_eq!(r.variance_end_ratio(), Some(3.0), "ε = T from its name alone");
+        r.min_partial = Some(4);
+        assert_eq!(r.variance_end_ratio(), Some(3.0));
+        // An `auto` run that once used ε = 3 < T: its last position was not always trained.
+        r.partial = "auto".into();
+        r.min_partial = Some(3);
+        assert_eq!(r.variance_end_ratio(), None);
+        let mut p = run(4, "2", 1, 0.0, None);
+        p.bias = Some(bias(vec![Some(6.0), Some(5.0), Some(4.0), Some(2.0)]));
+        assert_eq!(p.variance_end_ratio(), None, "ε = 2 < T");
+        r.min_partial = Some(4);
+        r.bias = Some(bias(vec![Some(6.0), Some(5.0), Some(4.0), None]));
+        assert_eq!(r.variance_end_ratio(), None, "an end not measured");
     }
 
     /// A microRTS-like study on two metrics: the evaluation win rate (eval-vs.json) and the

@@ -368,6 +368,25 @@ pub fn report(args: ReportArgs) -> Result<()> {
                 "![Var(Â_t) by position (Eq. 24)](plots/variance_{stem}.png)\n"
             )?;
         }
+        let mut ratios: Vec<f64> = runs.iter().filter_map(|r| r.variance_end_ratio()).collect();
+        if !ratios.is_empty() {
+            ratios.sort_by(f64::total_cmp);
+            let n = ratios.len();
+            let median = if n % 2 == 1 {
+                ratios[n / 2]
+            } else {
+                (ratios[n / 2 - 1] + ratios[n / 2]) / 2.0
+            };
+            writeln!(
+                md,
+                "Eq. 24 at the window's two ends (exploratory): in the {n} run(s) that trained on every \
+                 position (ε = T throughout), Var(Â_t) at t = 0 (T steps ahead) over Var(Â_t) at t = T − 1 \
+                 (one step ahead): median {median:.2} (range {:.2}–{:.2}); above 1, as Eq. 24 says, in {} of {n}.\n",
+                ratios[0],
+                ratios[n - 1],
+                ratios.iter().filter(|&&x| x > 1.0).count()
+            )?;
+        }
     }
     #[cfg(feature = "rrd")]
     {

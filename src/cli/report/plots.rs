@@ -2,7 +2,7 @@
 //! once into an SVG.
 
 use anyhow::{Context, Result};
-use pgae::experiments::stats::mean_ci;
+use pgae::experiments::stats::{mean_ci, median};
 use pgae::experiments::{ByConfig, CurveKind, HeatMap, PALETTE, Run, config_label, mean_curve};
 use pgae::gae::BiasSummary;
 use plotters::prelude::*;
@@ -467,11 +467,17 @@ pub(super) fn bias_plot(plots: &Path, stem: &str, env: &str, by_cfg: &ByConfig) 
         by_cfg,
         env,
         |b| &b.mean_abs_by_position,
+        |_, h| h,
+        |v| mean_ci(v).0,
     )
 }
 
 /// Var(Â_t) by position (Eq. 24), per configuration, mean over seeds: the variance half of
-/// the paper's trade-off beside the bias plot.
+/// the paper's trade-off beside the bias plot; the median over seeds, since one seed's few
+/// terminations (a large δ, felt by every earlier step of its window) would set a mean. Each
+/// run shows only the positions every one of
+/// its windows trained on (below its smallest ε): past ε a window trains on a step only when an
+/// episode ended later in it, a few samples of another kind that would hide the curve.
 pub(super) fn variance_plot(
     plots: &Path,
     stem: &str,
@@ -482,17 +488,27 @@ pub(super) fn variance_plot(
         plots,
         &format!("variance_{stem}"),
         &format!(
-            "{env}: Var(Â_t) of the used advantages by position (Eq. 24; recent windows, mean over seeds)"
+            "{env}: Var(Â_t) by position, where every window trained (t < ε; Eq. 24; recent windows, median over seeds)"
         ),
         "Var(Â_t) (log)",
         by_cfg,
         env,
         |b| &b.advantage_var_by_position,
+        every_window_trained,
+        median,
     )
 }
 
-/// One line per configuration of a by-position quantity of the runs' bias.json, mean over
-/// the seeds that have it (the legend names how many), on a log axis.
+/// How many of a run's `h` window positions every one of its windows trained on: those below
+/// the smallest ε it used (metrics.csv), or below its fixed ε where it has no metrics.
+pub(super) fn every_window_trained(r: &Run, h: usize) -> usize {
+    r.min_partial
+        .or_else(|| r.partial.parse().ok())
+        .map_or(h, |e: usize| e.min(h))
+}
+
+/// One line per configuration of a by-position quantity of the runs' bias.json, `center` (mean
+/// or median) over the seeds that have it (the legend names how many), on a log axis.
 fn profile_plot(
     plots: &Path,
     file: &str,
@@ -501,24 +517,30 @@ fn profile_plot(
     by_cfg: &ByConfig,
     env: &str,
     pick: impl Fn(&BiasSummary) -> &Vec<Option<f64>>,
+    upto: impl Fn(&Run, usize) -> usize,
+    center: impl Fn(&[f64]) -> f64,
 ) -> Result<bool> {
     let series: Vec<(String, Vec<(f64, f64)>)> = by_cfg
         .iter()
         .filter_map(|(cfg, rs)| {
-            let bs: Vec<&BiasSummary> = rs
+            // Each run with its profile and how many of its positions to show.
+            let bs: Vec<(&BiasSummary, usize)> = rs
                 .iter()
-                .filter_map(|r| r.bias.as_ref())
-                .filter(|b| !pick(b).is_empty())
+                .filter_map(|r| {
+                    let b = r.bias.as_ref().filter(|b| !pick(b).is_empty())?;
+                    Some((b, upto(r, pick(b).len())))
+                })
                 .collect();
-            let h = pick(bs.first()?).len();
+            let h = pick(bs.first()?.0).len();
             let pts: Vec<(f64, f64)> = (0..h)
                 .filter_map(|p| {
                     let v: Vec<f64> = bs
                         .iter()
-                        .filter_map(|b| pick(b).get(p).copied().flatten())
+                        .filter(|(_, n)| p < *n)
+                        .filter_map(|(b, _)| pick(b).get(p).copied().flatten())
                         .filter(|v| *v > 0.0)
                         .collect();
-                    (!v.is_empty()).then(|| (p as f64, mean_ci(&v).0))
+                    (!v.is_empty()).then(|| (p as f64, center(&v)))
                 })
                 .collect();
             let label = format!("{} ({} seeds)", config_label(cfg, env), bs.len());
