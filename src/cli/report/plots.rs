@@ -472,12 +472,12 @@ pub(super) fn bias_plot(plots: &Path, stem: &str, env: &str, by_cfg: &ByConfig) 
     )
 }
 
-/// Var(Â_t) by position (Eq. 24), per configuration, mean over seeds: the variance half of
-/// the paper's trade-off beside the bias plot; the median over seeds, since one seed's few
-/// terminations (a large δ, felt by every earlier step of its window) would set a mean. Each
-/// run shows only the positions every one of
-/// its windows trained on (below its smallest ε): past ε a window trains on a step only when an
-/// episode ended later in it, a few samples of another kind that would hide the curve.
+/// Var(Â_t) by position (Eq. 24), per configuration: the variance half of the paper's
+/// trade-off beside the bias plot. The median over seeds, since one seed's few terminations (a
+/// large δ, felt by every earlier step of its window) would set a mean; and only the positions
+/// every window of every seed trained on (below the smallest ε any of them used): past ε a
+/// window trains on a step only when an episode ended later in it, a few samples of another
+/// kind that would hide the curve.
 pub(super) fn variance_plot(
     plots: &Path,
     stem: &str,
@@ -531,12 +531,13 @@ fn profile_plot(
                     Some((b, upto(r, pick(b).len())))
                 })
                 .collect();
-            let h = pick(bs.first()?.0).len();
+            // Positions every run shows, so that each point is over the same seeds (an
+            // `auto` configuration's runs stop at different ε).
+            let h = bs.iter().map(|(_, n)| *n).min()?;
             let pts: Vec<(f64, f64)> = (0..h)
                 .filter_map(|p| {
                     let v: Vec<f64> = bs
                         .iter()
-                        .filter(|(_, n)| p < *n)
                         .filter_map(|(b, _)| pick(b).get(p).copied().flatten())
                         .filter(|v| *v > 0.0)
                         .collect();
