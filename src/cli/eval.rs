@@ -66,9 +66,28 @@ pub fn eval_vs(
     for bot in bots {
         pgae::env::make_with(&pgae::env::microrts_id(map, bot), &args, 0)?;
     }
-    let mut rows = Vec::new();
+    // Rows against other bots from an earlier `--vs` of the same policy (same step and seed)
+    // stay: a study's games against the training opponent survive a later table of others.
+    let mut rows = match VsRecord::read(&dir.path) {
+        Some(old) if old.global_step == t.global_step() && old.seed == seed => old.rows,
+        Some(old) => {
+            println!(
+                "replacing eval-vs.json (step {}, seed {}): the policy or the seed differ",
+                old.global_step, old.seed
+            );
+            vec![]
+        }
+        None => vec![],
+    };
+    let mut rec = VsRecord {
+        run_env: run.env_id.clone(),
+        global_step: t.global_step(),
+        seed,
+        rows: vec![],
+    };
     for bot in bots {
         let env = pgae::env::microrts_id(map, bot);
+        println!("playing {bot}: {games} games …");
         let res = t
             .evaluate_on(&env, &args, games, seed, false)
             .with_context(|| format!("playing {bot}"))?;
@@ -95,37 +114,16 @@ pub fn eval_vs(
             100.0 * row.win_rate,
             row.mean_length
         );
+        // Written after each bot, so an interrupted table keeps the bots it finished.
+        rows.retain(|o| o.env != row.env);
         rows.push(row);
+        rec.rows = rows.clone();
+        pgae::trainer::write_atomic(
+            &dir.path.join(pgae::experiments::EVAL_VS_FILE),
+            serde_json::to_string_pretty(&rec)?.as_bytes(),
+        )
+        .context("writing eval-vs.json")?;
     }
-    // Rows against other bots from an earlier `--vs` of the same policy (same step and seed)
-    // stay: a study's games against the training opponent survive a later table of others.
-    if let Some(old) = VsRecord::read(&dir.path) {
-        if old.global_step == t.global_step() && old.seed == seed {
-            let mut kept: Vec<VsRow> = old
-                .rows
-                .into_iter()
-                .filter(|o| !rows.iter().any(|r| r.env == o.env))
-                .collect();
-            kept.append(&mut rows);
-            rows = kept;
-        } else {
-            println!(
-                "replacing eval-vs.json (step {}, seed {}): the policy or the seed differ",
-                old.global_step, old.seed
-            );
-        }
-    }
-    let rec = VsRecord {
-        run_env: run.env_id.clone(),
-        global_step: t.global_step(),
-        seed,
-        rows,
-    };
-    pgae::trainer::write_atomic(
-        &dir.path.join(pgae::experiments::EVAL_VS_FILE),
-        serde_json::to_string_pretty(&rec)?.as_bytes(),
-    )
-    .context("writing eval-vs.json")?;
     Ok(rec)
 }
 

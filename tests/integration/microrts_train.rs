@@ -341,6 +341,36 @@ fn train_then_eval_vs_bots_writes_the_table() {
         // The run's max_steps (40) carries over to the evaluation games.
         assert!(r["mean_length"].as_f64().unwrap() <= 40.0, "{r}");
     }
+    // The table is written after each bot: killed while it plays a slow second bot (NaiveMCTS
+    // thinks 100 ms a move), the first bot's row is on disk, beside the rows of before.
+    std::fs::remove_file(out.join("eval-vs.json")).unwrap();
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_pgae"))
+        .args(["eval", "--run", out.to_str().unwrap(), "--vs", "PassiveAI,NaiveMCTS"])
+        .args(["--games", "20"])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let started = std::time::Instant::now();
+    let seen = loop {
+        let rec = std::fs::read_to_string(out.join("eval-vs.json")).ok();
+        if let Some(rec) = rec.filter(|r| r.contains("PassiveAI")) {
+            break rec;
+        }
+        assert!(
+            child.try_wait().unwrap().is_none(),
+            "eval ended before its first row was on disk"
+        );
+        assert!(started.elapsed() < Duration::from_secs(300), "no row in 300 s");
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    let alive = child.try_wait().unwrap().is_none();
+    child.kill().unwrap();
+    child.wait().unwrap();
+    assert!(alive, "the row was written only when the whole table was done");
+    assert!(!seen.contains("NaiveMCTS"), "{seen}");
+    let rec: serde_json::Value = serde_json::from_str(&seen).unwrap();
+    assert_eq!(rec["rows"].as_array().unwrap().len(), 1, "{rec}");
     // A typo in a bot fails before any game, naming the bots.
     let o = pgae(&[
         "eval",
