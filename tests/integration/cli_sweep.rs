@@ -24,6 +24,14 @@ fn a_sweep_runs_resumes_and_reports() {
     let (f, o) = (file.to_str().unwrap(), out.to_str().unwrap());
     let r = pgae(&["sweep", f, "--out", o, "--jobs", "2"]);
     assert!(r.status.success(), "{}", text(&r));
+    // Without a terminal (here, a pipe; a log file in CI) each run's start and end is a line.
+    let log = text(&r);
+    assert!(
+        log.contains("started CartPole-v1/horizon32-partial16/seed1 (1 of 4)"),
+        "{log}"
+    );
+    assert!(log.contains("done CartPole-v1/horizon32-partial16/seed1 in "), "{log}");
+    assert!(log.contains("(4 of 4 done, 0 failed)"), "{log}");
     // Started again, every run is finished: nothing runs.
     let again = pgae(&["sweep", f, "--out", o, "--jobs", "2"]);
     assert!(again.status.success(), "{}", text(&again));

@@ -49,9 +49,23 @@ pub(super) fn run(args: &SweepArgs, out: &Path, grid: &Grid) -> Result<()> {
         .unwrap()
         .progress_chars("=> "),
     );
+    // Without a terminal (a log file, CI) the bars are hidden and so is `multi.println`: each
+    // run's start, end and failure is then a plain line of its own.
+    let plain = multi.is_hidden();
+    let say = |line: String| -> Result<()> {
+        if plain {
+            println!("{line}");
+        } else {
+            multi.println(line)?;
+        }
+        Ok(())
+    };
+    let n_todo = todo.len();
+    let mut started = 0usize;
     struct Job {
         child: Child,
         bar: ProgressBar,
+        started: std::time::Instant,
         name: String,
         reader: std::thread::JoinHandle<()>,
         progress: Arc<std::sync::Mutex<u64>>,
@@ -99,6 +113,10 @@ pub(super) fn run(args: &SweepArgs, out: &Path, grid: &Grid) -> Result<()> {
                     .progress_chars("=> "),
             );
             bar.set_prefix(cell.name.clone());
+            started += 1;
+            if plain {
+                say(format!("started {} ({started} of {n_todo})", cell.name))?;
+            }
             let progress = Arc::new(std::sync::Mutex::new(0u64));
             let stdout = child.stdout.take().expect("piped");
             let (b, p) = (bar.clone(), progress.clone());
@@ -120,6 +138,7 @@ pub(super) fn run(args: &SweepArgs, out: &Path, grid: &Grid) -> Result<()> {
             running.push(Job {
                 child,
                 bar,
+                started: std::time::Instant::now(),
                 name: cell.name.clone(),
                 reader,
                 progress,
@@ -136,12 +155,21 @@ pub(super) fn run(args: &SweepArgs, out: &Path, grid: &Grid) -> Result<()> {
                 let _ = job.reader.join();
                 finished_steps += *job.progress.lock().unwrap();
                 job.bar.finish_and_clear();
+                let took = job.started.elapsed().as_secs_f64();
                 if status.success() {
                     ok += 1;
+                    if plain {
+                        say(format!(
+                            "done {} in {:.0} s ({ok} of {n_todo} done, {} failed)",
+                            job.name,
+                            took,
+                            failed.len()
+                        ))?;
+                    }
                 } else {
                     let why = std::fs::read_to_string(out.join(&job.name).join("error.txt"))
                         .unwrap_or_else(|_| format!("exit status {status}"));
-                    multi.println(format!("failed: {} ({})", job.name, why.trim()))?;
+                    say(format!("failed: {} ({})", job.name, why.trim()))?;
                     failed.push(job.name);
                 }
             } else {
