@@ -245,7 +245,13 @@ impl Study {
 
 /// The keys a sweep file may hold besides the PpoConfig fields.
 const OWN_KEYS: [&str; 7] = [
-    "env", "preset", "variant", "env_args", "init_from", "study", "order",
+    "env",
+    "preset",
+    "variant",
+    "env_args",
+    "init_from",
+    "study",
+    "order",
 ];
 
 /// The name a cell had before run folders spelled out their fields (`T512-e256` for
@@ -751,7 +757,10 @@ total_steps = 1000
         assert_eq!(a, b, "the same cells, in another order");
         assert_eq!(expand(&format!("{file}order = \"grid\"\n")).unwrap(), grid);
         let e = expand(&format!("{file}order = \"random\"\n")).unwrap_err();
-        assert!(e.contains("`order` is \"grid\"") && e.contains("\"seed\""), "{e}");
+        assert!(
+            e.contains("`order` is \"grid\"") && e.contains("\"seed\""),
+            "{e}"
+        );
     }
 
     #[test]

@@ -779,7 +779,11 @@ mod tests {
         let mut r = run(4, "4", 1, 0.0, None);
         assert_eq!(r.variance_end_ratio(), None, "no bias.json");
         r.bias = Some(bias(vec![Some(6.0), Some(5.0), Some(4.0), Some(2.0)]));
-        assert_eq!(r.variance_end_ratio(), Some(3.0), "ε = T from its name alone");
+        assert_eq!(
+            r.variance_end_ratio(),
+            Some(3.0),
+            "ε = T from its name alone"
+        );
         r.min_partial = Some(4);
         assert_eq!(r.variance_end_ratio(), Some(3.0));
         // An `auto` run that once used ε = 3 < T: its last position was not always trained.

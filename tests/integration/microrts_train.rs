@@ -345,7 +345,13 @@ fn train_then_eval_vs_bots_writes_the_table() {
     // thinks 100 ms a move), the first bot's row is on disk, beside the rows of before.
     std::fs::remove_file(out.join("eval-vs.json")).unwrap();
     let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_pgae"))
-        .args(["eval", "--run", out.to_str().unwrap(), "--vs", "PassiveAI,NaiveMCTS"])
+        .args([
+            "eval",
+            "--run",
+            out.to_str().unwrap(),
+            "--vs",
+            "PassiveAI,NaiveMCTS",
+        ])
         .args(["--games", "20"])
         .stdout(std::process::Stdio::null())
         .stderr(std::process::Stdio::null())
@@ -361,13 +367,19 @@ fn train_then_eval_vs_bots_writes_the_table() {
             child.try_wait().unwrap().is_none(),
             "eval ended before its first row was on disk"
         );
-        assert!(started.elapsed() < Duration::from_secs(300), "no row in 300 s");
+        assert!(
+            started.elapsed() < Duration::from_secs(300),
+            "no row in 300 s"
+        );
         std::thread::sleep(Duration::from_millis(20));
     };
     let alive = child.try_wait().unwrap().is_none();
     child.kill().unwrap();
     child.wait().unwrap();
-    assert!(alive, "the row was written only when the whole table was done");
+    assert!(
+        alive,
+        "the row was written only when the whole table was done"
+    );
     assert!(!seen.contains("NaiveMCTS"), "{seen}");
     let rec: serde_json::Value = serde_json::from_str(&seen).unwrap();
     assert_eq!(rec["rows"].as_array().unwrap().len(), 1, "{rec}");
@@ -623,6 +635,40 @@ fn a_microrts_sweep_is_evaluated_vs_a_bot_and_its_study_reported() {
         "{md}"
     );
     assert!(md.contains("- eval_win_rate: partial = 16 vs T on"), "{md}");
+    // The evaluation games against each run's own opponent (WorkerRush; not the PassiveAI
+    // row), pooled over the seeds, as the eval-vs.json files count them.
+    for cfg in ["horizon32-partial16", "horizon32-partial32"] {
+        let wins: Vec<u64> = [1, 2]
+            .iter()
+            .map(|s| {
+                let p = out
+                    .join(ID)
+                    .join(cfg)
+                    .join(format!("seed{s}"))
+                    .join("eval-vs.json");
+                let rec: serde_json::Value =
+                    serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap();
+                rec["rows"][0]["wins"].as_u64().unwrap()
+            })
+            .collect();
+        let row = format!(
+            "| `{cfg}` | 2 | 4 | {:.2} [",
+            (wins[0] + wins[1]) as f64 / 4.0
+        );
+        let per = format!(
+            "] | {:.2}, {:.2} |",
+            wins[0] as f64 / 2.0,
+            wins[1] as f64 / 2.0
+        );
+        let table = &md[md
+            .find("Evaluation games against each run's own opponent")
+            .unwrap()..];
+        let line = table
+            .lines()
+            .find(|l| l.starts_with(&row))
+            .unwrap_or_else(|| panic!("no `{row}` in {md}"));
+        assert!(line.ends_with(&per), "{line}");
+    }
     // 128 steps: no run has played 100 games, so none reached 50 %: all four censored.
     assert!(
         md.contains("4 of the runs never reached 50 %, counted at their last step"),

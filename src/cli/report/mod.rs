@@ -247,7 +247,11 @@ pub fn report(args: ReportArgs) -> Result<()> {
                     .map(|e| e.episodes)
                     .min()
                     .unwrap_or(0);
-                format!("{em:.1} ± {eci:.1} ({} seeds × {n} ep.)", evals.len())
+                format!(
+                    "{} ({} seeds × {n} ep.)",
+                    mean_pm(em, eci, evals.len()),
+                    evals.len()
+                )
             };
             let bound: Vec<f64> = rs.iter().filter_map(|r| r.partial_bound_share).collect();
             let bound = if bound.is_empty() {
@@ -257,11 +261,12 @@ pub fn report(args: ReportArgs) -> Result<()> {
             };
             writeln!(
                 md,
-                "| `{}` | {} | {} | {:.0} | {m:.1} ± {ci:.1} | {:.1} {iqm_ci} | {eval} | {} | {bound} |",
+                "| `{}` | {} | {} | {:.0} | {} | {:.1} {iqm_ci} | {eval} | {} | {bound} |",
                 config_label(cfg, env),
                 rs.len(),
                 rs.iter().filter(|r| r.state == RunState::Done).count(),
                 mean_ci(&steps).0,
+                mean_pm(m, ci, finals.len()),
                 iqm(&finals),
                 if bias.is_empty() {
                     "–".into()
@@ -308,6 +313,48 @@ pub fn report(args: ReportArgs) -> Result<()> {
                     config_label(cfg, env),
                     w.len(),
                     per.join(", ")
+                )?;
+            }
+            writeln!(md)?;
+        }
+        if runs
+            .iter()
+            .any(|r| r.eval_vs.as_ref().and_then(|e| e.win_rate()).is_some())
+        {
+            writeln!(
+                md,
+                "Evaluation games against each run's own opponent (`pgae sweep eval --vs`, fresh \
+                 games, sampled actions; a tie is not a win), the seeds' games pooled with a 95 % \
+                 Wilson interval, and each seed's rate:\n"
+            )?;
+            writeln!(
+                md,
+                "| configuration | seeds | games | won (pooled) [95 % Wilson] | per seed |"
+            )?;
+            writeln!(md, "|---|---|---|---|---|")?;
+            for (cfg, rs) in &by_cfg {
+                let per: Vec<(f64, usize)> = rs
+                    .iter()
+                    .filter_map(|r| r.eval_vs.as_ref().and_then(|e| e.win_rate()))
+                    .collect();
+                let games: usize = per.iter().map(|p| p.1).sum();
+                let won: usize = per
+                    .iter()
+                    .map(|(w, g)| (w * *g as f64).round() as usize)
+                    .sum();
+                let cell = if games > 0 {
+                    let (lo, hi) = pgae::experiments::stats::wilson(won, games);
+                    format!("{:.2} [{lo:.2}, {hi:.2}]", won as f64 / games as f64)
+                } else {
+                    "–".into()
+                };
+                let each: Vec<String> = per.iter().map(|p| format!("{:.2}", p.0)).collect();
+                writeln!(
+                    md,
+                    "| `{}` | {} | {games} | {cell} | {} |",
+                    config_label(cfg, env),
+                    per.len(),
+                    each.join(", ")
                 )?;
             }
             writeln!(md)?;
@@ -418,6 +465,15 @@ pub fn report(args: ReportArgs) -> Result<()> {
 /// Bootstrap resamples of the across-task aggregates (rliable's default is 50 000; 2 000
 /// keeps a report quick and the interval ends steady to about ±0.01 in normalized score).
 const AGGREGATE_REPS: usize = 2000;
+
+/// A mean with its 95 % t-interval, or the mean alone where one seed gives no interval.
+fn mean_pm(m: f64, ci: f64, n: usize) -> String {
+    if n < 2 || !ci.is_finite() {
+        format!("{m:.1} (n = {n}: no interval)")
+    } else {
+        format!("{m:.1} ± {ci:.1}")
+    }
+}
 
 /// "Across tasks": normalized scores (random → 0, the sweep's plain PPO → 1), rliable's
 /// aggregates with stratified-bootstrap 95 % intervals, and a performance profile; written
