@@ -30,7 +30,10 @@ fn a_sweep_runs_resumes_and_reports() {
         log.contains("started CartPole-v1/horizon32-partial16/seed1 (1 of 4)"),
         "{log}"
     );
-    assert!(log.contains("done CartPole-v1/horizon32-partial16/seed1 in "), "{log}");
+    assert!(
+        log.contains("done CartPole-v1/horizon32-partial16/seed1 in "),
+        "{log}"
+    );
     assert!(log.contains("(4 of 4 done, 0 failed)"), "{log}");
     // Started again, every run is finished: nothing runs.
     let again = pgae(&["sweep", f, "--out", o, "--jobs", "2"]);
