@@ -461,9 +461,13 @@ pub(super) fn variant_chart(plots: &Path, stem: &str, env: &str, runs: &[&Run]) 
 pub(super) fn bias_plot(plots: &Path, stem: &str, env: &str, by_cfg: &ByConfig) -> Result<bool> {
     profile_plot(
         plots,
-        &format!("bias_{stem}"),
-        &format!("{env}: mean |B_t| by position in the window (recent windows, mean over seeds)"),
-        "mean |B_t| (log)",
+        Texts {
+            file: format!("bias_{stem}"),
+            caption: format!(
+                "{env}: mean |B_t| by position in the window (recent windows, mean over seeds)"
+            ),
+            y_desc: "mean |B_t| (log)",
+        },
         by_cfg,
         env,
         |b| &b.mean_abs_by_position,
@@ -486,11 +490,13 @@ pub(super) fn variance_plot(
 ) -> Result<bool> {
     profile_plot(
         plots,
-        &format!("variance_{stem}"),
-        &format!(
-            "{env}: Var(Â_t) by position, where every window trained (t < ε; Eq. 24; recent windows, median over seeds)"
-        ),
-        "Var(Â_t) (log)",
+        Texts {
+            file: format!("variance_{stem}"),
+            caption: format!(
+                "{env}: Var(Â_t) by position, where every window trained (t < ε; Eq. 24; recent windows, median over seeds)"
+            ),
+            y_desc: "Var(Â_t) (log)",
+        },
         by_cfg,
         env,
         |b| &b.advantage_var_by_position,
@@ -507,13 +513,18 @@ pub(super) fn every_window_trained(r: &Run, h: usize) -> usize {
         .map_or(h, |e: usize| e.min(h))
 }
 
+/// A plot's file stem, caption and y-axis label.
+struct Texts {
+    file: String,
+    caption: String,
+    y_desc: &'static str,
+}
+
 /// One line per configuration of a by-position quantity of the runs' bias.json, `center` (mean
 /// or median) over the seeds that have it (the legend names how many), on a log axis.
 fn profile_plot(
     plots: &Path,
-    file: &str,
-    caption: &str,
-    y_desc: &str,
+    texts: Texts,
     by_cfg: &ByConfig,
     env: &str,
     pick: impl Fn(&BiasSummary) -> &Vec<Option<f64>>,
@@ -559,9 +570,14 @@ fn profile_plot(
         .iter()
         .flat_map(|s| s.1.iter().map(|p| p.1))
         .fold((f64::INFINITY, 0.0f64), |(a, b), y| (a.min(y), b.max(y)));
-    figure!(plots, file.to_string(), (900, 520), |root| {
+    let Texts {
+        file,
+        caption,
+        y_desc,
+    } = texts;
+    figure!(plots, file, (900, 520), |root| {
         let mut chart = ChartBuilder::on(&root)
-            .caption(caption, ("sans-serif", 18))
+            .caption(&caption, ("sans-serif", 18))
             .margin(12)
             .x_label_area_size(40)
             .y_label_area_size(70)
