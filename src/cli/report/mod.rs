@@ -14,8 +14,7 @@ use anyhow::{Context, Result, bail};
 use clap::Args;
 use pgae::experiments::stats::{MIN_SEEDS_FOR_BOOTSTRAP, iqm, iqm_bootstrap, mean_ci};
 use pgae::experiments::{
-    ByConfig, CurveKind, Experiment, Run, RunState, config_label, final_returns, final_win_rates,
-    mean_abs_biases,
+    ByConfig, CurveKind, Experiment, Run, RunState, config_label, final_returns, mean_abs_biases,
 };
 use pgae::trainer::write_atomic;
 use plots::{bias_plot, curves, heatmap, variance_plot, variant_chart};
@@ -278,86 +277,31 @@ pub fn report(args: ReportArgs) -> Result<()> {
         writeln!(md)?;
         let games = runs.iter().any(|r| !r.win_curve.is_empty());
         if games {
-            writeln!(
-                md,
+            win_table(
+                &mut md,
                 "Games won of the last 100 at the end of each run (the paper's microRTS score; ties \
                  and losses count as not won; a run that played fewer games counts those): the \
                  seeds' games pooled, with a 95 % Wilson interval (inside [0, 1]), and each seed's \
-                 rate:\n"
-            )?;
-            writeln!(
-                md,
-                "| configuration | seeds | games | won (pooled) [95 % Wilson] | per seed |"
-            )?;
-            writeln!(md, "|---|---|---|---|---|")?;
-            for (cfg, rs) in &by_cfg {
-                let w = final_win_rates(rs);
+                 rate:",
+                &by_cfg,
+                env,
                 // Games behind each seed's rate: the last min(100, games played).
-                let games: Vec<f64> = rs
-                    .iter()
-                    .filter(|r| r.final_win_rate().is_some())
-                    .map(|r| r.summary.episodes.min(100) as f64)
-                    .collect();
-                let n: f64 = games.iter().sum();
-                let won: f64 = w.iter().zip(&games).map(|(p, g)| (p * g).round()).sum();
-                let cell = if n > 0.0 {
-                    let (lo, hi) = pgae::experiments::stats::wilson(won as usize, n as usize);
-                    format!("{:.2} [{lo:.2}, {hi:.2}]", won / n)
-                } else {
-                    "–".into()
-                };
-                let per: Vec<String> = w.iter().map(|x| format!("{x:.2}")).collect();
-                writeln!(
-                    md,
-                    "| `{}` | {} | {n:.0} | {cell} | {} |",
-                    config_label(cfg, env),
-                    w.len(),
-                    per.join(", ")
-                )?;
-            }
-            writeln!(md)?;
+                |r| Some((r.final_win_rate()?, r.summary.episodes.min(100) as usize)),
+            )?;
         }
         if runs
             .iter()
             .any(|r| r.eval_vs.as_ref().and_then(|e| e.win_rate()).is_some())
         {
-            writeln!(
-                md,
+            win_table(
+                &mut md,
                 "Evaluation games against each run's own opponent (`pgae sweep eval --vs`, fresh \
                  games, sampled actions; a tie is not a win), the seeds' games pooled with a 95 % \
-                 Wilson interval, and each seed's rate:\n"
+                 Wilson interval, and each seed's rate:",
+                &by_cfg,
+                env,
+                |r| r.eval_vs.as_ref().and_then(|e| e.win_rate()),
             )?;
-            writeln!(
-                md,
-                "| configuration | seeds | games | won (pooled) [95 % Wilson] | per seed |"
-            )?;
-            writeln!(md, "|---|---|---|---|---|")?;
-            for (cfg, rs) in &by_cfg {
-                let per: Vec<(f64, usize)> = rs
-                    .iter()
-                    .filter_map(|r| r.eval_vs.as_ref().and_then(|e| e.win_rate()))
-                    .collect();
-                let games: usize = per.iter().map(|p| p.1).sum();
-                let won: usize = per
-                    .iter()
-                    .map(|(w, g)| (w * *g as f64).round() as usize)
-                    .sum();
-                let cell = if games > 0 {
-                    let (lo, hi) = pgae::experiments::stats::wilson(won, games);
-                    format!("{:.2} [{lo:.2}, {hi:.2}]", won as f64 / games as f64)
-                } else {
-                    "–".into()
-                };
-                let each: Vec<String> = per.iter().map(|p| format!("{:.2}", p.0)).collect();
-                writeln!(
-                    md,
-                    "| `{}` | {} | {games} | {cell} | {} |",
-                    config_label(cfg, env),
-                    per.len(),
-                    each.join(", ")
-                )?;
-            }
-            writeln!(md)?;
         }
         let stem = env.replace(['/', ' '], "_");
         #[cfg(feature = "rrd")]
@@ -465,6 +409,47 @@ pub fn report(args: ReportArgs) -> Result<()> {
 /// Bootstrap resamples of the across-task aggregates (rliable's default is 50 000; 2 000
 /// keeps a report quick and the interval ends steady to about ±0.01 in normalized score).
 const AGGREGATE_REPS: usize = 2000;
+
+/// A table of games won per configuration: each run's (win rate, games) from `per_run`, the
+/// seeds' games pooled with a 95 % Wilson interval, and each seed's rate.
+fn win_table(
+    md: &mut String,
+    intro: &str,
+    by_cfg: &ByConfig,
+    env: &str,
+    per_run: impl Fn(&Run) -> Option<(f64, usize)>,
+) -> Result<()> {
+    writeln!(md, "{intro}\n")?;
+    writeln!(
+        md,
+        "| configuration | seeds | games | won (pooled) [95 % Wilson] | per seed |"
+    )?;
+    writeln!(md, "|---|---|---|---|---|")?;
+    for (cfg, rs) in by_cfg {
+        let per: Vec<(f64, usize)> = rs.iter().filter_map(|r| per_run(r)).collect();
+        let games: usize = per.iter().map(|p| p.1).sum();
+        let won: usize = per
+            .iter()
+            .map(|(w, g)| (w * *g as f64).round() as usize)
+            .sum();
+        let cell = if games > 0 {
+            let (lo, hi) = pgae::experiments::stats::wilson(won, games);
+            format!("{:.2} [{lo:.2}, {hi:.2}]", won as f64 / games as f64)
+        } else {
+            "–".into()
+        };
+        let each: Vec<String> = per.iter().map(|p| format!("{:.2}", p.0)).collect();
+        writeln!(
+            md,
+            "| `{}` | {} | {games} | {cell} | {} |",
+            config_label(cfg, env),
+            per.len(),
+            each.join(", ")
+        )?;
+    }
+    writeln!(md)?;
+    Ok(())
+}
 
 /// A mean with its 95 % t-interval, or the mean alone where one seed gives no interval.
 fn mean_pm(m: f64, ci: f64, n: usize) -> String {
