@@ -68,7 +68,7 @@ pub fn eval_vs(
     }
     // Rows against other bots from an earlier `--vs` of the same policy (same step and seed)
     // stay: a study's games against the training opponent survive a later table of others.
-    let mut rows = match VsRecord::read(&dir.path) {
+    let rows = match VsRecord::read(&dir.path) {
         Some(old) if old.global_step == t.global_step() && old.seed == seed => old.rows,
         Some(old) => {
             println!(
@@ -83,7 +83,7 @@ pub fn eval_vs(
         run_env: run.env_id.clone(),
         global_step: t.global_step(),
         seed,
-        rows: vec![],
+        rows,
     };
     for bot in bots {
         let env = pgae::env::microrts_id(map, bot);
@@ -115,9 +115,8 @@ pub fn eval_vs(
             row.mean_length
         );
         // Written after each bot, so an interrupted table keeps the bots it finished.
-        rows.retain(|o| o.env != row.env);
-        rows.push(row);
-        rec.rows = rows.clone();
+        rec.rows.retain(|o| o.env != row.env);
+        rec.rows.push(row);
         pgae::trainer::write_atomic(
             &dir.path.join(pgae::experiments::EVAL_VS_FILE),
             serde_json::to_string_pretty(&rec)?.as_bytes(),

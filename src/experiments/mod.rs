@@ -293,12 +293,18 @@ impl Run {
             .find(|((_, w), g)| **g >= WIN_WINDOW && *w >= threshold)
             .map(|((s, _), _)| *s)
     }
+    /// The smallest ε any of the run's windows used (metrics.csv), else its fixed ε; `None`
+    /// for `auto` without metrics. Positions below it were trained on in every window.
+    pub fn smallest_partial(&self) -> Option<usize> {
+        self.min_partial.or_else(|| self.partial.parse().ok())
+    }
+
     /// Eq. 24 at the window's two ends: Var(Â_t) at t = 0 (T steps ahead) over Var(Â_t) at
     /// t = T − 1 (one step ahead), for a run whose every window trained on every position
     /// (ε = T throughout); `None` otherwise, or where either end was not measured.
     pub fn variance_end_ratio(&self) -> Option<f64> {
         let v = &self.bias.as_ref()?.advantage_var_by_position;
-        let every = self.min_partial.or_else(|| self.partial.parse().ok())?;
+        let every = self.smallest_partial()?;
         if v.len() < 2 || every < v.len() {
             return None;
         }

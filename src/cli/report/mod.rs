@@ -363,11 +363,7 @@ pub fn report(args: ReportArgs) -> Result<()> {
         if !ratios.is_empty() {
             ratios.sort_by(f64::total_cmp);
             let n = ratios.len();
-            let median = if n % 2 == 1 {
-                ratios[n / 2]
-            } else {
-                (ratios[n / 2 - 1] + ratios[n / 2]) / 2.0
-            };
+            let median = pgae::experiments::stats::median(&ratios);
             writeln!(
                 md,
                 "Eq. 24 at the window's two ends (exploratory): in the {n} run(s) that trained on every \

@@ -508,9 +508,7 @@ pub(super) fn variance_plot(
 /// How many of a run's `h` window positions every one of its windows trained on: those below
 /// the smallest ε it used (metrics.csv), or below its fixed ε where it has no metrics.
 pub(super) fn every_window_trained(r: &Run, h: usize) -> usize {
-    r.min_partial
-        .or_else(|| r.partial.parse().ok())
-        .map_or(h, |e: usize| e.min(h))
+    r.smallest_partial().map_or(h, |e| e.min(h))
 }
 
 /// A plot's file stem, caption and y-axis label.
