@@ -142,6 +142,17 @@ impl StudyMetric {
         }
     }
 
+    /// Decimals a difference in this metric is printed with: two for a proportion (so that a
+    /// win-rate difference of 0.01 does not print as +0.0), none for a step count, one for
+    /// a return.
+    pub fn decimals(self) -> usize {
+        match self {
+            StudyMetric::WinRate | StudyMetric::EvalWinRate => 2,
+            StudyMetric::StepsToWinRate50 | StudyMetric::StepsToWinRate90 => 0,
+            StudyMetric::FinalReturn | StudyMetric::EvalReturn => 1,
+        }
+    }
+
     /// The name a sweep file gives it (`final_return`, …): its serde name, so the two agree.
     pub fn name(self) -> String {
         serde_json::to_value(self)

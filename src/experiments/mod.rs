@@ -923,6 +923,10 @@ mod tests {
             "{line}"
         );
         assert!(line.contains("2 of the runs never reached 50 %"), "{line}");
+        // A proportion prints with two decimals (+0.06, not +0.1 or +0.0), a step count with none.
+        let win = e.sentence(&study);
+        assert!(win.contains(": +0.06 ["), "{win}");
+        assert!(line.contains(": -12500 ["), "{line}");
     }
 
     /// The heat map's tests against scipy's: ε = 64 at T = 128 is +100 on every seed with a

@@ -71,8 +71,9 @@ impl Comparison {
         } else {
             String::new()
         };
+        let d = self.metric.decimals();
         format!(
-            "{metric}{} = {} vs {} on {}{ctx}: {:+.1} [{:.1}, {:.1}], {test} p = {:.3}{adj}: {} at α = {} ({} {unit}{censored})",
+            "{metric}{} = {} vs {} on {}{ctx}: {:+.d$} [{:.d$}, {:.d$}], {test} p = {:.3}{adj}: {} at α = {} ({} {unit}{censored})",
             study.compare,
             self.arm,
             self.baseline,
