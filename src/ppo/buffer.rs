@@ -104,6 +104,27 @@ impl RolloutBuffer {
         }
     }
 
+    /// The buffer's shape and window positions (`head`, `len`: so [`Self::carried`] still
+    /// counts) without its samples: what a checkpoint keeps of it for envs whose games cannot
+    /// be restored, where a resume drops every carried sample anyway.
+    pub fn without_samples(&self) -> Self {
+        Self {
+            obs: vec![],
+            actions: vec![],
+            logprob: vec![],
+            reward: vec![],
+            raw_reward: vec![],
+            terminated: vec![],
+            truncated: vec![],
+            final_obs: vec![],
+            step_index: vec![],
+            masks: vec![],
+            head: self.head.clone(),
+            len: self.len.clone(),
+            ..*self
+        }
+    }
+
     /// Appends an environment's action mask (Gymnasium's integers, nonzero = allowed) as the
     /// bytes the buffer and the policy take (1 = allowed).
     pub fn push_mask(out: &mut Vec<u8>, mask: &[i32]) {

@@ -175,6 +175,12 @@ fn old_network_hint(saved: &Saved, want: &Option<String>, err: String) -> String
 }
 
 impl Trainer {
+    /// Whether every env restores its game from a snapshot (not microRTS, whose engine
+    /// exports no state: a resume starts fresh games).
+    fn restores_games(&self) -> bool {
+        self.envs.envs().iter().all(|e| e.restores_state())
+    }
+
     /// Whether a checkpoint can be taken now (not in the middle of an update).
     pub fn can_checkpoint(&self) -> bool {
         !matches!(self.phase, Phase::Update(_))
@@ -198,6 +204,13 @@ impl Trainer {
             ));
         }
         let mut state = self.state.clone();
+        if !self.restores_games() {
+            // A resume restarts these games and drops what is in flight (the carried samples,
+            // the episodes' bias records): not saved. A microRTS checkpoint holds the networks
+            // and Adam (~3 MB) instead of ~100 MB of observations and action masks.
+            state.buffer = state.buffer.without_samples();
+            state.bias.drop_episodes_in_flight();
+        }
         state.wall_s = self.wall_s();
         state.cpu_s = self.cpu_s();
         let saved = SavedRef {
@@ -360,7 +373,7 @@ impl Trainer {
             t.state.global_step = saved.state.global_step;
             return Ok(t);
         }
-        if t.envs.envs().iter().all(|e| e.restores_state()) {
+        if t.restores_games() {
             for (env, snap) in t.envs.envs_mut().iter_mut().zip(&saved.envs) {
                 env.restore(snap)?;
             }
@@ -368,9 +381,13 @@ impl Trainer {
         } else {
             // Fresh games (the envs of `t` were just reset): everything of the run continues
             // except the episodes in progress, which are dropped with their carried samples.
+            // The saved buffer holds no samples (see `checkpoint_bytes`); `t`'s new, empty one
+            // of the same shape takes the next window.
             let raw = t.envs.obs().to_vec();
+            let empty = t.state.buffer.clone();
             t.state = saved.state;
             t.resumed_fresh = Some(t.state.start_fresh_games(raw));
+            t.state.buffer = empty;
         }
         t.started = web_time::Instant::now();
         t.started_cpu = super::process_cpu_s();

@@ -192,6 +192,21 @@ fn a_short_training_run_reports_games_and_the_board() {
     let carried = t.state().buffer.carried() as u64;
     let in_progress = t.state().ep_len.iter().filter(|&&l| l > 0).count() as u64;
     assert!(carried > 0 && in_progress > 0, "{carried} {in_progress}");
+    // The checkpoint keeps the windows' positions but not the samples a resume drops (the
+    // format: magic, version, checksum, then the JSON part's length and the JSON).
+    let len = u64::from_le_bytes(bytes[20..28].try_into().unwrap()) as usize;
+    let saved: serde_json::Value = serde_json::from_slice(&bytes[28..28 + len]).unwrap();
+    let buf = &saved["state"]["buffer"];
+    for k in ["obs", "final_obs", "masks", "actions", "reward"] {
+        assert_eq!(buf[k].as_array().map(Vec::len), Some(0), "{k} saved");
+    }
+    let lens: Vec<u64> = buf["len"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_u64().unwrap())
+        .collect();
+    assert_eq!(lens.iter().sum::<u64>(), carried);
     let r = Trainer::from_checkpoint(
         &bytes,
         Default::default(),
