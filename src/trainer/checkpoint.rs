@@ -384,10 +384,9 @@ impl Trainer {
             // The saved buffer holds no samples (see `checkpoint_bytes`); `t`'s new, empty one
             // of the same shape takes the next window.
             let raw = t.envs.obs().to_vec();
-            let empty = t.state.buffer.clone();
-            t.state = saved.state;
+            let fresh = std::mem::replace(&mut t.state, saved.state);
             t.resumed_fresh = Some(t.state.start_fresh_games(raw));
-            t.state.buffer = empty;
+            t.state.buffer = fresh.buffer;
         }
         t.started = web_time::Instant::now();
         t.started_cpu = super::process_cpu_s();
