@@ -75,6 +75,67 @@ pub struct TrainState {
 }
 
 impl TrainState {
+    /// A copy for a checkpoint that a resume over fresh games reads (microRTS): the buffer
+    /// without its samples and the bias tracker without its episodes in flight, which such a
+    /// resume drops anyway. The buffer is not cloned first (~100 MB of observations and masks
+    /// for microRTS). Every field is named, so a new one must be decided here.
+    fn for_fresh_games(&self) -> Self {
+        let Self {
+            run,
+            iteration,
+            global_step,
+            episodes,
+            returns,
+            ep_return,
+            ep_len,
+            ep_terms,
+            outcomes,
+            best_mean_return_last20,
+            rng,
+            obs,
+            obs_norm,
+            rew_norm,
+            buffer,
+            partial,
+            bias,
+            wall_s,
+            cpu_s,
+            skipped,
+            nan_streak,
+            env0_steps,
+            timings,
+            fresh_games,
+        } = self;
+        let mut bias = bias.clone();
+        bias.drop_episodes_in_flight();
+        Self {
+            run: run.clone(),
+            iteration: *iteration,
+            global_step: *global_step,
+            episodes: *episodes,
+            returns: returns.clone(),
+            ep_return: ep_return.clone(),
+            ep_len: ep_len.clone(),
+            ep_terms: ep_terms.clone(),
+            outcomes: outcomes.clone(),
+            best_mean_return_last20: *best_mean_return_last20,
+            rng: rng.clone(),
+            obs: obs.clone(),
+            obs_norm: obs_norm.clone(),
+            rew_norm: rew_norm.clone(),
+            buffer: buffer.without_samples(),
+            partial: partial.clone(),
+            bias,
+            wall_s: *wall_s,
+            cpu_s: *cpu_s,
+            skipped: *skipped,
+            nan_streak: *nan_streak,
+            env0_steps: *env0_steps,
+            timings: timings.clone(),
+            fresh_games: fresh_games.clone(),
+        }
+    }
+
     /// Continues this state over freshly reset envs whose raw observations are `raw`: the
     /// episodes in progress are dropped (their returns, lengths, reward-normalizer returns,
     /// the bias tracker's records and the carried samples), counted in [`FreshGames`].
@@ -203,14 +264,14 @@ impl Trainer {
                 "cannot checkpoint in the middle of an update".into(),
             ));
         }
-        let mut state = self.state.clone();
-        if !self.restores_games() {
-            // A resume restarts these games and drops what is in flight (the carried samples,
-            // the episodes' bias records): not saved. A microRTS checkpoint holds the networks
-            // and Adam (~3 MB) instead of ~100 MB of observations and action masks.
-            state.buffer = state.buffer.without_samples();
-            state.bias.drop_episodes_in_flight();
-        }
+        // A resume that restarts the games drops what is in flight (the carried samples, the
+        // episodes' bias records): not saved. A microRTS checkpoint holds the networks and
+        // Adam (~3 MB) instead of ~100 MB of observations and action masks.
+        let mut state = if self.restores_games() {
+            self.state.clone()
+        } else {
+            self.state.for_fresh_games()
+        };
         state.wall_s = self.wall_s();
         state.cpu_s = self.cpu_s();
         let saved = SavedRef {

@@ -25,7 +25,7 @@
 //! rearrangement is burn's own (`permute`, `reshape`), so the gradients reach the modules'
 //! parameters through burn's autodiff as before.
 
-use super::{flex_f32, host_f32};
+use super::{Mat, flex_f32, gemm, host_f32};
 use burn::backend::autodiff::checkpoint::base::Checkpointer;
 use burn::backend::autodiff::checkpoint::strategy::CheckpointStrategy;
 use burn::backend::autodiff::grads::Gradients;
@@ -84,72 +84,6 @@ pub trait ConvOps: Backend {
 
 // ---------------------------------------------------------------------------------------------
 // Host kernels on f32 slices (NHWC, row-major), each checked against a naive loop in the tests.
-
-/// A read-only strided matrix: element (i, j) at `i·rs + j·cs`.
-#[derive(Clone, Copy)]
-struct Mat<'a> {
-    v: &'a [f32],
-    rs: usize,
-    cs: usize,
-}
-
-impl<'a> Mat<'a> {
-    /// Row-major `cols` wide.
-    fn rows(v: &'a [f32], cols: usize) -> Self {
-        Self { v, rs: cols, cs: 1 }
-    }
-    /// The transpose of a row-major matrix `cols` wide.
-    fn t(v: &'a [f32], cols: usize) -> Self {
-        Self { v, rs: 1, cs: cols }
-    }
-}
-
-/// `dst [m × n]` (row-major) `= a [m × k] · b [k × n]`, plus `dst` when `accumulate`; one
-/// thread (the callers split the work).
-fn gemm(dst: &mut [f32], m: usize, n: usize, k: usize, a: Mat, b: Mat, accumulate: bool) {
-    if m == 0 || n == 0 {
-        return;
-    }
-    assert!(dst.len() >= m * n, "gemm: destination too small");
-    if k == 0 {
-        if !accumulate {
-            dst[..m * n].fill(0.0);
-        }
-        return;
-    }
-    assert!(
-        (m - 1) * a.rs + (k - 1) * a.cs < a.v.len(),
-        "gemm: lhs out of bounds"
-    );
-    assert!(
-        (k - 1) * b.rs + (n - 1) * b.cs < b.v.len(),
-        "gemm: rhs out of bounds"
-    );
-    // SAFETY: the asserts above keep every index inside the slices; dst is exclusive.
-    unsafe {
-        gemm::gemm(
-            m,
-            n,
-            k,
-            dst.as_mut_ptr(),
-            1,
-            n as isize,
-            accumulate,
-            a.v.as_ptr(),
-            a.cs as isize,
-            a.rs as isize,
-            b.v.as_ptr(),
-            b.cs as isize,
-            b.rs as isize,
-            1.0,
-            1.0,
-            false,
-            false,
-            false,
-            gemm::Parallelism::None,
-        );
-    }
-}
 
 /// NHWC dims.
 #[derive(Clone, Copy, Debug)]

@@ -14,6 +14,8 @@
 //! tensors' storage; on any other device ([`is_flex`]: `--device ndarray`) [`dense`] composes
 //! burn's own operations, so every backend gives the same numbers to rounding.
 
+#[cfg(not(target_arch = "wasm32"))]
+use super::{Mat, flex_f32, gemm};
 use super::{f32s, is_flex, whole_f32};
 use burn::backend::TensorMetadata;
 use burn::backend::autodiff::checkpoint::base::Checkpointer;
@@ -38,6 +40,16 @@ pub trait DenseOps: Backend {
     /// The gradient before a tanh, `gy·(1 − y²)`, from the layer's output `y` and the
     /// gradient `gy` at it.
     fn tanh_backward(y: FloatTensor<Self>, gy: FloatTensor<Self>) -> FloatTensor<Self>;
+
+    /// W's gradient `xᵀ·gz` `[I, O]` from the input `x` `[B, I]` and the gradient `gz`
+    /// `[B, O]` before the activation.
+    fn dense_grad_w(x: FloatTensor<Self>, gz: FloatTensor<Self>) -> FloatTensor<Self>;
+
+    /// x's gradient `gz·Wᵀ` `[B, I]`.
+    fn dense_grad_x(gz: FloatTensor<Self>, w: FloatTensor<Self>) -> FloatTensor<Self>;
+
+    /// b's gradient: `gz` `[B, O]` summed over its rows, `[O]`.
+    fn dense_grad_b(gz: FloatTensor<Self>) -> FloatTensor<Self>;
 }
 
 /// The layer from burn's own operations (Flex tensors of other dtypes than f32).
@@ -59,6 +71,28 @@ fn tanh_backward_composed<B: Backend>(y: FloatTensor<B>, gy: FloatTensor<B>) -> 
     let y2 = B::float_mul(y.clone(), y);
     let one_minus = B::float_add_scalar(B::float_neg(y2), 1.0f32.into());
     B::float_mul(gy, one_minus)
+}
+
+fn dense_grad_w_composed<B: Backend>(x: FloatTensor<B>, gz: FloatTensor<B>) -> FloatTensor<B> {
+    B::float_matmul(B::float_transpose(x), gz)
+}
+
+fn dense_grad_x_composed<B: Backend>(gz: FloatTensor<B>, w: FloatTensor<B>) -> FloatTensor<B> {
+    B::float_matmul(gz, B::float_transpose(w))
+}
+
+fn dense_grad_b_composed<B: Backend>(gz: FloatTensor<B>) -> FloatTensor<B> {
+    let o = gz.shape()[1];
+    B::float_reshape(B::float_sum_dim(gz, 0), Shape::new([o]))
+}
+
+/// A 2-d f32 Flex tensor's `[rows, cols]` and its values, when it is contiguous.
+#[cfg(not(target_arch = "wasm32"))]
+fn matrix(t: &burn_flex::FlexTensor) -> Option<(usize, usize, &[f32])> {
+    let shape = t.shape();
+    (shape.num_dims() == 2)
+        .then(|| f32s(t).map(|v| (shape[0], shape[1], v)))
+        .flatten()
 }
 
 /// `act(x·W + b)` for burn tensors (any device; differentiable on autodiff devices).
@@ -88,6 +122,32 @@ impl DenseOps for Flex {
             return dense_composed::<Flex>(x, w, b, tanh);
         }
         let o = b.shape()[0];
+        // The GEMM straight into a Vec that starts as the bias rows (burn-flex's matmul would
+        // allocate its output through an aligning copy and take a second pass for the bias).
+        #[cfg(not(target_arch = "wasm32"))]
+        if let (Some((rows, i, xs)), Some((wi, wo, ws))) = (matrix(&x), matrix(&w))
+            && wi == i
+            && wo == o
+        {
+            let bias = f32s(&b).expect("checked above");
+            let mut out = Vec::with_capacity(rows * o);
+            for _ in 0..rows {
+                out.extend_from_slice(bias);
+            }
+            gemm(
+                &mut out,
+                rows,
+                o,
+                i,
+                Mat::rows(xs, i),
+                Mat::rows(ws, o),
+                true,
+            );
+            if tanh {
+                tanh_in_place(&mut out);
+            }
+            return flex_f32(out, vec![rows, o]);
+        }
         let mut z = whole_f32(Flex::float_matmul(x, w));
         let bias = f32s(&b).expect("checked above");
         let out = z.storage_mut::<f32>();
@@ -114,6 +174,44 @@ impl DenseOps for Flex {
             *g *= 1.0 - y * y;
         }
         g
+    }
+
+    fn dense_grad_w(x: FloatTensor<Self>, gz: FloatTensor<Self>) -> FloatTensor<Self> {
+        #[cfg(not(target_arch = "wasm32"))]
+        if let (Some((b, i, xs)), Some((gb, o, gs))) = (matrix(&x), matrix(&gz))
+            && gb == b
+        {
+            let mut out = vec![0.0f32; i * o];
+            gemm(&mut out, i, o, b, Mat::t(xs, i), Mat::rows(gs, o), false);
+            return flex_f32(out, vec![i, o]);
+        }
+        dense_grad_w_composed::<Flex>(x, gz)
+    }
+
+    fn dense_grad_x(gz: FloatTensor<Self>, w: FloatTensor<Self>) -> FloatTensor<Self> {
+        #[cfg(not(target_arch = "wasm32"))]
+        if let (Some((b, o, gs)), Some((i, wo, ws))) = (matrix(&gz), matrix(&w))
+            && wo == o
+        {
+            let mut out = vec![0.0f32; b * i];
+            gemm(&mut out, b, i, o, Mat::rows(gs, o), Mat::t(ws, o), false);
+            return flex_f32(out, vec![b, i]);
+        }
+        dense_grad_x_composed::<Flex>(gz, w)
+    }
+
+    fn dense_grad_b(gz: FloatTensor<Self>) -> FloatTensor<Self> {
+        #[cfg(not(target_arch = "wasm32"))]
+        if let Some((_, o, gs)) = matrix(&gz) {
+            let mut out = vec![0.0f32; o];
+            for row in gs.chunks_exact(o) {
+                for (s, g) in out.iter_mut().zip(row) {
+                    *s += g;
+                }
+            }
+            return flex_f32(out, vec![o]);
+        }
+        dense_grad_b_composed::<Flex>(gz)
     }
 }
 
@@ -147,16 +245,13 @@ impl<B: Backend + DenseOps, C: CheckpointStrategy> DenseOps for Autodiff<B, C> {
                 let gy = grads.consume::<B>(&ops.node);
                 let gz = if tanh { B::tanh_backward(y, gy) } else { gy };
                 if let (Some(node), Some(x)) = (node_w, x) {
-                    grads
-                        .register::<B>(node.id, B::float_matmul(B::float_transpose(x), gz.clone()));
+                    grads.register::<B>(node.id, B::dense_grad_w(x, gz.clone()));
                 }
                 if let Some(node) = node_b {
-                    let o = gz.shape()[1];
-                    let gb = B::float_reshape(B::float_sum_dim(gz.clone(), 0), Shape::new([o]));
-                    grads.register::<B>(node.id, gb);
+                    grads.register::<B>(node.id, B::dense_grad_b(gz.clone()));
                 }
                 if let (Some(node), Some(w)) = (node_x, w) {
-                    grads.register::<B>(node.id, B::float_matmul(gz, B::float_transpose(w)));
+                    grads.register::<B>(node.id, B::dense_grad_x(gz, w));
                 }
             }
         }
@@ -185,6 +280,18 @@ impl<B: Backend + DenseOps, C: CheckpointStrategy> DenseOps for Autodiff<B, C> {
     }
 
     fn tanh_backward(_y: FloatTensor<Self>, _gy: FloatTensor<Self>) -> FloatTensor<Self> {
+        unreachable!("the layer's backward pass runs on the inner backend")
+    }
+
+    fn dense_grad_w(_x: FloatTensor<Self>, _gz: FloatTensor<Self>) -> FloatTensor<Self> {
+        unreachable!("the layer's backward pass runs on the inner backend")
+    }
+
+    fn dense_grad_x(_gz: FloatTensor<Self>, _w: FloatTensor<Self>) -> FloatTensor<Self> {
+        unreachable!("the layer's backward pass runs on the inner backend")
+    }
+
+    fn dense_grad_b(_gz: FloatTensor<Self>) -> FloatTensor<Self> {
         unreachable!("the layer's backward pass runs on the inner backend")
     }
 }
@@ -227,7 +334,8 @@ pub(crate) fn exp_in_range(t: f32) -> f32 {
         + r * (1.0
             + r * (0.5
                 + r * (1.0 / 6.0
-                    + r * (1.0 / 24.0 + r * (1.0 / 120.0 + r * (1.0 / 720.0 + r / 5040.0))))));
+                    + r * (1.0 / 24.0
+                        + r * (1.0 / 120.0 + r * (1.0 / 720.0 + r * (1.0 / 5040.0)))))));
     er * scale
 }
 
@@ -241,12 +349,13 @@ pub fn tanh_f32(x: f32) -> f32 {
     let p = -1.0 / 3.0
         + s * (2.0 / 15.0 + s * (-17.0 / 315.0 + s * (62.0 / 2835.0 + s * (-1382.0 / 155925.0))));
     let small = a + a * s * p;
-    // Large |x|: e = exp(2|x|) by 2^k · exp(r), |r| ≤ ln2/2, exp(r) to r⁷.
-    let e = exp_in_range(2.0 * a.min(10.0));
+    // Large |x|: e = exp(2|x|) by 2^k · exp(r), |r| ≤ ln2/2, exp(r) to r⁷. The cap is a
+    // comparison, not `f32::min` (which drops a NaN), so a NaN runs through to the result
+    // without a select on `x.is_nan()` (LLVM made that a masked store, slow on this CPU).
+    let e = exp_in_range(2.0 * if a > 10.0 { 10.0 } else { a });
     let large = 1.0 - 2.0 / (e + 1.0);
     let y = if a < 0.3 { small } else { large };
-    let y = f32::from_bits(y.to_bits() | (x.to_bits() & 0x8000_0000));
-    if x.is_nan() { x } else { y }
+    f32::from_bits(y.to_bits() | (x.to_bits() & 0x8000_0000))
 }
 
 #[cfg(test)]
@@ -285,6 +394,7 @@ mod tests {
         assert_eq!(tanh_f32(f32::INFINITY), 1.0);
         assert_eq!(tanh_f32(f32::NEG_INFINITY), -1.0);
         assert!(tanh_f32(f32::NAN).is_nan());
+        assert!(tanh_f32(-f32::NAN).is_nan());
     }
 
     /// The slice kernel (AVX2 where the CPU has it) gives the scalar function's bits.
@@ -307,7 +417,6 @@ mod tests {
     #[test]
     fn dense_matches_the_composed_layer_and_its_gradients() {
         let device = Device::flex().autodiff();
-        let (b, i, o) = (5, 4, 3);
         let lcg = |n: usize, seed: u32| -> Vec<f32> {
             let mut s = seed;
             (0..n)
@@ -317,40 +426,58 @@ mod tests {
                 })
                 .collect()
         };
-        let (xv, wv, bv, cv) = (lcg(b * i, 1), lcg(i * o, 2), lcg(o, 3), lcg(b * o, 4));
-        for tanh in [true, false] {
-            let run = |fused: bool| {
-                let x = t2(&xv, b, &device).require_grad();
-                let w = t2(&wv, i, &device).require_grad();
-                let bias = Tensor::<1>::from_data(TensorData::new(bv.clone(), [o]), &device)
+        // A tiny layer, one the size of the MLPs' (GEMM blocks), and that one fed a transposed
+        // view (not contiguous: the fused kernels hand it to burn's own matmul).
+        for (b, i, o, view) in [(5, 4, 3, false), (37, 19, 64, false), (37, 19, 64, true)] {
+            let (xv, wv, bv, cv) = (lcg(b * i, 1), lcg(i * o, 2), lcg(o, 3), lcg(b * o, 4));
+            for tanh in [true, false] {
+                let run = |fused: bool| {
+                    // The leaf is x, or xᵀ stored [I, B] when `view`.
+                    let leaf = if view {
+                        t2(&xv, i, &device)
+                    } else {
+                        t2(&xv, b, &device)
+                    }
                     .require_grad();
-                let y = if fused {
-                    dense(x.clone(), w.clone(), bias.clone(), tanh)
-                } else {
-                    let z = x.clone().matmul(w.clone()) + bias.clone().unsqueeze_dim(0);
-                    if tanh { z.tanh() } else { z }
+                    let x = if view {
+                        leaf.clone().transpose()
+                    } else {
+                        leaf.clone()
+                    };
+                    let w = t2(&wv, i, &device).require_grad();
+                    let bias = Tensor::<1>::from_data(TensorData::new(bv.clone(), [o]), &device)
+                        .require_grad();
+                    let y = if fused {
+                        dense(x, w.clone(), bias.clone(), tanh)
+                    } else {
+                        let z = x.matmul(w.clone()) + bias.clone().unsqueeze_dim(0);
+                        if tanh { z.tanh() } else { z }
+                    };
+                    let yv = vals(y.clone().detach());
+                    let loss = (y * t2(&cv, b, &device)).sum();
+                    let g = loss.backward();
+                    (
+                        yv,
+                        vals(leaf.grad(&g).unwrap()),
+                        vals(w.grad(&g).unwrap()),
+                        vals(bias.grad(&g).unwrap()),
+                    )
                 };
-                let yv = vals(y.clone().detach());
-                let loss = (y * t2(&cv, b, &device)).sum();
-                let g = loss.backward();
-                (
-                    yv,
-                    vals(x.grad(&g).unwrap()),
-                    vals(w.grad(&g).unwrap()),
-                    vals(bias.grad(&g).unwrap()),
-                )
-            };
-            let (want, got) = (run(false), run(true));
-            let close = |a: &[f32], b: &[f32], what: &str| {
-                assert_eq!(a.len(), b.len());
-                for (p, q) in a.iter().zip(b) {
-                    assert!((p - q).abs() < 1e-5, "{what} (tanh {tanh}): {a:?} vs {b:?}");
-                }
-            };
-            close(&want.0, &got.0, "y");
-            close(&want.1, &got.1, "dx");
-            close(&want.2, &got.2, "dW");
-            close(&want.3, &got.3, "db");
+                let (want, got) = (run(false), run(true));
+                let close = |a: &[f32], c: &[f32], what: &str| {
+                    assert_eq!(a.len(), c.len());
+                    for (p, q) in a.iter().zip(c) {
+                        assert!(
+                            (p - q).abs() < 1e-5 * (1.0 + p.abs()),
+                            "{what} ({b}×{i}→{o}, view {view}, tanh {tanh}): {p} vs {q}"
+                        );
+                    }
+                };
+                close(&want.0, &got.0, "y");
+                close(&want.1, &got.1, "dx");
+                close(&want.2, &got.2, "dW");
+                close(&want.3, &got.3, "db");
+            }
         }
     }
 

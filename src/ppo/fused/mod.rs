@@ -90,6 +90,85 @@ pub(crate) fn whole_f32(t: burn_flex::FlexTensor) -> burn_flex::FlexTensor {
     if whole { t } else { t.to_contiguous() }
 }
 
+/// A read-only strided matrix: element (i, j) at `i·rs + j·cs`.
+#[cfg(not(target_arch = "wasm32"))]
+#[derive(Clone, Copy)]
+pub(crate) struct Mat<'a> {
+    pub(crate) v: &'a [f32],
+    pub(crate) rs: usize,
+    pub(crate) cs: usize,
+}
+
+#[cfg(not(target_arch = "wasm32"))]
+impl<'a> Mat<'a> {
+    /// Row-major `cols` wide.
+    pub(crate) fn rows(v: &'a [f32], cols: usize) -> Self {
+        Self { v, rs: cols, cs: 1 }
+    }
+    /// The transpose of a row-major matrix `cols` wide.
+    pub(crate) fn t(v: &'a [f32], cols: usize) -> Self {
+        Self { v, rs: 1, cs: cols }
+    }
+}
+
+/// `dst [m × n]` (row-major) `= a [m × k] · b [k × n]`, plus `dst` when `accumulate`; one
+/// thread (the callers split the work). The fused dense layer and convolutions call it on
+/// their own `Vec`s, which become tensors without a copy ([`flex_f32`]); burn-flex's matmul
+/// output (`FlexTensor::empty`) is a `Vec<u8>` that `Bytes` copies once more to align it.
+#[cfg(not(target_arch = "wasm32"))]
+pub(crate) fn gemm(
+    dst: &mut [f32],
+    m: usize,
+    n: usize,
+    k: usize,
+    a: Mat,
+    b: Mat,
+    accumulate: bool,
+) {
+    if m == 0 || n == 0 {
+        return;
+    }
+    assert!(dst.len() >= m * n, "gemm: destination too small");
+    if k == 0 {
+        if !accumulate {
+            dst[..m * n].fill(0.0);
+        }
+        return;
+    }
+    assert!(
+        (m - 1) * a.rs + (k - 1) * a.cs < a.v.len(),
+        "gemm: lhs out of bounds"
+    );
+    assert!(
+        (k - 1) * b.rs + (n - 1) * b.cs < b.v.len(),
+        "gemm: rhs out of bounds"
+    );
+    // SAFETY: the asserts above keep every index inside the slices; dst is exclusive.
+    unsafe {
+        gemm::gemm(
+            m,
+            n,
+            k,
+            dst.as_mut_ptr(),
+            1,
+            n as isize,
+            accumulate,
+            a.v.as_ptr(),
+            a.cs as isize,
+            a.rs as isize,
+            b.v.as_ptr(),
+            b.cs as isize,
+            b.rs as isize,
+            1.0,
+            1.0,
+            false,
+            false,
+            false,
+            gemm::Parallelism::None,
+        );
+    }
+}
+
 /// A tensor's values as f32 (the tests of the fused operations read their results with it).
 #[cfg(test)]
 pub(crate) fn vals<const D: usize>(t: Tensor<D>) -> Vec<f32> {
