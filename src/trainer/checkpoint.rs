@@ -131,8 +131,8 @@ impl TrainState {
             skipped: *skipped,
             nan_streak: *nan_streak,
             env0_steps: *env0_steps,
-            timings: timings.clone(),
-            fresh_games: fresh_games.clone(),
+            timings: *timings,
+            fresh_games: *fresh_games,
         }
     }
 
