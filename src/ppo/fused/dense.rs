@@ -202,7 +202,9 @@ impl DenseOps for Flex {
 
     fn dense_grad_b(gz: FloatTensor<Self>) -> FloatTensor<Self> {
         #[cfg(not(target_arch = "wasm32"))]
-        if let Some((_, o, gs)) = matrix(&gz) {
+        if let Some((_, o, gs)) = matrix(&gz)
+            && o > 0
+        {
             let mut out = vec![0.0f32; o];
             for row in gs.chunks_exact(o) {
                 for (s, g) in out.iter_mut().zip(row) {
