@@ -95,6 +95,14 @@ fn matrix(t: &burn_flex::FlexTensor) -> Option<(usize, usize, &[f32])> {
         .flatten()
 }
 
+/// `a [m × k] · b [k × n]` as a new `[m, n]` Flex tensor (a gradient of the layer).
+#[cfg(not(target_arch = "wasm32"))]
+fn gemm_tensor(m: usize, n: usize, k: usize, a: Mat, b: Mat) -> burn_flex::FlexTensor {
+    let mut out = vec![0.0f32; m * n];
+    gemm(&mut out, m, n, k, a, b, false);
+    flex_f32(out, vec![m, n])
+}
+
 /// `act(x·W + b)` for burn tensors (any device; differentiable on autodiff devices).
 pub fn dense(x: Tensor<2>, w: Tensor<2>, b: Tensor<1>, tanh: bool) -> Tensor<2> {
     if !is_flex(&x.device()) {
@@ -181,9 +189,7 @@ impl DenseOps for Flex {
         if let (Some((b, i, xs)), Some((gb, o, gs))) = (matrix(&x), matrix(&gz))
             && gb == b
         {
-            let mut out = vec![0.0f32; i * o];
-            gemm(&mut out, i, o, b, Mat::t(xs, i), Mat::rows(gs, o), false);
-            return flex_f32(out, vec![i, o]);
+            return gemm_tensor(i, o, b, Mat::t(xs, i), Mat::rows(gs, o));
         }
         dense_grad_w_composed::<Flex>(x, gz)
     }
@@ -193,9 +199,7 @@ impl DenseOps for Flex {
         if let (Some((b, o, gs)), Some((i, wo, ws))) = (matrix(&gz), matrix(&w))
             && wo == o
         {
-            let mut out = vec![0.0f32; b * i];
-            gemm(&mut out, b, i, o, Mat::rows(gs, o), Mat::t(ws, o), false);
-            return flex_f32(out, vec![b, i]);
+            return gemm_tensor(b, i, o, Mat::rows(gs, o), Mat::t(ws, o));
         }
         dense_grad_x_composed::<Flex>(gz, w)
     }
