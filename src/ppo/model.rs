@@ -130,7 +130,7 @@ pub const HALF_LOG_2PI: f32 = 0.918_938_5;
 /// What the policy outputs for a batch (short-lived; never stored).
 #[allow(clippy::large_enum_variant)]
 pub enum PolicyHead {
-    /// Log-probabilities over the actions, `[B, n]`.
+    /// Logits over the actions, `[B, n]` (log-probabilities up to each row's log-sum-exp).
     Categorical(Tensor<2>),
     /// Mean `[B, A]` and log-std `[A]`.
     Gaussian { mean: Tensor<2>, log_std: Tensor<1> },
@@ -263,9 +263,7 @@ impl ActorCritic {
             h = layer.forward(h, eps, i + 1 < n);
         }
         match action {
-            ActionKind::Discrete(_) | ActionKind::Gridnet { .. } => {
-                PolicyHead::Categorical(log_softmax(h, 1))
-            }
+            ActionKind::Discrete(_) | ActionKind::Gridnet { .. } => PolicyHead::Categorical(h),
             ActionKind::Continuous(_) => PolicyHead::Gaussian {
                 mean: h,
                 log_std: self
@@ -289,15 +287,11 @@ impl ActorCritic {
 /// Gaussian heads and `[B, 1]` (indices as floats) for categorical ones.
 pub fn log_prob_entropy(head: PolicyHead, actions: Tensor<2>) -> (Tensor<1>, Tensor<1>) {
     match head {
-        PolicyHead::Categorical(logp) => {
-            let idx = actions.int();
-            let lp = logp.clone().gather(1, idx).squeeze_dim::<1>(1);
-            let ent = (logp.clone().exp() * logp)
-                .sum_dim(1)
-                .squeeze_dim::<1>(1)
-                .neg();
-            (lp, ent)
+        PolicyHead::Categorical(logits) if super::fused::is_flex(&logits.device()) => {
+            // Two fused operations straight from the logits.
+            super::fused::categorical::categorical_log_prob_entropy(logits, actions)
         }
+        PolicyHead::Categorical(logits) => categorical_log_prob_entropy_composed(logits, actions),
         PolicyHead::Gaussian { mean, log_std } if super::fused::is_flex(&mean.device()) => {
             // One fused operation for the density; the entropy depends on log σ only.
             let [b, a] = mean.dims();
@@ -315,6 +309,22 @@ pub fn log_prob_entropy(head: PolicyHead, actions: Tensor<2>) -> (Tensor<1>, Ten
             gaussian_log_prob_entropy_composed(mean, log_std, actions)
         }
     }
+}
+
+/// The categorical head's log-probability and entropy from burn's own operations (non-Flex
+/// devices, and the reference the fused `ppo::fused::categorical` is tested against).
+pub fn categorical_log_prob_entropy_composed(
+    logits: Tensor<2>,
+    actions: Tensor<2>,
+) -> (Tensor<1>, Tensor<1>) {
+    let logp = log_softmax(logits, 1);
+    let idx = actions.int();
+    let lp = logp.clone().gather(1, idx).squeeze_dim::<1>(1);
+    let ent = (logp.clone().exp() * logp)
+        .sum_dim(1)
+        .squeeze_dim::<1>(1)
+        .neg();
+    (lp, ent)
 }
 
 /// The Gaussian head's log-density and entropy from burn's own operations (non-Flex devices,

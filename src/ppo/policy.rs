@@ -4,6 +4,7 @@
 //! gridnet (masked multi-discrete head per cell).
 
 #[cfg(not(target_arch = "wasm32"))]
+use super::fused::categorical::log_softmax_row;
 use super::gridnet::{CELL_LOGITS, CHANNELS, Gridnet, masked_log_prob_entropy, sample_masked};
 use super::model::{
     ActionKind, ActorCritic, HALF_LOG_2PI, LayerNoise, PolicyHead, log_prob_entropy, normal,
@@ -92,13 +93,15 @@ impl Policy for ActorCritic {
     ) -> (Vec<f32>, Vec<f32>) {
         let rows = cx.rows(obs);
         match self.policy(cx.t2(obs, cx.obs_dim), cx.noise, cx.kind) {
-            PolicyHead::Categorical(logp) => {
-                let n = logp.dims()[1];
-                let logp = vec2(logp);
+            PolicyHead::Categorical(logits) => {
+                let n = logits.dims()[1];
+                let logits = vec2(logits);
                 let mut actions = Vec::with_capacity(rows);
                 let mut lps = Vec::with_capacity(rows);
+                let mut row = vec![0f32; n];
                 for r in 0..rows {
-                    let row = &logp[r * n..(r + 1) * n];
+                    // The row's log-probabilities (the head holds logits).
+                    log_softmax_row(&logits[r * n..(r + 1) * n], &mut row);
                     let a = if deterministic {
                         row.iter()
                             .enumerate()

@@ -345,22 +345,36 @@ pub(crate) fn exp_in_range(t: f32) -> f32 {
     er * scale
 }
 
-/// tanh(x): an odd Taylor polynomial for |x| < 0.3, `1 − 2/(e^{2|x|} + 1)` above (|x| capped
-/// at 10, where tanh is 1 in f32), with its own branch-free exp.
+/// tanh(x) as a rational function, `x·P(x²)/Q(x²)` with P and Q of degree 4 and
+/// P(0) = Q(0) = 1 (tiny x come out exactly), fitted to the largest relative error on [0, 9]
+/// by `scripts/fit-tanh.py` (3.4e-7 in f32 as evaluated here); 1 beyond 9, where tanh is 1 in
+/// f32. All coefficients are positive, so Horner's rule cancels nothing. About half the
+/// operations of `1 − 2/(e^{2|x|} + 1)` with its own exp, and one division as there. A NaN
+/// runs through the arithmetic (comparisons, not `f32::min`, which drops it) instead of a
+/// select on `x.is_nan()` (LLVM made that a masked store, slow on this CPU).
 #[inline(always)]
 pub fn tanh_f32(x: f32) -> f32 {
+    const P: [f32; 5] = [
+        1.0,
+        1.338_396_4e-1,
+        3.498_979_4e-3,
+        2.066_113_1e-5,
+        1.341_994e-8,
+    ];
+    const Q: [f32; 5] = [
+        1.0,
+        4.671_728_6e-1,
+        2.589_013_4e-2,
+        3.291_016_9e-4,
+        7.804_713e-7,
+    ];
     let a = x.abs();
-    // Small |x|: x + x³·P(x²), the series to x¹¹ (next term < 6e-10 at 0.3).
-    let s = a * a;
-    let p = -1.0 / 3.0
-        + s * (2.0 / 15.0 + s * (-17.0 / 315.0 + s * (62.0 / 2835.0 + s * (-1382.0 / 155925.0))));
-    let small = a + a * s * p;
-    // Large |x|: e = exp(2|x|) by 2^k · exp(r), |r| ≤ ln2/2, exp(r) to r⁷. The cap is a
-    // comparison, not `f32::min` (which drops a NaN), so a NaN runs through to the result
-    // without a select on `x.is_nan()` (LLVM made that a masked store, slow on this CPU).
-    let e = exp_in_range(2.0 * if a > 10.0 { 10.0 } else { a });
-    let large = 1.0 - 2.0 / (e + 1.0);
-    let y = if a < 0.3 { small } else { large };
+    let c = if a > 9.0 { 9.0 } else { a };
+    let s = c * c;
+    let p = P[0] + s * (P[1] + s * (P[2] + s * (P[3] + s * P[4])));
+    let q = Q[0] + s * (Q[1] + s * (Q[2] + s * (Q[3] + s * Q[4])));
+    let r = c * p / q;
+    let y = if a > 9.0 || r > 1.0 { 1.0 } else { r };
     f32::from_bits(y.to_bits() | (x.to_bits() & 0x8000_0000))
 }
 

@@ -18,6 +18,7 @@
 //! (FusedAdam: burn's `Optimizer` trait and `AdamState`, one pass per tensor).
 
 pub mod adam;
+pub mod categorical;
 #[cfg(not(target_arch = "wasm32"))]
 pub mod conv;
 pub mod dense;
