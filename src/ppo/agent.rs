@@ -422,7 +422,11 @@ impl Agent {
                 };
                 agent.model.visit(&mut scale);
             }
-            agent.model = agent.model.clone().step(&mut agent.optim, lr as f64, grads);
+            // The model moves into the step (a clone would share every parameter's storage,
+            // and the fused Adam would copy each one before writing it); an empty MLP holds
+            // its place meanwhile.
+            let model = std::mem::replace(&mut agent.model, Net::Mlp(ActorCritic::empty()));
+            agent.model = model.step(&mut agent.optim, lr as f64, grads);
             Some(StepStats { grad_norm, ..s })
         })
     }

@@ -238,6 +238,17 @@ impl ActorCritic {
         }
     }
 
+    /// A network without layers (a placeholder while the real one is moved, e.g. into an
+    /// optimizer step).
+    pub fn empty() -> Self {
+        Self {
+            actor: vec![],
+            actor_noisy: vec![],
+            critic: vec![],
+            log_std: None,
+        }
+    }
+
     /// The layers in turn, tanh after each but the last (and after the last if `tanh_last`),
     /// each one fused operation (`ppo::fused::dense`).
     fn mlp(layers: &[Linear], x: Tensor<2>, tanh_last: bool) -> Tensor<2> {

@@ -7,6 +7,7 @@
 //!
 //! Gradients: `∂ log π(a)/∂h_k = [k = a] − π_k` and `∂H/∂h_k = −π_k (log π_k + H)`.
 
+use super::dense::exp_nonpositive;
 use super::{flex_f32, host_f32};
 use burn::backend::autodiff::checkpoint::base::Checkpointer;
 use burn::backend::autodiff::checkpoint::strategy::CheckpointStrategy;
@@ -44,11 +45,12 @@ pub trait CategoricalOps: Backend {
     ) -> FloatTensor<Self>;
 }
 
-/// One row's log-softmax into `out`, as burn's (shift by the row's maximum first).
+/// One row's log-softmax into `out`, as burn's (shift by the row's maximum first; the
+/// exponentials without libm calls).
 #[inline]
 pub(crate) fn log_softmax_row(h: &[f32], out: &mut [f32]) {
     let m = h.iter().fold(f32::NEG_INFINITY, |a, &b| a.max(b));
-    let s: f32 = h.iter().map(|&x| (x - m).exp()).sum();
+    let s: f32 = h.iter().map(|&x| exp_nonpositive(x - m)).sum();
     let lse = m + s.ln();
     for (o, &x) in out.iter_mut().zip(h) {
         *o = x - lse;
@@ -97,7 +99,7 @@ impl CategoricalOps for Flex {
             log_softmax_row(row, d);
             let a = index(act[i], n);
             for (k, v) in d.iter_mut().enumerate() {
-                let p = v.exp();
+                let p = exp_nonpositive(*v);
                 *v = g[i] * (if k == a { 1.0 } else { 0.0 } - p);
             }
         }
@@ -112,7 +114,7 @@ impl CategoricalOps for Flex {
             .chunks_exact(n)
             .map(|row| {
                 log_softmax_row(row, &mut lp);
-                -lp.iter().map(|l| l.exp() * l).sum::<f32>()
+                -lp.iter().map(|&l| exp_nonpositive(l) * l).sum::<f32>()
             })
             .collect();
         let b = out.len();
@@ -128,9 +130,9 @@ impl CategoricalOps for Flex {
         let mut dh = vec![0f32; h.len()];
         for (i, (row, d)) in h.chunks_exact(n).zip(dh.chunks_exact_mut(n)).enumerate() {
             log_softmax_row(row, d);
-            let ent = -d.iter().map(|l| l.exp() * l).sum::<f32>();
+            let ent = -d.iter().map(|&l| exp_nonpositive(l) * l).sum::<f32>();
             for v in d.iter_mut() {
-                *v = -g[i] * v.exp() * (*v + ent);
+                *v = -g[i] * exp_nonpositive(*v) * (*v + ent);
             }
         }
         flex_f32(dh, logits.shape().to_vec())

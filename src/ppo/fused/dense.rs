@@ -345,6 +345,15 @@ pub(crate) fn exp_in_range(t: f32) -> f32 {
     er * scale
 }
 
+/// e^x for x ≤ 0 (shifted logits and log-probabilities), 0 below −87 (so e^{−1e8 − max} and
+/// e^{−∞} are 0), to a couple of ulp; branch-free and free of libm calls ([`exp_in_range`]), so
+/// that the compiler vectorizes it.
+#[inline(always)]
+pub(crate) fn exp_nonpositive(x: f32) -> f32 {
+    let e = exp_in_range(if x < -87.0 { -87.0 } else { x });
+    if x < -87.0 { 0.0 } else { e }
+}
+
 /// tanh(x) as a rational function, `x·P(x²)/Q(x²)` with P and Q of degree 4 and
 /// P(0) = Q(0) = 1 (tiny x come out exactly), fitted to the largest relative error on [0, 9]
 /// by `scripts/fit-tanh.py` (3.4e-7 in f32 as evaluated here); 1 beyond 9, where tanh is 1 in

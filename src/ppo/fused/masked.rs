@@ -7,6 +7,7 @@
 //! a component with nothing valid is uniform (its log-prob a constant, no gradient), masked
 //! values add nothing to the entropy and get no gradient.
 
+use super::dense::exp_nonpositive;
 use super::{flex_f32, host_f32};
 use crate::ppo::model::GRID_COMPONENTS;
 use burn::backend::autodiff::checkpoint::base::Checkpointer;
@@ -84,15 +85,6 @@ const MASKED_OR_PAD: [f32; PADDED] = {
     }
     out
 };
-
-/// e^x for x ≤ 0 (the shifted logits), 0 below −87 (so e^{−1e8 − max} and e^{−∞} are 0), to a
-/// couple of ulp; branch-free and free of libm calls (`dense::exp_in_range`), so that the
-/// compiler vectorizes it.
-#[inline(always)]
-fn exp_nonpositive(x: f32) -> f32 {
-    let e = super::dense::exp_in_range(if x < -87.0 { -87.0 } else { x });
-    if x < -87.0 { 0.0 } else { e }
-}
 
 /// The largest of `x` (a whole number of groups): lane-wise over the groups, then a tree.
 #[inline(always)]
