@@ -298,6 +298,7 @@ impl ActorCritic {
 /// Gaussian heads and `[B, 1]` (indices as floats) for categorical ones.
 pub fn log_prob_entropy(head: PolicyHead, actions: Tensor<2>) -> (Tensor<1>, Tensor<1>) {
     match head {
+        #[cfg(not(target_arch = "wasm32"))]
         PolicyHead::Categorical(logits) if super::fused::is_flex(&logits.device()) => {
             // Two fused operations straight from the logits.
             super::fused::categorical::categorical_log_prob_entropy(logits, actions)

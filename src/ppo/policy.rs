@@ -3,8 +3,8 @@
 //! head samples: the MLP actor-critic (categorical or Gaussian head) and, natively, the
 //! gridnet (masked multi-discrete head per cell).
 
+use super::fused::log_softmax_row;
 #[cfg(not(target_arch = "wasm32"))]
-use super::fused::categorical::log_softmax_row;
 use super::gridnet::{CELL_LOGITS, CHANNELS, Gridnet, masked_log_prob_entropy, sample_masked};
 use super::model::{
     ActionKind, ActorCritic, HALF_LOG_2PI, LayerNoise, PolicyHead, log_prob_entropy, normal,

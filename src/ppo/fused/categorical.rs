@@ -3,12 +3,13 @@
 //! backward pass on Flex (as `ppo::fused::dense`). Composed, the log-softmax, gather, exp,
 //! product, sum and negation are a dozen autodiff nodes on `[B, n]` tensors with n = 2 on
 //! CartPole: no arithmetic to speak of, all bookkeeping. Other backends compose burn's
-//! operations (`model::log_prob_entropy`).
+//! operations (`model::log_prob_entropy`), and so does the browser build (this module is
+//! native only: the page's .wasm has a size budget).
 //!
 //! Gradients: `∂ log π(a)/∂h_k = [k = a] − π_k` and `∂H/∂h_k = −π_k (log π_k + H)`.
 
 use super::dense::exp_nonpositive;
-use super::{flex_f32, host_f32};
+use super::{flex_f32, host_f32, log_softmax_row};
 use burn::backend::autodiff::checkpoint::base::Checkpointer;
 use burn::backend::autodiff::checkpoint::strategy::CheckpointStrategy;
 use burn::backend::autodiff::grads::Gradients;
@@ -43,18 +44,6 @@ pub trait CategoricalOps: Backend {
         logits: FloatTensor<Self>,
         grad: FloatTensor<Self>,
     ) -> FloatTensor<Self>;
-}
-
-/// One row's log-softmax into `out`, as burn's (shift by the row's maximum first; the
-/// exponentials without libm calls).
-#[inline]
-pub(crate) fn log_softmax_row(h: &[f32], out: &mut [f32]) {
-    let m = h.iter().fold(f32::NEG_INFINITY, |a, &b| a.max(b));
-    let s: f32 = h.iter().map(|&x| exp_nonpositive(x - m)).sum();
-    let lse = m + s.ln();
-    for (o, &x) in out.iter_mut().zip(h) {
-        *o = x - lse;
-    }
 }
 
 /// The action index stored as a float, checked against the row's width.

@@ -18,6 +18,7 @@
 //! (FusedAdam: burn's `Optimizer` trait and `AdamState`, one pass per tensor).
 
 pub mod adam;
+#[cfg(not(target_arch = "wasm32"))]
 pub mod categorical;
 #[cfg(not(target_arch = "wasm32"))]
 pub mod conv;
@@ -55,6 +56,18 @@ pub fn keep_freed_memory() {
     unsafe {
         libc::mallopt(libc::M_MMAP_THRESHOLD, 32 << 20);
         libc::mallopt(libc::M_TRIM_THRESHOLD, 1 << 30);
+    }
+}
+
+/// One row's log-softmax into `out`, as burn's (shift by the row's maximum first; the
+/// exponentials without libm calls).
+#[inline]
+pub(crate) fn log_softmax_row(h: &[f32], out: &mut [f32]) {
+    let m = h.iter().fold(f32::NEG_INFINITY, |a, &b| a.max(b));
+    let s: f32 = h.iter().map(|&x| dense::exp_nonpositive(x - m)).sum();
+    let lse = m + s.ln();
+    for (o, &x) in out.iter_mut().zip(h) {
+        *o = x - lse;
     }
 }
 
