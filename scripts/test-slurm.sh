@@ -26,7 +26,10 @@ seed = [1]
 total_steps = 800
 TOML
 out=$base/sweep
-"$pgae" sweep "$sweep" --out "$out" --backend slurm --dry-run | grep -q "#SBATCH --array=0-1"
+# Into a file first: `pgae … | grep -q` can close the pipe before pgae has written everything,
+# and the broken pipe then fails the pipeline (pipefail) at random.
+"$pgae" sweep "$sweep" --out "$out" --backend slurm --dry-run >"$base/dry-run.txt"
+grep -q "#SBATCH --array=0-1" "$base/dry-run.txt"
 "$pgae" sweep "$sweep" --out "$out" --backend slurm --max-parallel 2 --no-wait >/dev/null
 for _ in $(seq 300); do [ -z "$(squeue -h 2>/dev/null)" ] && break; sleep 0.5; done
 "$pgae" sweep status "$out" | tee "$base/status1.txt"
