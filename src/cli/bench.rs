@@ -55,7 +55,7 @@ pub fn bench(args: BenchArgs) -> Result<()> {
     let wall = t.wall_s();
     let tm = t.timings();
     let other = (wall - tm.env_s - tm.inference_s - tm.gae_s - tm.update_s).max(0.0);
-    println!(
+    outln!(
         "{}: {} steps in {:.2} s = {:.0} steps/s (networks on up to {} threads, rayon's pool: \
          RAYON_NUM_THREADS sets it; envs {})",
         args.env,
@@ -69,7 +69,7 @@ pub fn bench(args: BenchArgs) -> Result<()> {
             "sequential"
         }
     );
-    println!("{:<12} {:>9} {:>7}", "part", "seconds", "share");
+    outln!("{:<12} {:>9} {:>7}", "part", "seconds", "share");
     for (name, s) in [
         ("env", tm.env_s),
         ("inference", tm.inference_s),
@@ -77,7 +77,7 @@ pub fn bench(args: BenchArgs) -> Result<()> {
         ("update", tm.update_s),
         ("other", other),
     ] {
-        println!("{name:<12} {s:>9.3} {:>6.1}%", 100.0 * s / wall);
+        outln!("{name:<12} {s:>9.3} {:>6.1}%", 100.0 * s / wall);
     }
     #[cfg(feature = "mujoco")]
     if let Some(task) = pgae::env::mujoco::Task::ALL
@@ -88,7 +88,7 @@ pub fn bench(args: BenchArgs) -> Result<()> {
         let (_, bare) = pgae::env::mujoco::step_rates(task, 4_000, 3)?;
         let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
         let sps = t.global_step() as f64 / wall;
-        println!(
+        outln!(
             "bare mj_step x frame_skip on this model: {bare:.0} steps/s on one thread; this run \
              = {:.2}x one thread's, {:.2}x of {cores} cores' ({:.0} steps/s)",
             sps / bare,
@@ -99,7 +99,7 @@ pub fn bench(args: BenchArgs) -> Result<()> {
         // seconds, against the same ceiling.
         if tm.env_s > 0.0 {
             let env_sps = t.global_step() as f64 / tm.env_s;
-            println!(
+            outln!(
                 "the env part alone: {env_sps:.0} steps/s = {:.2}x of {cores} cores' bare physics \
                  (the rest of the run is the networks and GAE, which a synchronous PPO cannot \
                  overlap with stepping)",
@@ -118,7 +118,7 @@ pub fn bench(args: BenchArgs) -> Result<()> {
         let logged = bench_run(run.clone(), 5, &mut sinks)?;
         let _ = sinks.flush();
         let b = logged.global_step() as f64 / logged.wall_s();
-        println!(
+        outln!(
             "with Rerun logging ({target:?}): {b:.0} steps/s = {:.3}× the run without logging",
             b / base
         );
@@ -133,7 +133,7 @@ pub fn bench(args: BenchArgs) -> Result<()> {
         let encode_s = start.elapsed().as_secs_f64();
         let b = logged.global_step() as f64 / logged.wall_s();
         let m = log.memory().expect("an in-memory logger");
-        println!(
+        outln!(
             "with the in-memory recording: {b:.0} steps/s = {:.3}× the run without logging; \
              {} rows, {:.1} MiB of chunks, .rrd {:.1} MiB encoded in {encode_s:.2} s",
             b / base,

@@ -71,7 +71,7 @@ pub fn eval_vs(
     let rows = match VsRecord::read(&dir.path) {
         Some(old) if old.global_step == t.global_step() && old.seed == seed => old.rows,
         Some(old) => {
-            println!(
+            outln!(
                 "replacing eval-vs.json (step {}, seed {}): the policy or the seed differ",
                 old.global_step, old.seed
             );
@@ -87,7 +87,7 @@ pub fn eval_vs(
     };
     for bot in bots {
         let env = pgae::env::microrts_id(map, bot);
-        println!("playing {bot}: {games} games …");
+        outln!("playing {bot}: {games} games …");
         let res = t
             .evaluate_on(&env, &args, games, seed, false)
             .with_context(|| format!("playing {bot}"))?;
@@ -104,7 +104,7 @@ pub fn eval_vs(
             mean_return: res.iter().map(|e| e.episode_return).sum::<f64>() / n,
             mean_length: res.iter().map(|e| e.length as f64).sum::<f64>() / n,
         };
-        println!(
+        outln!(
             "{:<16} {:>5} games: {:>3} won, {:>3} tied, {:>3} lost (win rate {:.0} %), mean length {:.0}",
             row.opponent,
             row.games,
@@ -169,7 +169,7 @@ pub fn eval(args: EvalArgs) -> Result<()> {
             &args.env_arg,
             args.seed,
         )?;
-        println!(
+        outln!(
             "{} after {} steps; wrote {}",
             rec.run_env,
             rec.global_step,
@@ -179,9 +179,9 @@ pub fn eval(args: EvalArgs) -> Result<()> {
     }
     let rec = eval_run(&dir, args.episodes, args.seed)?;
     for (k, (r, l)) in rec.returns.iter().zip(&rec.lengths).enumerate() {
-        println!("episode {k}: return {r:.2}, length {l}");
+        outln!("episode {k}: return {r:.2}, length {l}");
     }
-    println!(
+    outln!(
         "{}: mean return {:.2} ± {:.2} over {} episodes (deterministic policy); wrote {}",
         dir.read_summary().map(|s| s.env).unwrap_or_default(),
         rec.mean_return,

@@ -1,5 +1,13 @@
 //! Sub-commands of the `pgae` binary. Each doc comment below is the `--help` text.
 
+/// `outln!` for the command line's own output. A closed stdout (`pgae sweep --dry-run | head`)
+/// ends the printing, not the command: a sweep or a training run piped into `head` goes on and
+/// finishes its runs instead of panicking at its next line.
+macro_rules! outln {
+    () => { $crate::cli::write_stdout(format_args!("")) };
+    ($($arg:tt)*) => { $crate::cli::write_stdout(format_args!($($arg)*)) };
+}
+
 mod bench;
 mod eval;
 mod gae_cmd;
@@ -11,6 +19,27 @@ mod train;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+/// Set once a write to stdout failed: later lines are dropped without another attempt.
+static STDOUT_CLOSED: AtomicBool = AtomicBool::new(false);
+
+/// One line to stdout (see [`outln!`]). A broken pipe drops this and every later line quietly;
+/// any other error (a full disk under `> file`) is reported once on stderr.
+pub(crate) fn write_stdout(args: std::fmt::Arguments<'_>) {
+    use std::io::Write;
+    if STDOUT_CLOSED.load(Ordering::Relaxed) {
+        return;
+    }
+    let mut out = std::io::stdout().lock();
+    let written = out.write_fmt(args).and_then(|()| out.write_all(b"\n")).and_then(|()| out.flush());
+    if let Err(e) = written {
+        STDOUT_CLOSED.store(true, Ordering::Relaxed);
+        if e.kind() != std::io::ErrorKind::BrokenPipe {
+            eprintln!("warning: writing to stdout failed ({e}); the rest of the output is dropped");
+        }
+    }
+}
 
 /// pgae: see how truncated rollouts bias PPO's advantage estimates, and train with partial GAE.
 #[derive(Debug, Parser)]
@@ -125,21 +154,21 @@ fn app(_args: AppArgs) -> anyhow::Result<()> {
 fn presets(name: Option<pgae::ppo::Preset>) -> anyhow::Result<()> {
     for p in pgae::ppo::Preset::ALL {
         if name.is_none_or(|n| n == p) {
-            println!("# --preset {p} (configs/presets/{p}.toml)\n{}", p.toml());
+            outln!("# --preset {p} (configs/presets/{p}.toml)\n{}", p.toml());
         }
     }
     Ok(())
 }
 
 fn envs() -> anyhow::Result<()> {
-    println!(
+    outln!(
         "{:<26} {:<32} {:<14} {:>7}  about",
         "id", "observation", "action", "limit"
     );
     for entry in pgae::env::registry() {
         let e = (entry.build)()?;
         let s = e.spec();
-        println!(
+        outln!(
             "{:<26} {:<32} {:<14} {:>7}  {}{}",
             s.id,
             s.observation_space.to_string(),
@@ -156,7 +185,7 @@ fn envs() -> anyhow::Result<()> {
         );
     }
     #[cfg(feature = "microrts")]
-    println!(
+    outln!(
         "{:<26} {:<32} {:<14} {:>7}  microRTS (Java engine of gym-microrts 0.6.0; gridnet policy, --preset microrts, --env-arg opponents|max_steps|reward_weights) [native only]\n{:<26} bots: {}; SelfPlay (MicroRTS-<map>-vs-SelfPlay: the policy plays both players, two envs per game)",
         "MicroRTS-<map>-vs-<Bot>",
         "Box(0, 1, H·W·27)",
@@ -166,7 +195,7 @@ fn envs() -> anyhow::Result<()> {
         pgae::env::microrts::Bot::ALL.map(|b| b.name()).join(", ")
     );
     #[cfg(not(feature = "microrts"))]
-    println!("(microRTS ids MicroRTS-<map>-vs-<Bot> need the `microrts` feature)");
+    outln!("(microRTS ids MicroRTS-<map>-vs-<Bot> need the `microrts` feature)");
     Ok(())
 }
 

@@ -184,7 +184,7 @@ pub fn warm_start(t: &mut Trainer, from: &std::path::Path) -> Result<()> {
         .init_from
         .as_ref()
         .expect("set by warm_start");
-    println!(
+    outln!(
         "starting from the policy of {} ({} after {} steps)",
         i.source, i.env_id, i.global_step
     );

@@ -235,7 +235,7 @@ fn open_run(args: &TrainArgs) -> Result<(Trainer, RunDir, bool)> {
         let (env, n) = (t.run_config().env_id.clone(), t.config().num_envs);
         t.set_threads(args.threads.resolve(&env, n));
         if let Some(f) = t.resumed_fresh {
-            println!("{}", run_dir::fresh_games_note(f));
+            outln!("{}", run_dir::fresh_games_note(f));
         }
         return Ok((t, dir, true));
     }
@@ -350,7 +350,7 @@ pub fn run(args: TrainArgs) -> Result<()> {
         return Ok(());
     }
     let wall = trainer.wall_s();
-    println!(
+    outln!(
         "{}: {} steps, {} episodes, {} iterations in {:.1} s ({:.0} steps/s); mean return of the last 20 episodes: {}",
         trainer.run_config().env_id,
         trainer.global_step(),
@@ -363,7 +363,7 @@ pub fn run(args: TrainArgs) -> Result<()> {
             .map(|r| format!("{r:.2}"))
             .unwrap_or_else(|| "n/a".into())
     );
-    println!(
+    outln!(
         "wrote {}/{{metrics.csv,summary.json,checkpoint.pgae,config.toml}}",
         dir.path.display()
     );

@@ -286,3 +286,38 @@ fn a_sweep_folder_with_the_old_run_names_resumes_in_them() {
     let grid = std::fs::read_to_string(out.join("grid.json")).unwrap();
     assert!(grid.contains("\"CartPole-v1/T32-e16/seed1\""), "{grid}");
 }
+
+/// `pgae sweep --backend slurm --dry-run | head` (the listing of 400 job lines): stdout closed before the listing ends. The command ends as
+/// usual (exit 0, no panic, no backtrace), as `ls | head` does.
+#[test]
+fn a_closed_stdout_ends_the_output_not_the_command() {
+    use std::process::{Command, Stdio};
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("pipe-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("grid.toml");
+    let seeds: Vec<String> = (1..=200).map(|s| s.to_string()).collect();
+    std::fs::write(
+        &file,
+        format!(
+            "env = \"CartPole-v1\"\nhorizon = 32\npartial = [16, \"T\"]\nseed = [{}]\ntotal_steps = 4000\n",
+            seeds.join(", ")
+        ),
+    )
+    .unwrap();
+    let out = dir.join("out");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_pgae"))
+        .args(["sweep", file.to_str().unwrap(), "--out", out.to_str().unwrap()])
+        .args(["--backend", "slurm", "--dry-run"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // The reader goes away before reading a byte: every write of the child meets a closed pipe.
+    drop(child.stdout.take());
+    let r = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert!(r.status.success(), "{:?}: {err}", r.status);
+    assert!(!err.contains("panicked"), "{err}");
+    assert!(!err.contains("warning: writing to stdout"), "{err}");
+}

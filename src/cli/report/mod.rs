@@ -149,7 +149,7 @@ pub fn report(args: ReportArgs) -> Result<()> {
         }
         for c in &comparisons {
             let line = c.sentence(study);
-            println!("{line}");
+            outln!("{line}");
             writeln!(md, "- {line}")?;
         }
         // The family the grid declares: one comparison per environment and non-baseline arm
@@ -180,7 +180,7 @@ pub fn report(args: ReportArgs) -> Result<()> {
                 declared,
                 comparisons.len()
             );
-            println!("{line}");
+            outln!("{line}");
             writeln!(md, "\n{line}")?;
         }
         writeln!(md, "\n## Exploratory: everything else\n")?;
@@ -389,7 +389,7 @@ pub fn report(args: ReportArgs) -> Result<()> {
         write_atomic(&dir.join("report.rrd"), &bytes).context("writing report.rrd")?;
     }
     write_atomic(&dir.join("report.md"), md.as_bytes()).context("writing report.md")?;
-    println!(
+    outln!(
         "wrote {0}/results.csv, {0}/report.md{2} and {0}/plots/ ({1} runs)",
         dir.display(),
         rows.len(),

@@ -26,7 +26,7 @@ pub(super) fn run(args: &SweepArgs, out: &Path, grid: &Grid) -> Result<()> {
         .iter()
         .filter(|c| run_state(&RunDir::new(out.join(&c.name))) != RunState::Done)
         .collect();
-    println!(
+    outln!(
         "{} runs, {} done already, {} to run, {jobs} at a time",
         grid.cells.len(),
         grid.cells.len() - todo.len(),
@@ -54,7 +54,7 @@ pub(super) fn run(args: &SweepArgs, out: &Path, grid: &Grid) -> Result<()> {
     let plain = multi.is_hidden();
     let say = |line: String| -> Result<()> {
         if plain {
-            println!("{line}");
+            outln!("{line}");
         } else {
             multi.println(line)?;
         }
@@ -197,6 +197,6 @@ pub(super) fn run(args: &SweepArgs, out: &Path, grid: &Grid) -> Result<()> {
             out.display()
         );
     }
-    println!("all {done} runs done");
+    outln!("all {done} runs done");
     Ok(())
 }

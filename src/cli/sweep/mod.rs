@@ -220,7 +220,7 @@ pub fn run(args: SweepArgs) -> Result<()> {
     }
     let grid = prepare(&file, &out, args.force)?;
     if !grid.skipped.is_empty() {
-        println!(
+        outln!(
             "skipped {} cells (ε > T, or listed twice): {}",
             grid.skipped.len(),
             grid.skipped.join(", ")
@@ -244,7 +244,7 @@ fn run_one(dir: &Path, index: usize) -> Result<()> {
     })?;
     let rd = RunDir::new(dir.join(&cell.name));
     if run_state(&rd) == RunState::Done {
-        println!("{}: done already", cell.name);
+        outln!("{}: done already", cell.name);
         return Ok(());
     }
     let marker = rd.path.join(".running");
@@ -298,18 +298,18 @@ fn eval_all(
         if vs.is_empty() {
             let r = super::eval::eval_run(&rd, episodes, seed)
                 .with_context(|| format!("evaluating {}", c.name))?;
-            println!(
+            outln!(
                 "{}: {:.1} ± {:.1} over {} episodes",
                 c.name, r.mean_return, r.std_return, r.episodes
             );
         } else {
-            println!("{}:", c.name);
+            outln!("{}:", c.name);
             super::eval::eval_vs(&rd, vs, games, None, &[], seed)
                 .with_context(|| format!("evaluating {}", c.name))?;
         }
         done += 1;
     }
-    println!("evaluated {done} runs ({skipped} not finished or evaluated already)");
+    outln!("evaluated {done} runs ({skipped} not finished or evaluated already)");
     Ok(())
 }
 
@@ -368,7 +368,7 @@ impl EventSink for Heartbeat {
                 let _ = std::fs::write(&self.marker, owner_tag());
                 self.last = std::time::Instant::now();
             }
-            println!(
+            outln!(
                 "progress {} {} {}",
                 m.global_step,
                 self.total,
@@ -386,7 +386,7 @@ fn train_cell(cell: &Cell, rd: &RunDir, marker: &Path) -> Result<()> {
         let _ = std::fs::remove_file(rd.error());
         let t = rd.load()?;
         if let Some(f) = t.resumed_fresh {
-            println!("{}: {}", cell.name, super::run_dir::fresh_games_note(f));
+            outln!("{}: {}", cell.name, super::run_dir::fresh_games_note(f));
         }
         t
     } else {
@@ -421,7 +421,7 @@ fn train_cell(cell: &Cell, rd: &RunDir, marker: &Path) -> Result<()> {
     }
     match drive(&mut t, rd, &mut sinks, 20, &stop)? {
         Outcome::Finished => {
-            println!("{}: finished", cell.name);
+            outln!("{}: finished", cell.name);
             Ok(())
         }
         Outcome::Interrupted => Err(Interrupted(cell.name.clone()).into()),
@@ -432,7 +432,7 @@ fn train_cell(cell: &Cell, rd: &RunDir, marker: &Path) -> Result<()> {
 fn status(dir: &Path) -> Result<(usize, usize, usize)> {
     let grid = load_grid(dir)?;
     let (mut done, mut failed, mut other) = (0, 0, 0);
-    println!("{:<12} {:>10}  run", "state", "steps");
+    outln!("{:<12} {:>10}  run", "state", "steps");
     for c in &grid.cells {
         let rd = RunDir::new(dir.join(&c.name));
         let st = run_state(&rd);
@@ -452,9 +452,9 @@ fn status(dir: &Path) -> Result<(usize, usize, usize)> {
         } else {
             String::new()
         };
-        println!("{:<12} {:>10}  {}{why}", st.label(), steps, c.name);
+        outln!("{:<12} {:>10}  {}{why}", st.label(), steps, c.name);
     }
-    println!(
+    outln!(
         "{} runs: {done} done, {failed} failed, {other} pending, running or interrupted",
         grid.cells.len()
     );

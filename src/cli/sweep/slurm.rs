@@ -20,7 +20,7 @@ pub(super) fn run(args: &SweepArgs, out: &Path, grid: &Grid) -> Result<()> {
         .map(|c| c.index)
         .collect();
     if todo.is_empty() {
-        println!("all {} runs are done", grid.cells.len());
+        outln!("all {} runs are done", grid.cells.len());
         return Ok(());
     }
     let exe = std::fs::canonicalize(std::env::current_exe()?)?;
@@ -50,8 +50,8 @@ pub(super) fn run(args: &SweepArgs, out: &Path, grid: &Grid) -> Result<()> {
     write_atomic(&path, script.as_bytes())?;
     let cmd = format!("sbatch --parsable {}", path.display());
     if args.dry_run {
-        println!("{script}");
-        println!("dry run: would submit {} runs with `{cmd}`", todo.len());
+        outln!("{script}");
+        outln!("dry run: would submit {} runs with `{cmd}`", todo.len());
         return Ok(());
     }
     let sub = Command::new("sbatch")
@@ -76,13 +76,13 @@ pub(super) fn run(args: &SweepArgs, out: &Path, grid: &Grid) -> Result<()> {
         .next()
         .unwrap_or("")
         .to_string();
-    println!(
+    outln!(
         "submitted job array {job} ({} runs; logs in {})",
         todo.len(),
         logs.display()
     );
     if args.no_wait {
-        println!(
+        outln!(
             "not waiting: `pgae sweep status {}` tells where the runs stand",
             out.display()
         );
@@ -115,7 +115,7 @@ pub(super) fn run(args: &SweepArgs, out: &Path, grid: &Grid) -> Result<()> {
     if failed > 0 || other > 0 {
         bail!("{failed} runs failed and {other} did not finish");
     }
-    println!("all {done} runs done");
+    outln!("all {done} runs done");
     Ok(())
 }
 
