@@ -8,6 +8,8 @@ use super::fused::loss::{LossCoefs, LossTargets, ppo_loss};
 #[cfg(not(target_arch = "wasm32"))]
 use super::gridnet::Gridnet;
 use super::model::{ActionKind, ActorCritic, LayerNoise};
+#[cfg(not(target_arch = "wasm32"))]
+use super::policy::HostMlp;
 use super::policy::{Ctx, Policy, TrainTerms};
 use burn::module::{Module, ModuleVisitor, Param};
 use burn::optim::GradientsParams;
@@ -88,6 +90,15 @@ impl Net {
         map_net!(self, m => m.valid())
     }
 
+    /// The host copy for acting, where it applies.
+    #[cfg(not(target_arch = "wasm32"))]
+    fn host(&self, kind: ActionKind, device: &Device) -> Option<HostMlp> {
+        match self {
+            Net::Mlp(m) => HostMlp::new(m, kind, device),
+            _ => None,
+        }
+    }
+
     fn visit<V: ModuleVisitor>(&self, v: &mut V) {
         each_net!(self, m => m.visit(v))
     }
@@ -121,6 +132,10 @@ pub struct Agent {
     model: Net,
     optim: burn::optim::ModuleOptimizer,
     valid: Net,
+    /// `valid`'s weights in host memory, where that applies ([`HostMlp`]): what acting and
+    /// values use.
+    #[cfg(not(target_arch = "wasm32"))]
+    host: Option<HostMlp>,
     pub kind: ActionKind,
     pub obs_dim: usize,
     pub noise: Vec<LayerNoise>,
@@ -134,15 +149,38 @@ pub struct Agent {
 /// splits in two for two threads, large enough that a piece's GEMMs stay efficient.
 pub const GRID_PIECE: usize = 128;
 
-/// Σ g² over every parameter's gradient, kept on the device until one read at the end.
+/// Σ g² over every parameter's gradient. On a device kept in host memory (Flex, `host`) each
+/// gradient's values are read and summed in f64 as they are: one pass, no tensor operations
+/// (three per parameter, 36 on CartPole's actor-critic, were a tenth of a small minibatch's
+/// fixed cost). Elsewhere (`--device ndarray`, a GPU) the sum stays on the device until one
+/// read at the end.
 struct GradSquares<'a> {
     grads: &'a GradientsParams,
+    host: bool,
+    total: f64,
     sum: Option<Tensor<1>>,
+}
+
+impl GradSquares<'_> {
+    /// √Σ g².
+    fn norm(self) -> f64 {
+        let device = self.sum.map_or(0.0, |s| s.into_scalar::<f32>() as f64);
+        (self.total + device).sqrt()
+    }
 }
 
 impl ModuleVisitor for GradSquares<'_> {
     fn visit_float<const D: usize>(&mut self, p: &Param<Tensor<D>>) {
         if let Some(g) = self.grads.get::<D>(p.id) {
+            if self.host {
+                let data = g.into_data();
+                let sq = |v: &[f32]| v.iter().map(|&x| (x as f64) * (x as f64)).sum::<f64>();
+                self.total += match data.as_slice::<f32>() {
+                    Ok(v) => sq(v),
+                    Err(_) => sq(&data.convert::<f32>().try_to_vec::<f32>().expect("f32 values")),
+                };
+                return;
+            }
             let s = g.powi_scalar(2).sum();
             self.sum = Some(match self.sum.take() {
                 Some(acc) => acc + s,
@@ -262,10 +300,14 @@ impl Agent {
         };
         let optim = FusedAdam::init(1e-5);
         let valid = model.valid();
+        #[cfg(not(target_arch = "wasm32"))]
+        let host = valid.host(kind, &device);
         Ok(Self {
             model,
             optim,
             valid,
+            #[cfg(not(target_arch = "wasm32"))]
+            host,
             kind,
             obs_dim,
             noise: vec![],
@@ -358,6 +400,10 @@ impl Agent {
         rng: &mut (impl Rng + Send),
         deterministic: bool,
     ) -> (Vec<f32>, Vec<f32>) {
+        #[cfg(not(target_arch = "wasm32"))]
+        if let Some(h) = &self.host {
+            return h.act(obs, rng, deterministic);
+        }
         self.pooled(|| {
             self.valid
                 .policy()
@@ -369,6 +415,10 @@ impl Agent {
     pub fn values(&self, obs: &[f32]) -> Vec<f32> {
         if obs.is_empty() {
             return vec![];
+        }
+        #[cfg(not(target_arch = "wasm32"))]
+        if let Some(h) = &self.host {
+            return h.values(obs);
         }
         self.pooled(|| self.valid.policy().values(self.cx(false), obs))
     }
@@ -406,12 +456,12 @@ impl Agent {
             let (mut grads, s) = agent.minibatch_grads(batch, idx, coefs, norm_adv, piece)?;
             let mut sq = GradSquares {
                 grads: &grads,
+                host: super::fused::is_flex(&agent.device),
+                total: 0.0,
                 sum: None,
             };
             agent.model.visit(&mut sq);
-            let grad_norm =
-                sq.sum
-                    .map_or(0.0, |s| (s.into_scalar::<f32>() as f64).sqrt()) as f32;
+            let grad_norm = sq.norm() as f32;
             if !grad_norm.is_finite() {
                 return None;
             }
@@ -573,6 +623,10 @@ impl Agent {
     /// Refreshes the acting copy after the parameters changed.
     pub fn sync(&mut self) {
         self.valid = self.model.valid();
+        #[cfg(not(target_arch = "wasm32"))]
+        {
+            self.host = self.valid.host(self.kind, &self.device);
+        }
     }
 
     /// Whether every parameter is finite.
@@ -716,6 +770,7 @@ mod tests {
                 model: agent.model.clone(),
                 optim: FusedAdam::init(1e-5),
                 valid: agent.valid.clone(),
+                host: None,
                 noise: vec![],
                 device: agent.device.clone(),
                 train_device: agent.train_device.clone(),

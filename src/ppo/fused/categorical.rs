@@ -19,7 +19,8 @@ use burn::backend::{
 };
 use burn::prelude::*;
 
-/// The fused categorical head (Flex only).
+/// The fused categorical head (Flex only). The forward passes save the log-softmax `l`
+/// `[B, n]` (not the logits), so the backward passes need no logarithm: `π = exp(l)`.
 #[backend_extension(Flex, Autodiff)]
 pub trait CategoricalOps: Backend {
     /// `[B]` log-probabilities of `actions` `[B, 1]` (indices as floats) under the logits
@@ -29,9 +30,9 @@ pub trait CategoricalOps: Backend {
         actions: FloatTensor<Self>,
     ) -> FloatTensor<Self>;
 
-    /// d/d logits `[B, n]` of Σᵢ gradᵢ·log πᵢ(aᵢ).
+    /// d/d logits `[B, n]` of Σᵢ gradᵢ·log πᵢ(aᵢ), from the log-softmax `l`.
     fn categorical_log_prob_backward(
-        logits: FloatTensor<Self>,
+        l: FloatTensor<Self>,
         actions: FloatTensor<Self>,
         grad: FloatTensor<Self>,
     ) -> FloatTensor<Self>;
@@ -39,11 +40,18 @@ pub trait CategoricalOps: Backend {
     /// `[B]` entropies of the rows of `logits` `[B, n]`.
     fn categorical_entropy(logits: FloatTensor<Self>) -> FloatTensor<Self>;
 
-    /// d/d logits `[B, n]` of Σᵢ gradᵢ·Hᵢ.
-    fn categorical_entropy_backward(
-        logits: FloatTensor<Self>,
-        grad: FloatTensor<Self>,
-    ) -> FloatTensor<Self>;
+    /// d/d logits `[B, n]` of Σᵢ gradᵢ·Hᵢ, from the log-softmax `l`.
+    fn categorical_entropy_backward(l: FloatTensor<Self>, grad: FloatTensor<Self>)
+    -> FloatTensor<Self>;
+
+    /// The rows' log-softmax `[B, n]` (what the tracked forward passes save).
+    fn categorical_log_softmax(logits: FloatTensor<Self>) -> FloatTensor<Self>;
+
+    /// `l[i, actions[i]]` `[B]`: the log-probabilities from the log-softmax `l`.
+    fn categorical_pick(l: FloatTensor<Self>, actions: FloatTensor<Self>) -> FloatTensor<Self>;
+
+    /// `−Σⱼ exp(l)·l` per row `[B]`: the entropies from the log-softmax `l`.
+    fn categorical_entropy_of(l: FloatTensor<Self>) -> FloatTensor<Self>;
 }
 
 /// The action index stored as a float, checked against the row's width.
@@ -77,54 +85,78 @@ impl CategoricalOps for Flex {
     }
 
     fn categorical_log_prob_backward(
-        logits: FloatTensor<Self>,
+        l: FloatTensor<Self>,
         actions: FloatTensor<Self>,
         grad: FloatTensor<Self>,
     ) -> FloatTensor<Self> {
-        let n = logits.shape()[1];
-        let (h, act, g) = (host_f32(&logits), host_f32(&actions), host_f32(&grad));
-        let mut dh = vec![0f32; h.len()];
-        for (i, (row, d)) in h.chunks_exact(n).zip(dh.chunks_exact_mut(n)).enumerate() {
-            log_softmax_row(row, d);
+        let n = l.shape()[1];
+        let (lv, act, g) = (host_f32(&l), host_f32(&actions), host_f32(&grad));
+        let mut dh = vec![0f32; lv.len()];
+        for (i, (row, d)) in lv.chunks_exact(n).zip(dh.chunks_exact_mut(n)).enumerate() {
             let a = index(act[i], n);
-            for (k, v) in d.iter_mut().enumerate() {
-                let p = exp_nonpositive(*v);
+            for (k, (v, &lk)) in d.iter_mut().zip(row).enumerate() {
+                let p = exp_nonpositive(lk);
                 *v = g[i] * (if k == a { 1.0 } else { 0.0 } - p);
             }
         }
-        flex_f32(dh, logits.shape().to_vec())
+        flex_f32(dh, l.shape().to_vec())
     }
 
     fn categorical_entropy(logits: FloatTensor<Self>) -> FloatTensor<Self> {
+        Self::categorical_entropy_of(Self::categorical_log_softmax(logits))
+    }
+
+    fn categorical_entropy_backward(
+        l: FloatTensor<Self>,
+        grad: FloatTensor<Self>,
+    ) -> FloatTensor<Self> {
+        let n = l.shape()[1];
+        let (lv, g) = (host_f32(&l), host_f32(&grad));
+        let mut dh = vec![0f32; lv.len()];
+        for (i, (row, d)) in lv.chunks_exact(n).zip(dh.chunks_exact_mut(n)).enumerate() {
+            let mut ent = 0f32;
+            for (v, &lk) in d.iter_mut().zip(row) {
+                *v = exp_nonpositive(lk);
+                ent -= *v * lk;
+            }
+            for (v, &lk) in d.iter_mut().zip(row) {
+                *v *= -g[i] * (lk + ent);
+            }
+        }
+        flex_f32(dh, l.shape().to_vec())
+    }
+
+    fn categorical_log_softmax(logits: FloatTensor<Self>) -> FloatTensor<Self> {
         let n = logits.shape()[1];
         let h = host_f32(&logits);
-        let mut lp = vec![0f32; n];
-        let out: Vec<f32> = h
+        let mut l = vec![0f32; h.len()];
+        for (row, out) in h.chunks_exact(n).zip(l.chunks_exact_mut(n)) {
+            log_softmax_row(row, out);
+        }
+        flex_f32(l, logits.shape().to_vec())
+    }
+
+    fn categorical_pick(l: FloatTensor<Self>, actions: FloatTensor<Self>) -> FloatTensor<Self> {
+        let n = l.shape()[1];
+        let (lv, act) = (host_f32(&l), host_f32(&actions));
+        let out: Vec<f32> = lv
             .chunks_exact(n)
-            .map(|row| {
-                log_softmax_row(row, &mut lp);
-                -lp.iter().map(|&l| exp_nonpositive(l) * l).sum::<f32>()
-            })
+            .zip(act.iter())
+            .map(|(row, &a)| row[index(a, n)])
             .collect();
         let b = out.len();
         flex_f32(out, vec![b])
     }
 
-    fn categorical_entropy_backward(
-        logits: FloatTensor<Self>,
-        grad: FloatTensor<Self>,
-    ) -> FloatTensor<Self> {
-        let n = logits.shape()[1];
-        let (h, g) = (host_f32(&logits), host_f32(&grad));
-        let mut dh = vec![0f32; h.len()];
-        for (i, (row, d)) in h.chunks_exact(n).zip(dh.chunks_exact_mut(n)).enumerate() {
-            log_softmax_row(row, d);
-            let ent = -d.iter().map(|&l| exp_nonpositive(l) * l).sum::<f32>();
-            for v in d.iter_mut() {
-                *v = -g[i] * exp_nonpositive(*v) * (*v + ent);
-            }
-        }
-        flex_f32(dh, logits.shape().to_vec())
+    fn categorical_entropy_of(l: FloatTensor<Self>) -> FloatTensor<Self> {
+        let n = l.shape()[1];
+        let lv = host_f32(&l);
+        let out: Vec<f32> = lv
+            .chunks_exact(n)
+            .map(|row| -row.iter().map(|&lk| exp_nonpositive(lk) * lk).sum::<f32>())
+            .collect();
+        let b = out.len();
+        flex_f32(out, vec![b])
     }
 }
 
@@ -145,14 +177,11 @@ impl<B: Backend + CategoricalOps, C: CheckpointStrategy> CategoricalOps for Auto
                 grads: &mut Gradients,
                 _checkpointer: &mut Checkpointer,
             ) {
-                let (logits, actions) = ops.state;
+                let (l, actions) = ops.state;
                 let [node] = ops.parents;
                 let grad = grads.consume::<B>(&ops.node);
                 if let Some(node) = node {
-                    grads.register::<B>(
-                        node.id,
-                        B::categorical_log_prob_backward(logits, actions, grad),
-                    );
+                    grads.register::<B>(node.id, B::categorical_log_prob_backward(l, actions, grad));
                 }
             }
         }
@@ -161,15 +190,16 @@ impl<B: Backend + CategoricalOps, C: CheckpointStrategy> CategoricalOps for Auto
         let act = actions.into_primitive();
         match LogProb.prepare::<C>([h_node]).compute_bound().stateful() {
             OpsKind::Tracked(prep) => {
-                let out = B::categorical_log_prob(h.clone(), act.clone());
-                prep.finish((h, act), out)
+                let l = B::categorical_log_softmax(h);
+                let out = B::categorical_pick(l.clone(), act.clone());
+                prep.finish((l, act), out)
             }
             OpsKind::UnTracked(prep) => prep.finish(B::categorical_log_prob(h, act)),
         }
     }
 
     fn categorical_log_prob_backward(
-        _logits: FloatTensor<Self>,
+        _l: FloatTensor<Self>,
         _actions: FloatTensor<Self>,
         _grad: FloatTensor<Self>,
     ) -> FloatTensor<Self> {
@@ -200,18 +230,31 @@ impl<B: Backend + CategoricalOps, C: CheckpointStrategy> CategoricalOps for Auto
         let (h, h_node) = logits.into_parts();
         match Entropy.prepare::<C>([h_node]).compute_bound().stateful() {
             OpsKind::Tracked(prep) => {
-                let out = B::categorical_entropy(h.clone());
-                prep.finish(h, out)
+                let l = B::categorical_log_softmax(h);
+                let out = B::categorical_entropy_of(l.clone());
+                prep.finish(l, out)
             }
             OpsKind::UnTracked(prep) => prep.finish(B::categorical_entropy(h)),
         }
     }
 
     fn categorical_entropy_backward(
-        _logits: FloatTensor<Self>,
+        _l: FloatTensor<Self>,
         _grad: FloatTensor<Self>,
     ) -> FloatTensor<Self> {
         unreachable!("the entropy's backward pass runs on the inner backend")
+    }
+
+    fn categorical_log_softmax(_logits: FloatTensor<Self>) -> FloatTensor<Self> {
+        unreachable!("the saved log-softmax is computed on the inner backend")
+    }
+
+    fn categorical_pick(_l: FloatTensor<Self>, _actions: FloatTensor<Self>) -> FloatTensor<Self> {
+        unreachable!("runs on the inner backend")
+    }
+
+    fn categorical_entropy_of(_l: FloatTensor<Self>) -> FloatTensor<Self> {
+        unreachable!("runs on the inner backend")
     }
 }
 

@@ -98,9 +98,40 @@ fn matrix(t: &burn_flex::FlexTensor) -> Option<(usize, usize, &[f32])> {
 /// `a [m × k] · b [k × n]` as a new `[m, n]` Flex tensor (a gradient of the layer).
 #[cfg(not(target_arch = "wasm32"))]
 fn gemm_tensor(m: usize, n: usize, k: usize, a: Mat, b: Mat) -> burn_flex::FlexTensor {
-    let mut out = vec![0.0f32; m * n];
-    gemm(&mut out, m, n, k, a, b, false);
-    flex_f32(out, vec![m, n])
+    flex_f32(super::gemm_new(m, n, k, a, b), vec![m, n])
+}
+
+/// `act(x·W + b)` on row-major host slices, `x` `[rows, i]`, `w` `[i, o]`, `bias` `[o]`:
+/// the GEMM straight into a Vec that starts as the bias rows, then the tanh in place. The
+/// Flex layer computes exactly this, and so does the acting copy (`policy::HostMlp`), so the
+/// two give the same bits.
+#[cfg(not(target_arch = "wasm32"))]
+pub(crate) fn dense_rows(
+    xs: &[f32],
+    rows: usize,
+    i: usize,
+    ws: &[f32],
+    bias: &[f32],
+    tanh: bool,
+) -> Vec<f32> {
+    let o = bias.len();
+    let mut out = Vec::with_capacity(rows * o);
+    for _ in 0..rows {
+        out.extend_from_slice(bias);
+    }
+    gemm(
+        &mut out,
+        rows,
+        o,
+        i,
+        Mat::rows(xs, i),
+        Mat::rows(ws, o),
+        true,
+    );
+    if tanh {
+        tanh_in_place(&mut out);
+    }
+    out
 }
 
 /// `act(x·W + b)` for burn tensors (any device; differentiable on autodiff devices).
@@ -137,23 +168,7 @@ impl DenseOps for Flex {
             && wi == i
             && wo == o
         {
-            let bias = f32s(&b).expect("checked above");
-            let mut out = Vec::with_capacity(rows * o);
-            for _ in 0..rows {
-                out.extend_from_slice(bias);
-            }
-            gemm(
-                &mut out,
-                rows,
-                o,
-                i,
-                Mat::rows(xs, i),
-                Mat::rows(ws, o),
-                true,
-            );
-            if tanh {
-                tanh_in_place(&mut out);
-            }
+            let out = dense_rows(xs, rows, i, ws, f32s(&b).expect("checked above"), tanh);
             return flex_f32(out, vec![rows, o]);
         }
         let mut z = whole_f32(Flex::float_matmul(x, w));

@@ -149,6 +149,41 @@ pub(crate) fn gemm(
         }
         return;
     }
+    // SAFETY: dst holds m·n values (asserted above) and is exclusive.
+    unsafe { gemm_into(dst.as_mut_ptr(), m, n, k, a, b, accumulate) }
+}
+
+/// `a [m × k] · b [k × n]` as a new row-major Vec, without zeroing it first (the GEMM writes
+/// every value; the zeroing was 1.6 % of a CartPole update).
+#[cfg(not(target_arch = "wasm32"))]
+pub(crate) fn gemm_new(m: usize, n: usize, k: usize, a: Mat, b: Mat) -> Vec<f32> {
+    if m == 0 || n == 0 || k == 0 {
+        return vec![0.0; m * n];
+    }
+    let mut out = Vec::with_capacity(m * n);
+    // SAFETY: the capacity is m·n; with `accumulate` false the GEMM reads none of it and
+    // writes all of it (dst = a·b), so every value is initialized before `set_len`.
+    unsafe {
+        gemm_into(out.as_mut_ptr(), m, n, k, a, b, false);
+        out.set_len(m * n);
+    }
+    out
+}
+
+/// The GEMM on a raw destination of `m × n` row-major values (m, n, k > 0).
+///
+/// # Safety
+/// `dst` must be valid for `m·n` writes (and reads when `accumulate`) and not aliased.
+#[cfg(not(target_arch = "wasm32"))]
+unsafe fn gemm_into(
+    dst: *mut f32,
+    m: usize,
+    n: usize,
+    k: usize,
+    a: Mat,
+    b: Mat,
+    accumulate: bool,
+) {
     assert!(
         (m - 1) * a.rs + (k - 1) * a.cs < a.v.len(),
         "gemm: lhs out of bounds"
@@ -157,13 +192,14 @@ pub(crate) fn gemm(
         (k - 1) * b.rs + (n - 1) * b.cs < b.v.len(),
         "gemm: rhs out of bounds"
     );
-    // SAFETY: the asserts above keep every index inside the slices; dst is exclusive.
+    // SAFETY: the asserts above keep every index of a and b inside their slices; the
+    // caller vouches for dst.
     unsafe {
         gemm::gemm(
             m,
             n,
             k,
-            dst.as_mut_ptr(),
+            dst,
             1,
             n as isize,
             accumulate,
