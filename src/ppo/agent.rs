@@ -501,10 +501,14 @@ impl Agent {
         let d = self.obs_dim;
         let a = self.act_dim();
         let md = self.mask_dim();
+        // Rows of a few values each: copied value by value (`extend_from_slice` made a memcpy
+        // call per row, 1 536 per CartPole minibatch).
         let gather = |src: &[f32], w: usize, ids: &[usize]| -> Vec<f32> {
             let mut v = Vec::with_capacity(ids.len() * w);
             for &i in ids {
-                v.extend_from_slice(&src[i * w..(i + 1) * w]);
+                for &x in &src[i * w..(i + 1) * w] {
+                    v.push(x);
+                }
             }
             v
         };
@@ -521,8 +525,10 @@ impl Agent {
         // One piece's weighted gradient and statistics (loss value first).
         let run = |net: &Net, ids: &[usize], adv: &[f32]| -> Option<(GradientsParams, [f32; 6])> {
             let mut masks = Vec::with_capacity(ids.len() * md);
-            for &i in ids {
-                masks.extend_from_slice(&batch.masks[i * md..(i + 1) * md]);
+            if md > 0 {
+                for &i in ids {
+                    masks.extend_from_slice(&batch.masks[i * md..(i + 1) * md]);
+                }
             }
             let TrainTerms {
                 log_prob,
