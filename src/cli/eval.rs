@@ -73,7 +73,8 @@ pub fn eval_vs(
         Some(old) => {
             outln!(
                 "replacing eval-vs.json (step {}, seed {}): the policy or the seed differ",
-                old.global_step, old.seed
+                old.global_step,
+                old.seed
             );
             vec![]
         }

@@ -32,7 +32,10 @@ pub(crate) fn write_stdout(args: std::fmt::Arguments<'_>) {
         return;
     }
     let mut out = std::io::stdout().lock();
-    let written = out.write_fmt(args).and_then(|()| out.write_all(b"\n")).and_then(|()| out.flush());
+    let written = out
+        .write_fmt(args)
+        .and_then(|()| out.write_all(b"\n"))
+        .and_then(|()| out.flush());
     if let Err(e) = written {
         STDOUT_CLOSED.store(true, Ordering::Relaxed);
         if e.kind() != std::io::ErrorKind::BrokenPipe {
@@ -163,7 +166,10 @@ fn presets(name: Option<pgae::ppo::Preset>) -> anyhow::Result<()> {
 fn envs() -> anyhow::Result<()> {
     outln!(
         "{:<26} {:<32} {:<14} {:>7}  about",
-        "id", "observation", "action", "limit"
+        "id",
+        "observation",
+        "action",
+        "limit"
     );
     for entry in pgae::env::registry() {
         let e = (entry.build)()?;

@@ -186,7 +186,9 @@ pub fn warm_start(t: &mut Trainer, from: &std::path::Path) -> Result<()> {
         .expect("set by warm_start");
     outln!(
         "starting from the policy of {} ({} after {} steps)",
-        i.source, i.env_id, i.global_step
+        i.source,
+        i.env_id,
+        i.global_step
     );
     Ok(())
 }

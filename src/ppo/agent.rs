@@ -177,7 +177,10 @@ impl ModuleVisitor for GradSquares<'_> {
                 let sq = |v: &[f32]| v.iter().map(|&x| (x as f64) * (x as f64)).sum::<f64>();
                 self.total += match data.as_slice::<f32>() {
                     Ok(v) => sq(v),
-                    Err(_) => sq(&data.convert::<f32>().try_to_vec::<f32>().expect("f32 values")),
+                    Err(_) => sq(&data
+                        .convert::<f32>()
+                        .try_to_vec::<f32>()
+                        .expect("f32 values")),
                 };
                 return;
             }

@@ -400,7 +400,10 @@ mod tests {
     #[test]
     fn the_host_copy_acts_as_the_tensor_path_does() {
         let device = Device::flex();
-        for (kind, obs_dim) in [(ActionKind::Discrete(3), 4), (ActionKind::Continuous(2), 11)] {
+        for (kind, obs_dim) in [
+            (ActionKind::Discrete(3), 4),
+            (ActionKind::Continuous(2), 11),
+        ] {
             let m = ActorCritic::new(obs_dim, kind, 64, 2, false, 7, &device);
             let host = HostMlp::new(&m, kind, &device).expect("applies to a plain MLP");
             let cx = Ctx {
@@ -414,7 +417,8 @@ mod tests {
                     .map(|i| ((i * 29 % 17) as f32 - 8.0) * 0.37)
                     .collect();
                 for deterministic in [false, true] {
-                    let (mut r1, mut r2) = (ChaCha8Rng::seed_from_u64(3), ChaCha8Rng::seed_from_u64(3));
+                    let (mut r1, mut r2) =
+                        (ChaCha8Rng::seed_from_u64(3), ChaCha8Rng::seed_from_u64(3));
                     let want = m.act(cx, &obs, None, &mut r1, deterministic);
                     let got = host.act(&obs, &mut r2, deterministic);
                     assert_eq!(

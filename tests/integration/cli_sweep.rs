@@ -307,7 +307,12 @@ fn a_closed_stdout_ends_the_output_not_the_command() {
     .unwrap();
     let out = dir.join("out");
     let mut child = Command::new(env!("CARGO_BIN_EXE_pgae"))
-        .args(["sweep", file.to_str().unwrap(), "--out", out.to_str().unwrap()])
+        .args([
+            "sweep",
+            file.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ])
         .args(["--backend", "slurm", "--dry-run"])
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())

@@ -300,7 +300,10 @@ fn eval_all(
                 .with_context(|| format!("evaluating {}", c.name))?;
             outln!(
                 "{}: {:.1} ± {:.1} over {} episodes",
-                c.name, r.mean_return, r.std_return, r.episodes
+                c.name,
+                r.mean_return,
+                r.std_return,
+                r.episodes
             );
         } else {
             outln!("{}:", c.name);

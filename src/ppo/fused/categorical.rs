@@ -41,8 +41,10 @@ pub trait CategoricalOps: Backend {
     fn categorical_entropy(logits: FloatTensor<Self>) -> FloatTensor<Self>;
 
     /// d/d logits `[B, n]` of Σᵢ gradᵢ·Hᵢ, from the log-softmax `l`.
-    fn categorical_entropy_backward(l: FloatTensor<Self>, grad: FloatTensor<Self>)
-    -> FloatTensor<Self>;
+    fn categorical_entropy_backward(
+        l: FloatTensor<Self>,
+        grad: FloatTensor<Self>,
+    ) -> FloatTensor<Self>;
 
     /// The rows' log-softmax `[B, n]` (what the tracked forward passes save).
     fn categorical_log_softmax(logits: FloatTensor<Self>) -> FloatTensor<Self>;
@@ -181,7 +183,8 @@ impl<B: Backend + CategoricalOps, C: CheckpointStrategy> CategoricalOps for Auto
                 let [node] = ops.parents;
                 let grad = grads.consume::<B>(&ops.node);
                 if let Some(node) = node {
-                    grads.register::<B>(node.id, B::categorical_log_prob_backward(l, actions, grad));
+                    grads
+                        .register::<B>(node.id, B::categorical_log_prob_backward(l, actions, grad));
                 }
             }
         }

@@ -175,15 +175,7 @@ pub(crate) fn gemm_new(m: usize, n: usize, k: usize, a: Mat, b: Mat) -> Vec<f32>
 /// # Safety
 /// `dst` must be valid for `m·n` writes (and reads when `accumulate`) and not aliased.
 #[cfg(not(target_arch = "wasm32"))]
-unsafe fn gemm_into(
-    dst: *mut f32,
-    m: usize,
-    n: usize,
-    k: usize,
-    a: Mat,
-    b: Mat,
-    accumulate: bool,
-) {
+unsafe fn gemm_into(dst: *mut f32, m: usize, n: usize, k: usize, a: Mat, b: Mat, accumulate: bool) {
     assert!(
         (m - 1) * a.rs + (k - 1) * a.cs < a.v.len(),
         "gemm: lhs out of bounds"
