@@ -176,13 +176,12 @@ impl HostMlp {
         {
             return None;
         }
-        let host = |t: Tensor<2>| vec2(t);
         let layers = |ls: &[burn::nn::Linear]| -> Option<Vec<HostLayer>> {
             ls.iter()
                 .map(|l| {
                     let inputs = l.weight.dims()[0];
                     Some(HostLayer {
-                        w: host(l.weight.val()),
+                        w: vec2(l.weight.val()),
                         b: vec1(l.bias.as_ref()?.val()),
                         inputs,
                     })

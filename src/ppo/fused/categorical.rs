@@ -71,19 +71,7 @@ impl CategoricalOps for Flex {
         logits: FloatTensor<Self>,
         actions: FloatTensor<Self>,
     ) -> FloatTensor<Self> {
-        let n = logits.shape()[1];
-        let (h, act) = (host_f32(&logits), host_f32(&actions));
-        let mut lp = vec![0f32; n];
-        let out: Vec<f32> = h
-            .chunks_exact(n)
-            .zip(act.iter())
-            .map(|(row, &a)| {
-                log_softmax_row(row, &mut lp);
-                lp[index(a, n)]
-            })
-            .collect();
-        let b = out.len();
-        flex_f32(out, vec![b])
+        Self::categorical_pick(Self::categorical_log_softmax(logits), actions)
     }
 
     fn categorical_log_prob_backward(
