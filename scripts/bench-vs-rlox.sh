@@ -5,6 +5,10 @@
 # CartPole-v1 and Hopper-v5, alternating rounds, with each run's final return printed beside
 # its speed (speed is not bought with a broken learner): steps/s = total steps / wall time of
 # the whole run (env stepping included). Never a timed test.
+# On Hopper-v5 each also runs in its way of using both cores for the envs, networks still on
+# one thread: pgae `--threads on` (the default there, `auto`: the envs on a pool of two),
+# SB3's SubprocVecEnv (one worker process per env); rlox has no such mode for gymnasium tasks
+# (its GymVecEnv is a SyncVectorEnv), so its one run stands for both.
 # Env vars: CARTPOLE_STEPS (50000), HOPPER_STEPS (20480), ROUNDS (2).
 # The peers run in the venv of scripts/test-python.sh (torch, SB3, gymnasium, mujoco), plus rlox.
 set -euo pipefail
@@ -22,13 +26,13 @@ export OMP_NUM_THREADS=1 MKL_NUM_THREADS=1
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
 echo "$(getconf _NPROCESSORS_ONLN) cores ($(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | xargs)), $(date -u '+%F %H:%M UTC'), pgae $(git rev-parse --short HEAD), rlox 1.2.0, SB3 2.9.2, torch $("$V/bin/python" -c 'import torch; print(torch.__version__)') CPU"
-pgae_run() { # env steps seed → "X steps/s, final return Y"
-  local out="$work/pgae-$1-$3"
+pgae_run() { # env steps seed [threads] → "X steps/s, final return Y"
+  local out="$work/pgae-$1-$3" threads="${4:-off}"
   rm -rf "$out"
   /usr/bin/time -f "%e" -o "$work/time" "$pgae" train --env "$1" --total-steps "$2" --seed "$3" --out "$out" --quiet \
     --num-envs 8 --horizon 128 --partial T --update-epochs 4 --minibatch-size 256 --learning-rate 2.5e-4 --anneal-lr true \
     --clip-coef 0.2 --vf-coef 0.5 --ent-coef 0.01 --max-grad-norm 0.5 --gamma 0.99 --gae-lambda 0.95 --norm-adv true \
-    --clip-vloss true --norm-obs false --norm-reward false --hidden 64 --layers 2 --threads off >/dev/null 2>&1
+    --clip-vloss true --norm-obs false --norm-reward false --hidden 64 --layers 2 --threads "$threads" >/dev/null 2>&1
   local wall steps ret
   wall=$(cat "$work/time")
   steps=$(sed -n 's/.*"total_steps": *\([0-9]*\).*/\1/p' "$out/summary.json")
@@ -43,8 +47,14 @@ for spec in "CartPole-v1 $CARTPOLE_STEPS" "Hopper-v5 $HOPPER_STEPS"; do
     echo "  pgae $env: $(pgae_run "$env" "$steps" "$r")"
     echo "  $("$V/bin/python" -W ignore scripts/bench-vs-rlox.py rlox "$env" "$steps" "$r" 2>/dev/null | tail -1)"
     echo "  $("$V/bin/python" -W ignore scripts/bench-vs-rlox.py sb3 "$env" "$steps" "$r" 2>/dev/null | tail -1)"
+    if [ "$env" = Hopper-v5 ]; then
+      echo "  pgae $env --threads on: $(pgae_run "$env" "$steps" "$r" on)"
+      echo "  $("$V/bin/python" -W ignore scripts/bench-vs-rlox.py sb3-subproc "$env" "$steps" "$r" 2>/dev/null | tail -1)"
+    fi
   done
 done
 # The ceiling on Hopper: with the envs on one thread no PPO steps faster than bare physics.
 "$CARGO_TARGET_DIR/release/examples/pool_rates" Hopper-v5 8 1 3 |
   sed -E 's/.*1 x one thread.s bare physics ([0-9]+).*/Hopper-v5 ceiling: bare mj_step x frame_skip on one thread, \1 steps\/s (no PPO with its envs on one thread steps faster; divide by the peers'"'"' steps\/s above for the largest ratio possible)/'
+"$CARGO_TARGET_DIR/release/examples/pool_rates" Hopper-v5 8 2 3 |
+  sed -E 's/.*bare physics on 2 threads at once ([0-9]+) steps.*/Hopper-v5 ceiling with the envs on both cores: bare mj_step x frame_skip on 2 threads at once, \1 steps\/s/'
