@@ -91,7 +91,6 @@ pub(super) fn curves(
     points: usize,
     kind: CurveKind,
 ) -> Result<()> {
-    type Band = Vec<(f64, f64, f64)>;
     let series: Vec<(String, Band)> = by_cfg
         .iter()
         .map(|(cfg, rs)| {
@@ -176,9 +175,44 @@ pub(super) fn curves(
                 .map_err(err)?;
             labelled_line(&mut chart, pts.iter().map(|p| (p.0, p.1)), label, c)?;
         }
-        legend(&mut chart, SeriesLabelPosition::LowerRight)?;
+        legend(&mut chart, emptiest_corner(&series, max_x, lo, hi))?;
     });
     Ok(())
+}
+
+/// A curve's points: (x, mean, half-width of its band).
+type Band = Vec<(f64, f64, f64)>;
+
+/// The corner whose quarter of the plot (45 % of each axis) holds the fewest of the curves'
+/// points, for the legend: rising curves end in the lower right, where the legend used to
+/// hide them. Ties keep the first of lower right, upper left, upper right, lower left.
+fn emptiest_corner(series: &[(String, Band)], max_x: f64, lo: f64, hi: f64) -> SeriesLabelPosition {
+    let corners = [
+        (SeriesLabelPosition::LowerRight, true, false),
+        (SeriesLabelPosition::UpperLeft, false, true),
+        (SeriesLabelPosition::UpperRight, true, true),
+        (SeriesLabelPosition::LowerLeft, false, false),
+    ];
+    let count = |right: bool, upper: bool| {
+        series
+            .iter()
+            .flat_map(|s| s.1.iter())
+            .filter(|p| {
+                let fx = p.0 / max_x;
+                let fy = (p.1 - lo) / (hi - lo);
+                (if right { fx > 0.55 } else { fx < 0.45 })
+                    && (if upper { fy > 0.55 } else { fy < 0.45 })
+            })
+            .count()
+    };
+    let mut best = (usize::MAX, SeriesLabelPosition::LowerRight);
+    for (pos, right, upper) in corners {
+        let n = count(right, upper);
+        if n < best.0 {
+            best = (n, pos);
+        }
+    }
+    best.1
 }
 
 /// The T × ε heat map of mean final return, with `tests` ([`HeatMap::tests`]) marked.
@@ -717,4 +751,38 @@ pub(super) fn performance_profiles(
         .map_err(err)?;
     });
     Ok(true)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn line(f: impl Fn(f64) -> f64) -> Vec<(String, Band)> {
+        vec![(
+            "a".into(),
+            (0..=20).map(|i| (i as f64, f(i as f64), 0.0)).collect(),
+        )]
+    }
+
+    /// The legend goes to a corner no point is in: a rising diagonal leaves the lower right
+    /// (the first choice) empty, a falling one fills it and leaves the upper right.
+    #[test]
+    fn the_legend_goes_to_a_corner_without_the_curves() {
+        let rising = emptiest_corner(&line(|x| x), 20.0, 0.0, 20.0);
+        assert!(
+            matches!(rising, SeriesLabelPosition::LowerRight),
+            "{rising:?}"
+        );
+        let falling = emptiest_corner(&line(|x| 20.0 - x), 20.0, 0.0, 20.0);
+        assert!(
+            matches!(falling, SeriesLabelPosition::UpperRight),
+            "{falling:?}"
+        );
+        // A curve that rises from the lower left to the upper right, then stays high:
+        let plateau = emptiest_corner(&line(|x| (2.0 * x).min(20.0)), 20.0, 0.0, 20.0);
+        assert!(
+            matches!(plateau, SeriesLabelPosition::LowerRight),
+            "{plateau:?}"
+        );
+    }
 }
