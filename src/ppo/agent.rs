@@ -174,18 +174,23 @@ impl ModuleVisitor for GradSquares<'_> {
         if let Some(g) = self.grads.get::<D>(p.id) {
             if self.host {
                 let sq = |v: &[f32]| v.iter().map(|&x| (x as f64) * (x as f64)).sum::<f64>();
-                // Read in place where it is a Flex f32 tensor (a copy of each gradient was
-                // ≈ 2 % of a CartPole run), else through a copy of its data.
-                let t = g.into_dispatch();
-                if let burn::backend::DispatchTensorKind::Flex(burn::backend::BackendTensor::Float(
-                    f,
-                )) = &t.kind
-                    && let Some(v) = super::fused::f32s(f)
-                {
-                    self.total += sq(v);
-                    return;
-                }
-                let data = Tensor::<D>::from_dispatch(t).into_data();
+                // Natively, read in place where it is a Flex f32 tensor (a copy of each
+                // gradient was ≈ 2 % of a CartPole run); else (and in the browser build,
+                // whose size budget has no room for it) through a copy of its data.
+                #[cfg(not(target_arch = "wasm32"))]
+                let g = {
+                    let t = g.into_dispatch();
+                    if let burn::backend::DispatchTensorKind::Flex(
+                        burn::backend::BackendTensor::Float(f),
+                    ) = &t.kind
+                        && let Some(v) = super::fused::f32s(f)
+                    {
+                        self.total += sq(v);
+                        return;
+                    }
+                    Tensor::<D>::from_dispatch(t)
+                };
+                let data = g.into_data();
                 self.total += match data.as_slice::<f32>() {
                     Ok(v) => sq(v),
                     Err(_) => sq(&data
