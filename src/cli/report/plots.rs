@@ -175,7 +175,13 @@ pub(super) fn curves(
                 .map_err(err)?;
             labelled_line(&mut chart, pts.iter().map(|p| (p.0, p.1)), label, c)?;
         }
-        legend(&mut chart, emptiest_corner(&series, max_x, lo, hi))?;
+        let corner = emptiest_corner(
+            series
+                .iter()
+                .flat_map(|s| s.1.iter())
+                .map(|p| (p.0 / max_x, (p.1 - lo) / (hi - lo))),
+        );
+        legend(&mut chart, corner)?;
     });
     Ok(())
 }
@@ -183,36 +189,34 @@ pub(super) fn curves(
 /// A curve's points: (x, mean, half-width of its band).
 type Band = Vec<(f64, f64, f64)>;
 
-/// The corner whose quarter of the plot (45 % of each axis) holds the fewest of the curves'
-/// points, for the legend: rising curves end in the lower right, where the legend used to
-/// hide them. Ties keep the first of lower right, upper left, upper right, lower left.
-fn emptiest_corner(series: &[(String, Band)], max_x: f64, lo: f64, hi: f64) -> SeriesLabelPosition {
+/// The corner whose quarter of the plot (45 % of each axis) holds the fewest of `points`
+/// (each as fractions of the axes, 0 at the lower left), for the legend: rising curves end in
+/// the lower right and short windows' bias profiles fill the upper left, where a fixed legend
+/// hid them. Ties keep the first of lower right, upper left, upper right, lower left.
+fn emptiest_corner(points: impl Iterator<Item = (f64, f64)>) -> SeriesLabelPosition {
     let corners = [
         (SeriesLabelPosition::LowerRight, true, false),
         (SeriesLabelPosition::UpperLeft, false, true),
         (SeriesLabelPosition::UpperRight, true, true),
         (SeriesLabelPosition::LowerLeft, false, false),
     ];
-    let count = |right: bool, upper: bool| {
-        series
-            .iter()
-            .flat_map(|s| s.1.iter())
-            .filter(|p| {
-                let fx = p.0 / max_x;
-                let fy = (p.1 - lo) / (hi - lo);
-                (if right { fx > 0.55 } else { fx < 0.45 })
-                    && (if upper { fy > 0.55 } else { fy < 0.45 })
-            })
-            .count()
-    };
-    let mut best = (usize::MAX, SeriesLabelPosition::LowerRight);
-    for (pos, right, upper) in corners {
-        let n = count(right, upper);
-        if n < best.0 {
-            best = (n, pos);
+    let mut counts = [0usize; 4];
+    for (fx, fy) in points {
+        for (k, (_, right, upper)) in corners.iter().enumerate() {
+            let inx = if *right { fx > 0.55 } else { fx < 0.45 };
+            let iny = if *upper { fy > 0.55 } else { fy < 0.45 };
+            if inx && iny {
+                counts[k] += 1;
+            }
         }
     }
-    best.1
+    let mut best = 0;
+    for k in 1..4 {
+        if counts[k] < counts[best] {
+            best = k;
+        }
+    }
+    corners.into_iter().nth(best).expect("four corners").0
 }
 
 /// The T × ε heat map of mean final return, with `tests` ([`HeatMap::tests`]) marked.
@@ -626,7 +630,14 @@ fn profile_plot(
             let c = palette(k);
             labelled_line(&mut chart, pts.iter().copied(), label, c)?;
         }
-        legend(&mut chart, SeriesLabelPosition::UpperLeft)?;
+        let (ylo, yhi) = ((lo * 0.8).log10(), (hi * 1.25).log10());
+        let corner = emptiest_corner(
+            series
+                .iter()
+                .flat_map(|s| s.1.iter())
+                .map(|p| (p.0 / (max_x + 1.0), (p.1.log10() - ylo) / (yhi - ylo))),
+        );
+        legend(&mut chart, corner)?;
     });
     Ok(true)
 }
@@ -757,32 +768,28 @@ pub(super) fn performance_profiles(
 mod tests {
     use super::*;
 
-    fn line(f: impl Fn(f64) -> f64) -> Vec<(String, Band)> {
-        vec![(
-            "a".into(),
-            (0..=20).map(|i| (i as f64, f(i as f64), 0.0)).collect(),
-        )]
+    /// Points of y = f(x) on [0, 20]² as fractions of the axes.
+    fn line(f: impl Fn(f64) -> f64) -> impl Iterator<Item = (f64, f64)> {
+        (0..=20).map(move |i| (i as f64 / 20.0, f(i as f64) / 20.0))
     }
 
     /// The legend goes to a corner no point is in: a rising diagonal leaves the lower right
     /// (the first choice) empty, a falling one fills it and leaves the upper right.
     #[test]
     fn the_legend_goes_to_a_corner_without_the_curves() {
-        let rising = emptiest_corner(&line(|x| x), 20.0, 0.0, 20.0);
+        let rising = emptiest_corner(line(|x| x));
         assert!(
             matches!(rising, SeriesLabelPosition::LowerRight),
             "{rising:?}"
         );
-        let falling = emptiest_corner(&line(|x| 20.0 - x), 20.0, 0.0, 20.0);
+        let falling = emptiest_corner(line(|x| 20.0 - x));
         assert!(
             matches!(falling, SeriesLabelPosition::UpperRight),
             "{falling:?}"
         );
-        // A curve that rises from the lower left to the upper right, then stays high:
-        let plateau = emptiest_corner(&line(|x| (2.0 * x).min(20.0)), 20.0, 0.0, 20.0);
-        assert!(
-            matches!(plateau, SeriesLabelPosition::LowerRight),
-            "{plateau:?}"
-        );
+        // A falling curve and one flat at 0 that rises at the end: the fewest points are in
+        // the upper right (4, against 9 in the upper left and lower left, 13 in the lower right).
+        let both = emptiest_corner(line(|x| 20.0 - x).chain(line(|x| (x - 12.0).max(0.0) * 2.5)));
+        assert!(matches!(both, SeriesLabelPosition::UpperRight), "{both:?}");
     }
 }
