@@ -210,13 +210,12 @@ fn emptiest_corner(points: impl Iterator<Item = (f64, f64)>) -> SeriesLabelPosit
             }
         }
     }
-    let mut best = 0;
-    for k in 1..4 {
-        if counts[k] < counts[best] {
-            best = k;
-        }
-    }
-    corners.into_iter().nth(best).expect("four corners").0
+    // (min_by_key keeps the first of equal counts: the order above)
+    corners
+        .into_iter()
+        .zip(counts)
+        .min_by_key(|(_, n)| *n)
+        .map_or(SeriesLabelPosition::LowerRight, |(c, _)| c.0)
 }
 
 /// The T × ε heat map of mean final return, with `tests` ([`HeatMap::tests`]) marked.
