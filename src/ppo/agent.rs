@@ -173,7 +173,7 @@ impl ModuleVisitor for GradSquares<'_> {
     fn visit_float<const D: usize>(&mut self, p: &Param<Tensor<D>>) {
         if let Some(g) = self.grads.get::<D>(p.id) {
             if self.host {
-                let sq = |v: &[f32]| v.iter().map(|&x| (x as f64) * (x as f64)).sum::<f64>();
+                let sq = sum_of_squares;
                 // Natively, read in place where it is a Flex f32 tensor (a copy of each
                 // gradient was ≈ 2 % of a CartPole run); else (and in the browser build,
                 // whose size budget has no room for it) through a copy of its data.
@@ -207,6 +207,24 @@ impl ModuleVisitor for GradSquares<'_> {
             });
         }
     }
+}
+
+/// Σ x² in f64 over eight interleaved partial sums (lane j takes every eighth value from j,
+/// then the lanes are added in order), so that it vectorizes: one running sum was a chain of
+/// dependent additions, ≈ 2 % of a CartPole run.
+fn sum_of_squares(v: &[f32]) -> f64 {
+    let mut acc = [0.0f64; 8];
+    let chunks = v.chunks_exact(8);
+    let rest = chunks.remainder();
+    for c in chunks {
+        for (a, &x) in acc.iter_mut().zip(c) {
+            *a += (x as f64) * (x as f64);
+        }
+    }
+    for (a, &x) in acc.iter_mut().zip(rest) {
+        *a += (x as f64) * (x as f64);
+    }
+    acc.iter().sum()
 }
 
 struct ScaleGrads<'a> {
@@ -812,5 +830,21 @@ mod tests {
         assert!(one.0.grad_norm > 0.0);
         assert_eq!(one, run(2));
         assert_eq!(one, run(3));
+    }
+
+    /// The lanes' sum against one running f64 sum, over lengths around the lane count.
+    #[test]
+    fn sum_of_squares_matches_the_running_sum() {
+        for n in [0usize, 1, 7, 8, 9, 17, 4_481] {
+            let v: Vec<f32> = (0..n)
+                .map(|i| ((i * 37 % 101) as f32 - 50.0) * 0.013)
+                .collect();
+            let want: f64 = v.iter().map(|&x| (x as f64) * (x as f64)).sum();
+            let got = super::sum_of_squares(&v);
+            assert!(
+                (got - want).abs() <= 1e-12 * want.max(1.0),
+                "n = {n}: {got} vs {want}"
+            );
+        }
     }
 }

@@ -82,7 +82,18 @@ impl AdamOps for Flex {
             m.storage_mut::<f32>(),
             v.storage_mut::<f32>(),
         );
-        for i in 0..g.len() {
+        adam_loop(p, ms, vs, g, [step, beta_1, beta_2, eps]);
+        (param, m, v)
+    }
+}
+
+avx2_kernel! {
+    /// The step over one tensor's values; `k` is (step, β₁, β₂, ε) as in [`AdamOps::adam_step`].
+    fn adam_loop(p: &mut [f32], ms: &mut [f32], vs: &mut [f32], g: &[f32], k: [f32; 4]) {
+        let [step, beta_1, beta_2, eps] = k;
+        let n = g.len();
+        let (p, ms, vs) = (&mut p[..n], &mut ms[..n], &mut vs[..n]);
+        for i in 0..n {
             let gi = g[i];
             let mi = beta_1 * ms[i] + (1.0 - beta_1) * gi;
             let vi = beta_2 * vs[i] + (1.0 - beta_2) * gi * gi;
@@ -90,7 +101,6 @@ impl AdamOps for Flex {
             vs[i] = vi;
             p[i] -= step * mi / (vi.sqrt() + eps);
         }
-        (param, m, v)
     }
 }
 

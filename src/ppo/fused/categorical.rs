@@ -9,7 +9,7 @@
 //! Gradients: `∂ log π(a)/∂h_k = [k = a] − π_k` and `∂H/∂h_k = −π_k (log π_k + H)`.
 
 use super::dense::exp_nonpositive;
-use super::{flex_f32, host_f32, log_softmax_row};
+use super::{flex_f32, host_f32, log_softmax_rows};
 use burn::backend::autodiff::checkpoint::base::Checkpointer;
 use burn::backend::autodiff::checkpoint::strategy::CheckpointStrategy;
 use burn::backend::autodiff::grads::Gradients;
@@ -66,6 +66,14 @@ fn index(a: f32, n: usize) -> usize {
     i
 }
 
+avx2_kernel! {
+    /// e^l of every log-probability, in one pass over all rows (row by row, two-wide rows
+    /// did not vectorize).
+    fn probabilities(lv: &[f32]) -> Vec<f32> {
+        lv.iter().map(|&lk| exp_nonpositive(lk)).collect()
+    }
+}
+
 impl CategoricalOps for Flex {
     fn categorical_log_prob(
         logits: FloatTensor<Self>,
@@ -81,12 +89,12 @@ impl CategoricalOps for Flex {
     ) -> FloatTensor<Self> {
         let n = l.shape()[1];
         let (lv, act, g) = (host_f32(&l), host_f32(&actions), host_f32(&grad));
-        let mut dh = vec![0f32; lv.len()];
-        for (i, (row, d)) in lv.chunks_exact(n).zip(dh.chunks_exact_mut(n)).enumerate() {
+        // The probabilities in one pass over all values (it vectorizes), then each row's.
+        let mut dh = probabilities(&lv);
+        for (i, d) in dh.chunks_exact_mut(n).enumerate() {
             let a = index(act[i], n);
-            for (k, (v, &lk)) in d.iter_mut().zip(row).enumerate() {
-                let p = exp_nonpositive(lk);
-                *v = g[i] * (if k == a { 1.0 } else { 0.0 } - p);
+            for (k, v) in d.iter_mut().enumerate() {
+                *v = g[i] * (if k == a { 1.0 } else { 0.0 } - *v);
             }
         }
         flex_f32(dh, l.shape().to_vec())
@@ -102,11 +110,10 @@ impl CategoricalOps for Flex {
     ) -> FloatTensor<Self> {
         let n = l.shape()[1];
         let (lv, g) = (host_f32(&l), host_f32(&grad));
-        let mut dh = vec![0f32; lv.len()];
+        let mut dh = probabilities(&lv);
         for (i, (row, d)) in lv.chunks_exact(n).zip(dh.chunks_exact_mut(n)).enumerate() {
             let mut ent = 0f32;
-            for (v, &lk) in d.iter_mut().zip(row) {
-                *v = exp_nonpositive(lk);
+            for (v, &lk) in d.iter().zip(row) {
                 ent -= *v * lk;
             }
             for (v, &lk) in d.iter_mut().zip(row) {
@@ -120,9 +127,7 @@ impl CategoricalOps for Flex {
         let n = logits.shape()[1];
         let h = host_f32(&logits);
         let mut l = vec![0f32; h.len()];
-        for (row, out) in h.chunks_exact(n).zip(l.chunks_exact_mut(n)) {
-            log_softmax_row(row, out);
-        }
+        log_softmax_rows(&h, n, &mut l);
         flex_f32(l, logits.shape().to_vec())
     }
 
@@ -141,9 +146,11 @@ impl CategoricalOps for Flex {
     fn categorical_entropy_of(l: FloatTensor<Self>) -> FloatTensor<Self> {
         let n = l.shape()[1];
         let lv = host_f32(&l);
+        let p = probabilities(&lv);
         let out: Vec<f32> = lv
             .chunks_exact(n)
-            .map(|row| -row.iter().map(|&lk| exp_nonpositive(lk) * lk).sum::<f32>())
+            .zip(p.chunks_exact(n))
+            .map(|(row, p)| -row.iter().zip(p).map(|(&lk, &pk)| pk * lk).sum::<f32>())
             .collect();
         let b = out.len();
         flex_f32(out, vec![b])

@@ -15,7 +15,7 @@
 //! burn's own operations, so every backend gives the same numbers to rounding.
 
 #[cfg(not(target_arch = "wasm32"))]
-use super::{Mat, flex_f32, gemm};
+use super::{Mat, flex_f32};
 use super::{f32s, is_flex, whole_f32};
 use burn::backend::TensorMetadata;
 use burn::backend::autodiff::checkpoint::base::Checkpointer;
@@ -102,9 +102,10 @@ fn gemm_tensor(m: usize, n: usize, k: usize, a: Mat, b: Mat) -> burn_flex::FlexT
 }
 
 /// `act(x·W + b)` on row-major host slices, `x` `[rows, i]`, `w` `[i, o]`, `bias` `[o]`:
-/// the GEMM straight into a Vec that starts as the bias rows, then the tanh in place. The
-/// Flex layer computes exactly this, and so does the acting copy (`policy::HostMlp`), so the
-/// two give the same bits.
+/// the GEMM into a fresh Vec, then one pass adding the bias (and taking the tanh) in place
+/// (writing the bias rows first for the GEMM to add to cost a memcpy call per row: 1.6 % of
+/// a CartPole run). The Flex layer computes exactly this, and so does the acting copy
+/// (`policy::HostMlp`), so the two give the same bits.
 #[cfg(not(target_arch = "wasm32"))]
 pub(crate) fn dense_rows(
     xs: &[f32],
@@ -115,21 +116,15 @@ pub(crate) fn dense_rows(
     tanh: bool,
 ) -> Vec<f32> {
     let o = bias.len();
-    let mut out = Vec::with_capacity(rows * o);
-    for _ in 0..rows {
-        out.extend_from_slice(bias);
-    }
-    gemm(
-        &mut out,
-        rows,
-        o,
-        i,
-        Mat::rows(xs, i),
-        Mat::rows(ws, o),
-        true,
-    );
+    let mut out = super::gemm_new(rows, o, i, Mat::rows(xs, i), Mat::rows(ws, o));
     if tanh {
-        tanh_in_place(&mut out);
+        bias_tanh_in_place(&mut out, bias);
+    } else {
+        for row in out.chunks_exact_mut(o.max(1)) {
+            for (v, b) in row.iter_mut().zip(bias) {
+                *v += b;
+            }
+        }
     }
     out
 }
@@ -192,10 +187,7 @@ impl DenseOps for Flex {
         let mut g = whole_f32(gy);
         let ys = f32s(&y).expect("checked above");
         // Copy-on-write: a gradient shared elsewhere is copied first.
-        let gs = g.storage_mut::<f32>();
-        for (g, y) in gs.iter_mut().zip(ys) {
-            *g *= 1.0 - y * y;
-        }
+        tanh_grad_in_place(g.storage_mut::<f32>(), ys);
         g
     }
 
@@ -225,14 +217,31 @@ impl DenseOps for Flex {
             && o > 0
         {
             let mut out = vec![0.0f32; o];
-            for row in gs.chunks_exact(o) {
-                for (s, g) in out.iter_mut().zip(row) {
-                    *s += g;
-                }
-            }
+            column_sums(&mut out, gs);
             return flex_f32(out, vec![o]);
         }
         dense_grad_b_composed::<Flex>(gz)
+    }
+}
+
+avx2_kernel! {
+    /// `g ← g·(1 − y²)`, tanh's derivative from its output.
+    fn tanh_grad_in_place(gs: &mut [f32], ys: &[f32]) {
+        for (g, y) in gs.iter_mut().zip(ys) {
+            *g *= 1.0 - y * y;
+        }
+    }
+}
+
+avx2_kernel! {
+    /// `out[j] += Σ_r g[r, j]` over the rows of `g` (rows `out.len()` wide), row by row.
+    #[cfg(not(target_arch = "wasm32"))]
+    fn column_sums(out: &mut [f32], gs: &[f32]) {
+        for row in gs.chunks_exact(out.len()) {
+            for (s, g) in out.iter_mut().zip(row) {
+                *s += g;
+            }
+        }
     }
 }
 
@@ -319,12 +328,13 @@ impl<B: Backend + DenseOps, C: CheckpointStrategy> DenseOps for Autodiff<B, C> {
 
 /// tanh of every value, in place: within 1e-6 relative (a few ulp) of the exact value, NaN
 /// kept, written so that the compiler vectorizes it (no calls into libm). On x86-64 CPUs with
-/// AVX2 the same code runs 8 lanes wide instead of SSE2's 4 (no FMA contraction, so both give
-/// the same bits).
+/// AVX2 and FMA it runs 8 lanes wide with P and Q's Horner steps as fused multiply-adds
+/// ([`tanh_f32_fma`]: as accurate as [`tanh_f32`], a third fewer operations); elsewhere
+/// (SSE2, the browser) [`tanh_f32`] 4 lanes wide.
 pub fn tanh_in_place(v: &mut [f32]) {
     #[cfg(target_arch = "x86_64")]
-    if std::is_x86_feature_detected!("avx2") {
-        // SAFETY: the CPU has AVX2 (checked just above).
+    if has_avx2_fma() {
+        // SAFETY: the CPU has AVX2 and FMA (checked just above).
         unsafe { tanh_in_place_avx2(v) };
         return;
     }
@@ -333,11 +343,48 @@ pub fn tanh_in_place(v: &mut [f32]) {
     }
 }
 
+/// Whether this CPU takes the AVX2 + FMA kernels (std caches the answer).
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
+#[inline(always)]
+fn has_avx2_fma() -> bool {
+    std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma")
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
 fn tanh_in_place_avx2(v: &mut [f32]) {
     for x in v.iter_mut() {
-        *x = tanh_f32(*x);
+        *x = tanh_f32_fma(*x);
+    }
+}
+
+/// `tanh(v + bias)` of every row of `v` (rows `bias.len()` wide), in place: the bias add and
+/// the tanh in one pass (the same bits as adding first and calling [`tanh_in_place`]).
+pub fn bias_tanh_in_place(v: &mut [f32], bias: &[f32]) {
+    let o = bias.len();
+    if o == 0 {
+        return;
+    }
+    #[cfg(target_arch = "x86_64")]
+    if has_avx2_fma() {
+        // SAFETY: the CPU has AVX2 and FMA (checked just above).
+        unsafe { bias_tanh_in_place_avx2(v, bias) };
+        return;
+    }
+    for row in v.chunks_exact_mut(o) {
+        for (x, b) in row.iter_mut().zip(bias) {
+            *x = tanh_f32(*x + b);
+        }
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn bias_tanh_in_place_avx2(v: &mut [f32], bias: &[f32]) {
+    for row in v.chunks_exact_mut(bias.len()) {
+        for (x, b) in row.iter_mut().zip(bias) {
+            *x = tanh_f32_fma(*x + b);
+        }
     }
 }
 
@@ -378,6 +425,19 @@ pub(crate) fn exp_nonpositive(x: f32) -> f32 {
 /// select on `x.is_nan()` (LLVM made that a masked store, slow on this CPU).
 #[inline(always)]
 pub fn tanh_f32(x: f32) -> f32 {
+    tanh_rational::<false>(x)
+}
+
+/// [`tanh_f32`] with its Horner steps as fused multiply-adds (one rounding each instead of
+/// two): what the AVX2 + FMA kernels compute. Off such CPUs `mul_add` is a libm call, so the
+/// kernels there take [`tanh_f32`].
+#[inline(always)]
+pub fn tanh_f32_fma(x: f32) -> f32 {
+    tanh_rational::<true>(x)
+}
+
+#[inline(always)]
+fn tanh_rational<const FMA: bool>(x: f32) -> f32 {
     const P: [f32; 5] = [
         1.0,
         1.338_396_4e-1,
@@ -392,11 +452,13 @@ pub fn tanh_f32(x: f32) -> f32 {
         3.291_017e-4,
         7.804_713e-7,
     ];
+    // a·b + c, fused or not.
+    let mad = |a: f32, b: f32, c: f32| if FMA { a.mul_add(b, c) } else { a * b + c };
     let a = x.abs();
     let c = if a > 9.0 { 9.0 } else { a };
     let s = c * c;
-    let p = P[0] + s * (P[1] + s * (P[2] + s * (P[3] + s * P[4])));
-    let q = Q[0] + s * (Q[1] + s * (Q[2] + s * (Q[3] + s * Q[4])));
+    let p = mad(s, mad(s, mad(s, mad(s, P[4], P[3]), P[2]), P[1]), P[0]);
+    let q = mad(s, mad(s, mad(s, mad(s, Q[4], Q[3]), Q[2]), Q[1]), Q[0]);
     let r = c * p / q;
     let y = if a > 9.0 || r > 1.0 { 1.0 } else { r };
     f32::from_bits(y.to_bits() | (x.to_bits() & 0x8000_0000))
@@ -414,6 +476,10 @@ mod tests {
         let mut check = |x: f32| {
             let want = (x as f64).tanh();
             let got = tanh_f32(x) as f64;
+            let fused = tanh_f32_fma(x) as f64;
+            let rel_fused = (fused - want).abs() / want.abs().max(1e-30);
+            assert!(rel_fused < 1e-6, "fused: tanh({x}) = {fused} vs {want}");
+            assert!(fused.abs() <= 1.0, "fused: tanh({x}) = {fused}");
             let rel = (got - want).abs() / want.abs().max(1e-30);
             if rel > worst {
                 worst = rel;
@@ -439,16 +505,56 @@ mod tests {
         assert_eq!(tanh_f32(f32::NEG_INFINITY), -1.0);
         assert!(tanh_f32(f32::NAN).is_nan());
         assert!(tanh_f32(-f32::NAN).is_nan());
+        for f in [tanh_f32_fma as fn(f32) -> f32, tanh_in_one] {
+            assert_eq!(f(0.0), 0.0);
+            assert!(f(-0.0).is_sign_negative());
+            assert_eq!(f(f32::INFINITY), 1.0);
+            assert_eq!(f(f32::NEG_INFINITY), -1.0);
+            assert!(f(f32::NAN).is_nan());
+            assert!(f(-f32::NAN).is_nan());
+        }
     }
 
-    /// The slice kernel (AVX2 where the CPU has it) gives the scalar function's bits.
+    /// One value through the slice kernel (the path the layers take on this CPU).
+    fn tanh_in_one(x: f32) -> f32 {
+        let mut v = [x];
+        tanh_in_place(&mut v);
+        v[0]
+    }
+
+    /// What the slice kernels compute on this CPU, value by value.
+    fn kernel_scalar() -> fn(f32) -> f32 {
+        #[cfg(target_arch = "x86_64")]
+        if has_avx2_fma() {
+            return tanh_f32_fma;
+        }
+        tanh_f32
+    }
+
+    /// The slice kernel (AVX2 + FMA where the CPU has them) gives its scalar function's bits
+    /// (`tanh_f32_fma` there, `tanh_f32` elsewhere; both checked against f64 above).
     #[test]
     fn tanh_in_place_equals_the_scalar_function() {
         let xs: Vec<f32> = (-50_000..50_000).map(|i| i as f32 * 3.7e-4).collect();
         let mut v = xs.clone();
         tanh_in_place(&mut v);
+        let scalar = kernel_scalar();
         for (x, y) in xs.iter().zip(&v) {
-            assert_eq!(tanh_f32(*x).to_bits(), y.to_bits(), "x = {x}");
+            assert_eq!(scalar(*x).to_bits(), y.to_bits(), "x = {x}");
+        }
+    }
+
+    /// The fused bias + tanh pass against adding the bias and calling the kernels' scalar tanh.
+    #[test]
+    fn bias_tanh_equals_adding_then_the_scalar_function() {
+        let o = 7;
+        let bias: Vec<f32> = (0..o).map(|j| j as f32 * 0.9 - 3.0).collect();
+        let xs: Vec<f32> = (-7_000..7_000).map(|i| i as f32 * 1.3e-3).collect();
+        let mut v = xs.clone();
+        bias_tanh_in_place(&mut v, &bias);
+        for (k, (x, y)) in xs.iter().zip(&v).enumerate() {
+            let want = kernel_scalar()(x + bias[k % o]);
+            assert_eq!(want.to_bits(), y.to_bits(), "x = {x}, column {}", k % o);
         }
     }
 

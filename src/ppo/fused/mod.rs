@@ -17,6 +17,35 @@
 //! (native: the gridnet's masked multi-discrete log-prob and entropy), and [`adam`]
 //! (FusedAdam: burn's `Optimizer` trait and `AdamState`, one pass per tensor).
 
+/// A loop compiled twice: as written (SSE2 on x86-64, the crate's baseline) and with AVX2 and
+/// FMA enabled, the latter taken where the CPU has both (checked once per process by std).
+/// Elementwise IEEE arithmetic gives the same bits at any vector width, and Rust never
+/// contracts `a * b + c` into an FMA on its own, so both copies compute the same values; the
+/// wide one just runs 8 lanes at a time. `avx2_kernel! { fn name(args) -> ret { body } }`
+/// defines `name` with that signature (no generics; elided lifetimes only); the submodules
+/// below see the macro by its textual scope.
+macro_rules! avx2_kernel {
+    ($(#[$meta:meta])* $vis:vis fn $name:ident($($arg:ident: $ty:ty),* $(,)?) $(-> $ret:ty)? $body:block) => {
+        $(#[$meta])*
+        $vis fn $name($($arg: $ty),*) $(-> $ret)? {
+            #[inline(always)]
+            fn imp($($arg: $ty),*) $(-> $ret)? $body
+            #[cfg(target_arch = "x86_64")]
+            {
+                #[target_feature(enable = "avx2,fma")]
+                fn wide($($arg: $ty),*) $(-> $ret)? {
+                    imp($($arg),*)
+                }
+                if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
+                    // SAFETY: the CPU has AVX2 and FMA (checked just above).
+                    return unsafe { wide($($arg),*) };
+                }
+            }
+            imp($($arg),*)
+        }
+    };
+}
+
 pub mod adam;
 #[cfg(not(target_arch = "wasm32"))]
 pub mod categorical;
@@ -60,15 +89,72 @@ pub fn keep_freed_memory() {
 }
 
 /// One row's log-softmax into `out`, as burn's (shift by the row's maximum first; the
-/// exponentials without libm calls).
+/// exponentials and the logarithm without libm calls).
 #[inline]
 pub(crate) fn log_softmax_row(h: &[f32], out: &mut [f32]) {
     let m = h.iter().fold(f32::NEG_INFINITY, |a, &b| a.max(b));
     let s: f32 = h.iter().map(|&x| dense::exp_nonpositive(x - m)).sum();
-    let lse = m + s.ln();
+    let lse = m + ln_positive(s);
     for (o, &x) in out.iter_mut().zip(h) {
         *o = x - lse;
     }
+}
+
+avx2_kernel! {
+    #[cfg(not(target_arch = "wasm32"))]
+    /// Every row's log-softmax (rows `n` wide) into `out`: [`log_softmax_row`]'s bits, row by
+    /// row; rows of two (a two-action head, CartPole's) in one loop across the rows, which
+    /// vectorizes (row by row, two-wide rows were 3 % of a CartPole run).
+    pub(crate) fn log_softmax_rows(h: &[f32], n: usize, out: &mut [f32]) {
+        if n == 2 {
+            for (o, r) in out.chunks_exact_mut(2).zip(h.chunks_exact(2)) {
+                let (a, b) = (r[0], r[1]);
+                let m = f32::NEG_INFINITY.max(a).max(b);
+                let s = dense::exp_nonpositive(a - m) + dense::exp_nonpositive(b - m);
+                let lse = m + ln_positive(s);
+                o[0] = a - lse;
+                o[1] = b - lse;
+            }
+            return;
+        }
+        for (row, o) in h.chunks_exact(n.max(1)).zip(out.chunks_exact_mut(n.max(1))) {
+            log_softmax_row(row, o);
+        }
+    }
+}
+
+/// ln x for a positive normal x (and x itself for +∞ and NaN), within 2 ulp, branch-free and
+/// without libm calls, so that loops over it vectorize. Cephes' `logf` (S. Moshier): x = 2^e·f
+/// with f in [√½, √2), u = f − 1 (exact), ln f = u − u²/2 + u³·P(u) with P of degree 8, and
+/// e·ln 2 in two parts. Zero, negative and subnormal x are outside its domain (the
+/// log-softmax's sums are ≥ 1).
+#[inline(always)]
+pub(crate) fn ln_positive(x: f32) -> f32 {
+    const P: [f32; 9] = [
+        7.037_683_6e-2,
+        -1.151_461_0e-1,
+        1.167_699_9e-1,
+        -1.242_014_1e-1,
+        1.424_932_3e-1,
+        -1.666_805_8e-1,
+        2.000_071_5e-1,
+        -2.499_999_4e-1,
+        3.333_333_1e-1,
+    ];
+    let bits = x.to_bits();
+    let m = f32::from_bits((bits & 0x007f_ffff) | 0x3f80_0000); // [1, 2)
+    let big = m > std::f32::consts::SQRT_2;
+    let u = if big { m * 0.5 - 1.0 } else { m - 1.0 };
+    let e = (((bits >> 23) & 0xff) as i32 - 127 + big as i32) as f32;
+    let z = u * u;
+    let mut p = P[0];
+    for c in &P[1..] {
+        p = p * u + c;
+    }
+    let y = u * z * p + e * -2.121_944_4e-4 - 0.5 * z;
+    let r = (u + y) + e * 0.693_359_375;
+    // +∞ and NaN (the comparison is false for both) pass through.
+    if x < f32::INFINITY { r } else { x }
 }
 
 /// A contiguous f32 Flex tensor's values, if it is one.
@@ -215,4 +301,57 @@ unsafe fn gemm_into(dst: *mut f32, m: usize, n: usize, k: usize, a: Mat, b: Mat,
 #[cfg(test)]
 pub(crate) fn vals<const D: usize>(t: Tensor<D>) -> Vec<f32> {
     t.into_data().convert::<f32>().try_to_vec::<f32>().unwrap()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `ln_positive` against f64's ln over every binade of the normal floats, and at 1, the
+    /// log-softmax sums' range ([1, n]) densely; +∞ and NaN pass through.
+    #[test]
+    fn ln_positive_is_within_two_ulp_of_the_f64_reference() {
+        let check = |x: f32| {
+            let want = (x as f64).ln();
+            let got = ln_positive(x);
+            // In units of the last place of the f32 result (the absolute error near ln = 0).
+            let ulp = (want.abs() as f32).max(f32::MIN_POSITIVE);
+            let ulp = (f32::from_bits(ulp.to_bits() + 1) - ulp) as f64;
+            let err = (got as f64 - want).abs() / ulp;
+            assert!(err <= 2.0, "ln({x}) = {got}, want {want}: {err} ulp");
+        };
+        for i in 0..2_000_000 {
+            check(1.0 + i as f32 * 5e-6); // [1, 11]
+        }
+        for e in -126..=127 {
+            for m in [1.0f32, 1.1, 1.25, 1.4142, 1.4143, 1.5, 1.75, 1.999_999_9] {
+                check(m * 2f32.powi(e));
+            }
+        }
+        assert_eq!(ln_positive(1.0), 0.0);
+        assert_eq!(ln_positive(f32::INFINITY), f32::INFINITY);
+        assert!(ln_positive(f32::NAN).is_nan());
+    }
+
+    /// Rows of two through the loop across rows give `log_softmax_row`'s bits (what acting
+    /// uses), other widths too, with large and infinite-free logits.
+    #[test]
+    fn log_softmax_rows_equals_the_row_function() {
+        for n in [1usize, 2, 3, 7] {
+            let h: Vec<f32> = (0..n * 301)
+                .map(|i| ((i * 7919 % 1000) as f32 - 500.0) * 0.07)
+                .collect();
+            let mut rows = vec![0f32; h.len()];
+            log_softmax_rows(&h, n, &mut rows);
+            let mut want = vec![0f32; n];
+            for (r, got) in h.chunks_exact(n).zip(rows.chunks_exact(n)) {
+                log_softmax_row(r, &mut want);
+                assert_eq!(
+                    want.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+                    got.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+                    "row {r:?}"
+                );
+            }
+        }
+    }
 }
