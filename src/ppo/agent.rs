@@ -538,13 +538,20 @@ impl Agent {
         let d = self.obs_dim;
         let a = self.act_dim();
         let md = self.mask_dim();
-        // Rows of a few values each: copied value by value (`extend_from_slice` made a memcpy
-        // call per row, 1 536 per CartPole minibatch).
+        // Rows of a few values each: copied value by value into a zeroed Vec (`extend_from_slice`
+        // made a memcpy call per row, 1 536 per CartPole minibatch; `push` a capacity check per
+        // value), single values without the inner loop.
         let gather = |src: &[f32], w: usize, ids: &[usize]| -> Vec<f32> {
-            let mut v = Vec::with_capacity(ids.len() * w);
-            for &i in ids {
-                for &x in &src[i * w..(i + 1) * w] {
-                    v.push(x);
+            let mut v = vec![0.0f32; ids.len() * w];
+            if w == 1 {
+                for (o, &i) in v.iter_mut().zip(ids) {
+                    *o = src[i];
+                }
+                return v;
+            }
+            for (o, &i) in v.chunks_exact_mut(w.max(1)).zip(ids) {
+                for (o, &x) in o.iter_mut().zip(&src[i * w..(i + 1) * w]) {
+                    *o = x;
                 }
             }
             v

@@ -116,7 +116,7 @@ pub(crate) fn dense_rows(
     tanh: bool,
 ) -> Vec<f32> {
     let o = bias.len();
-    let mut out = super::gemm_new(rows, o, i, Mat::rows(xs, i), Mat::rows(ws, o));
+    let mut out = product_rows(xs, rows, i, ws, o);
     if tanh {
         bias_tanh_in_place(&mut out, bias);
     } else {
@@ -127,6 +127,57 @@ pub(crate) fn dense_rows(
         }
     }
     out
+}
+
+/// Below this many rows (acting: one row per env) a layer whose width is a multiple of
+/// [`SMALL_CHUNK`] takes [`small_rows_fma`] on AVX2 + FMA CPUs instead of the GEMM, whose set-up
+/// (packing, blocking) cost more than the products at 8 rows: 26k instructions per CartPole
+/// action for 36k multiply-adds.
+#[cfg(not(target_arch = "wasm32"))]
+const SMALL_ROWS: usize = 32;
+
+/// The columns one pass of [`small_rows_fma`] keeps in registers (8 AVX2 registers).
+#[cfg(not(target_arch = "wasm32"))]
+const SMALL_CHUNK: usize = 64;
+
+/// `x [rows × i] · W [i × o]`, row-major, as a new Vec: [`small_rows_fma`] for few rows of a
+/// wide enough layer where the CPU has AVX2 + FMA, else the GEMM. The two round differently,
+/// so a row's values depend on the batch it comes in (not on anything else): the acting copy
+/// and the Flex layer, given the same rows, still give the same bits.
+#[cfg(not(target_arch = "wasm32"))]
+fn product_rows(xs: &[f32], rows: usize, i: usize, ws: &[f32], o: usize) -> Vec<f32> {
+    #[cfg(target_arch = "x86_64")]
+    if rows < SMALL_ROWS && i > 0 && o > 0 && o.is_multiple_of(SMALL_CHUNK) && has_avx2_fma() {
+        assert!(
+            xs.len() >= rows * i && ws.len() >= i * o,
+            "dense: operands too small"
+        );
+        let mut out = vec![0.0f32; rows * o];
+        // SAFETY: the CPU has AVX2 and FMA (checked just above).
+        unsafe { small_rows_fma(&mut out, xs, ws, i, o) };
+        return out;
+    }
+    super::gemm_new(rows, o, i, Mat::rows(xs, i), Mat::rows(ws, o))
+}
+
+/// `out [rows × n] = x [rows × k] · W [k × n]` (row-major; `n` a multiple of [`SMALL_CHUNK`]),
+/// row by row: [`SMALL_CHUNK`] accumulators per pass, each a chain of fused multiply-adds
+/// over k in order from 0.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn small_rows_fma(out: &mut [f32], xs: &[f32], ws: &[f32], k: usize, n: usize) {
+    for (o, a) in out.chunks_exact_mut(n).zip(xs.chunks_exact(k)) {
+        for j in (0..n).step_by(SMALL_CHUNK) {
+            let mut acc = [0.0f32; SMALL_CHUNK];
+            for (kk, &av) in a.iter().enumerate() {
+                let w = &ws[kk * n + j..kk * n + j + SMALL_CHUNK];
+                for (c, &wv) in acc.iter_mut().zip(w) {
+                    *c = av.mul_add(wv, *c);
+                }
+            }
+            o[j..j + SMALL_CHUNK].copy_from_slice(&acc);
+        }
+    }
 }
 
 /// `act(x·W + b)` for burn tensors (any device; differentiable on autodiff devices).
@@ -541,6 +592,44 @@ mod tests {
         let scalar = kernel_scalar();
         for (x, y) in xs.iter().zip(&v) {
             assert_eq!(scalar(*x).to_bits(), y.to_bits(), "x = {x}");
+        }
+    }
+
+    /// The layer on host rows, few (the small-rows kernel where the CPU has AVX2 + FMA) and
+    /// many (the GEMM), against the product and tanh in f64.
+    #[test]
+    fn dense_rows_matches_the_f64_layer() {
+        for (rows, i, o) in [
+            (1, 4, 64),
+            (8, 64, 64),
+            (31, 64, 128),
+            (8, 64, 2),
+            (40, 64, 64),
+        ] {
+            let xs: Vec<f32> = (0..rows * i)
+                .map(|v| ((v * 37 % 23) as f32 - 11.0) * 0.09)
+                .collect();
+            let ws: Vec<f32> = (0..i * o)
+                .map(|v| ((v * 53 % 29) as f32 - 14.0) * 0.011)
+                .collect();
+            let bias: Vec<f32> = (0..o).map(|v| (v % 7) as f32 * 0.05 - 0.15).collect();
+            for tanh in [false, true] {
+                let got = dense_rows(&xs, rows, i, &ws, &bias, tanh);
+                for r in 0..rows {
+                    for c in 0..o {
+                        let z: f64 = bias[c] as f64
+                            + (0..i)
+                                .map(|k| xs[r * i + k] as f64 * ws[k * o + c] as f64)
+                                .sum::<f64>();
+                        let want = if tanh { z.tanh() } else { z };
+                        let g = got[r * o + c] as f64;
+                        assert!(
+                            (g - want).abs() <= 1e-5 * (1.0 + want.abs()),
+                            "{rows}×{i}·{i}×{o}, tanh {tanh}, ({r}, {c}): {g} vs {want}"
+                        );
+                    }
+                }
+            }
         }
     }
 
