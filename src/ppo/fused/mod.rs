@@ -132,14 +132,14 @@ avx2_kernel! {
 pub(crate) fn ln_positive(x: f32) -> f32 {
     const P: [f32; 9] = [
         7.037_683_6e-2,
-        -1.151_461_0e-1,
+        -1.151_461e-1,
         1.167_699_9e-1,
         -1.242_014_1e-1,
         1.424_932_3e-1,
         -1.666_805_8e-1,
         2.000_071_5e-1,
         -2.499_999_4e-1,
-        3.333_333_1e-1,
+        3.333_333e-1,
     ];
     let bits = x.to_bits();
     let m = f32::from_bits((bits & 0x007f_ffff) | 0x3f80_0000); // [1, 2)
@@ -152,7 +152,7 @@ pub(crate) fn ln_positive(x: f32) -> f32 {
         p = p * u + c;
     }
     let y = u * z * p + e * -2.121_944_4e-4 - 0.5 * z;
-    let r = (u + y) + e * 0.693_359_375;
+    let r = (u + y) + e * 0.693_359_4;
     // +∞ and NaN (the comparison is false for both) pass through.
     if x < f32::INFINITY { r } else { x }
 }
@@ -324,7 +324,13 @@ mod tests {
             check(1.0 + i as f32 * 5e-6); // [1, 11]
         }
         for e in -126..=127 {
-            for m in [1.0f32, 1.1, 1.25, 1.4142, 1.4143, 1.5, 1.75, 1.999_999_9] {
+            // Either side of √2, where the reduction switches.
+            let r2 = std::f32::consts::SQRT_2;
+            let (below, above) = (
+                f32::from_bits(r2.to_bits() - 1),
+                f32::from_bits(r2.to_bits() + 1),
+            );
+            for m in [1.0f32, 1.1, 1.25, below, r2, above, 1.5, 1.75, 1.999_999_9] {
                 check(m * 2f32.powi(e));
             }
         }
