@@ -550,13 +550,7 @@ mod tests {
         }
         eprintln!("worst relative error {worst:e} at x = {at}");
         assert!(worst < 1e-6, "worst relative error {worst:e} at x = {at}");
-        assert_eq!(tanh_f32(0.0), 0.0);
-        assert!(tanh_f32(-0.0).is_sign_negative());
-        assert_eq!(tanh_f32(f32::INFINITY), 1.0);
-        assert_eq!(tanh_f32(f32::NEG_INFINITY), -1.0);
-        assert!(tanh_f32(f32::NAN).is_nan());
-        assert!(tanh_f32(-f32::NAN).is_nan());
-        for f in [tanh_f32_fma as fn(f32) -> f32, tanh_in_one] {
+        for f in [tanh_f32 as fn(f32) -> f32, tanh_f32_fma, tanh_in_one] {
             assert_eq!(f(0.0), 0.0);
             assert!(f(-0.0).is_sign_negative());
             assert_eq!(f(f32::INFINITY), 1.0);
