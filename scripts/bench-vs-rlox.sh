@@ -9,11 +9,16 @@
 # one thread: pgae `--threads on` (the default there, `auto`: the envs on a pool of two),
 # SB3's SubprocVecEnv (one worker process per env); rlox has no such mode for gymnasium tasks
 # (its GymVecEnv is a SyncVectorEnv), so its one run stands for both.
-# Env vars: CARTPOLE_STEPS (50000), HOPPER_STEPS (20480), ROUNDS (2).
+# Env vars: CARTPOLE_STEPS (50000), HOPPER_STEPS (20480), ROUNDS (2), TASKS ("CartPole-v1
+# Hopper-v5": either or both; the Hopper ceilings print when Hopper-v5 ran).
 # The peers run in the venv of scripts/test-python.sh (torch, SB3, gymnasium, mujoco), plus rlox.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 CARTPOLE_STEPS="${CARTPOLE_STEPS:-50000}" HOPPER_STEPS="${HOPPER_STEPS:-20480}" ROUNDS="${ROUNDS:-2}"
+TASKS="${TASKS:-CartPole-v1 Hopper-v5}"
+for t in $TASKS; do
+  case "$t" in CartPole-v1 | Hopper-v5) ;; *) echo "TASKS: unknown task '$t' (CartPole-v1, Hopper-v5)" >&2; exit 2 ;; esac
+done
 export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-${HOME:-/tmp}/.cache/pgae/target}"
 V="${PGAE_PYTHON_VENV:-$HOME/.cache/pgae/venv-python}"
 [ -x "$V/bin/python" ] || bash scripts/test-python.sh >/dev/null
@@ -39,9 +44,8 @@ pgae_run() { # env steps seed [threads] → "X steps/s, final return Y"
   ret=$(sed -n 's/.*"mean_return_last20": *\([-0-9.e]*\).*/\1/p' "$out/summary.json")
   awk -v s="$steps" -v w="$wall" -v r="$ret" 'BEGIN {printf "%.0f steps/s, final return %.1f\n", s / w, r}'
 }
-for spec in "CartPole-v1 $CARTPOLE_STEPS" "Hopper-v5 $HOPPER_STEPS"; do
-  set -- $spec
-  env=$1 steps=$2
+for env in $TASKS; do
+  if [ "$env" = Hopper-v5 ]; then steps=$HOPPER_STEPS; else steps=$CARTPOLE_STEPS; fi
   for r in $(seq "$ROUNDS"); do
     echo "$env round $r ($steps steps, seed $r):"
     echo "  pgae $env: $(pgae_run "$env" "$steps" "$r")"
@@ -54,6 +58,7 @@ for spec in "CartPole-v1 $CARTPOLE_STEPS" "Hopper-v5 $HOPPER_STEPS"; do
   done
 done
 # The ceiling on Hopper: with the envs on one thread no PPO steps faster than bare physics.
+case " $TASKS " in *" Hopper-v5 "*) ;; *) exit 0 ;; esac
 "$CARGO_TARGET_DIR/release/examples/pool_rates" Hopper-v5 8 1 3 |
   sed -E 's/.*1 x one thread.s bare physics ([0-9]+).*/Hopper-v5 ceiling: bare mj_step x frame_skip on one thread, \1 steps\/s (no PPO with its envs on one thread steps faster; divide by the peers'"'"' steps\/s above for the largest ratio possible)/'
 "$CARGO_TARGET_DIR/release/examples/pool_rates" Hopper-v5 8 2 3 |
