@@ -14,6 +14,8 @@
 //! tensors' storage; on any other device ([`is_flex`]: `--device ndarray`) [`dense`] composes
 //! burn's own operations, so every backend gives the same numbers to rounding.
 
+#[cfg(target_arch = "x86_64")]
+use super::has_avx2_fma;
 #[cfg(not(target_arch = "wasm32"))]
 use super::{Mat, flex_f32};
 use super::{f32s, is_flex, whole_f32};
@@ -392,13 +394,6 @@ pub fn tanh_in_place(v: &mut [f32]) {
     for x in v.iter_mut() {
         *x = tanh_f32(*x);
     }
-}
-
-/// Whether this CPU takes the AVX2 + FMA kernels (std caches the answer).
-#[cfg(target_arch = "x86_64")]
-#[inline(always)]
-fn has_avx2_fma() -> bool {
-    std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma")
 }
 
 #[cfg(target_arch = "x86_64")]

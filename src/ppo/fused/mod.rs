@@ -36,7 +36,7 @@ macro_rules! avx2_kernel {
                 fn wide($($arg: $ty),*) $(-> $ret)? {
                     imp($($arg),*)
                 }
-                if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
+                if $crate::ppo::fused::has_avx2_fma() {
                     // SAFETY: the CPU has AVX2 and FMA (checked just above).
                     return unsafe { wide($($arg),*) };
                 }
@@ -44,6 +44,14 @@ macro_rules! avx2_kernel {
             imp($($arg),*)
         }
     };
+}
+
+/// Whether this CPU takes the AVX2 + FMA kernels ([`avx2_kernel!`]'s and the tanh's; std
+/// caches the answer).
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+pub(crate) fn has_avx2_fma() -> bool {
+    std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma")
 }
 
 pub mod adam;
