@@ -3,12 +3,15 @@
 //!    anyway, instead of carrying a TOML parser into the browser build (0.2 MB of wasm).
 //!    `configs/presets/*.toml` (the named presets) likewise become `$OUT_DIR/presets.json`, a
 //!    preset's `base = "<preset>"` resolved here (its fields over the base's).
-//! 2. With the `mujoco` feature: check that scripts/fetch-mujoco.sh has run and put the MuJoCo
+//! 2. The commit the binary is built from (`git describe --always --dirty`, or `unknown`
+//!    outside a git checkout) as `PGAE_BUILD`, which every run's `summary.json` records.
+//! 3. With the `mujoco` feature: check that scripts/fetch-mujoco.sh has run and put the MuJoCo
 //!    library folder into the rpath of every binary, test and example.
 fn main() {
     println!("cargo::rerun-if-env-changed=MUJOCO_DYNAMIC_LINK_DIR");
     println!("cargo::rerun-if-changed=build.rs");
     env_configs();
+    build_commit();
     if std::env::var_os("CARGO_FEATURE_MUJOCO").is_none() {
         return;
     }
@@ -23,6 +26,23 @@ fn main() {
     }
     println!("cargo::rerun-if-changed={}", lib.display());
     println!("cargo::rustc-link-arg=-Wl,-rpath,{dir}");
+}
+
+/// `PGAE_BUILD`: the checkout's commit, `-dirty` when tracked files differ from it.
+fn build_commit() {
+    for f in [".git/HEAD", ".git/index"] {
+        if std::path::Path::new(f).exists() {
+            println!("cargo::rerun-if-changed={f}");
+        }
+    }
+    let out = std::process::Command::new("git")
+        .args(["describe", "--always", "--dirty", "--abbrev=10"])
+        .output();
+    let commit = match out {
+        Ok(o) if o.status.success() => String::from_utf8_lossy(&o.stdout).trim().to_string(),
+        _ => "unknown".to_string(),
+    };
+    println!("cargo::rustc-env=PGAE_BUILD={commit}");
 }
 
 /// The `*.toml` files of `dir`, by file stem, as TOML tables.

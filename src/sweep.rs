@@ -85,6 +85,18 @@ pub struct Grid {
 /// alpha = 0.05
 /// correction = "holm"        # over every comparison of the study: holm | none
 /// ```
+///
+/// A factorial study names its comparisons instead of one baseline, and may add an
+/// interaction: the difference of one pair's difference between two levels of another grid
+/// key, seed-matched (`(arm − baseline | key = a) − (arm − baseline | key = b)`):
+///
+/// ```toml
+/// [study]
+/// hypothesis = "…"
+/// compare = "variant"
+/// pairs = [["partial256", "plain512"], ["partial256", "plain256"]]   # [arm, baseline], each in every context
+/// interaction = { key = "bootstrap", levels = ["zero", "value"], pair = ["partial256", "plain512"] }
+/// ```
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Study {
@@ -107,6 +119,24 @@ pub struct Study {
     pub alpha: f64,
     #[serde(default = "Study::default_correction")]
     pub correction: Correction,
+    /// The comparisons as `[arm, baseline]` pairs (then `baseline` is not used); empty: every
+    /// arm against `baseline`.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub pairs: Vec<[String; 2]>,
+    /// A declared interaction, tested per environment with the study's paired test.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub interaction: Option<Interaction>,
+}
+
+/// `(pair | key = levels[0]) − (pair | key = levels[1])`: how much one comparison's
+/// difference changes between two levels of another grid key.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Interaction {
+    pub key: String,
+    pub levels: [String; 2],
+    /// `[arm, baseline]`.
+    pub pair: [String; 2],
 }
 
 /// What a study compares per run.
@@ -235,13 +265,40 @@ impl Study {
             format!(
                 "[study]: {e} (fields: hypothesis, metric = final_return|eval_return|win_rate|\
                  eval_win_rate|steps_to_win_rate_50|steps_to_win_rate_90 or a list, \
-                 compare, baseline, test = paired_t|wilcoxon|welch, alpha, correction = holm|none)"
+                 compare, baseline, test = paired_t|wilcoxon|welch, alpha, correction = holm|none, \
+                 pairs = [[arm, baseline], …], interaction = {{ key, levels = [a, b], pair = [arm, baseline] }})"
             )
         })?;
         if !(study.alpha > 0.0 && study.alpha < 1.0) {
             return Err(format!(
                 "[study] alpha = {} must lie in (0, 1)",
                 study.alpha
+            ));
+        }
+        if let Some(i) = &study.interaction {
+            if i.key == study.compare || i.key == "seed" {
+                return Err(format!(
+                    "[study] interaction.key = \"{}\": name another grid key than `compare` and `seed`",
+                    i.key
+                ));
+            }
+            if !table.contains_key(&i.key) {
+                return Err(format!(
+                    "[study] interaction.key = \"{}\" is not a key of the sweep file: name the key whose two levels are compared",
+                    i.key
+                ));
+            }
+            if study.test == StudyTest::Welch {
+                return Err("[study] interaction needs a seed-matched test: test = \"paired_t\" or \"wilcoxon\"".into());
+            }
+            if i.levels[0] == i.levels[1] || i.pair[0] == i.pair[1] {
+                return Err("[study] interaction: its two levels, and its pair's arm and baseline, must differ".into());
+            }
+        }
+        if let Some(p) = study.pairs.iter().find(|p| p[0] == p[1]) {
+            return Err(format!(
+                "[study] pairs: [\"{}\", \"{}\"] compares an arm with itself",
+                p[0], p[1]
             ));
         }
         if study.compare != "partial" && !table.contains_key(&study.compare) {
@@ -851,6 +908,78 @@ partial = 128
         assert!(e.contains("unknown field `epochs` in variant `a`"), "{e}");
         let e = expand("env = \"Hopper-v5\"\nvariant = 3").unwrap_err();
         assert!(e.contains("table of tables"), "{e}");
+    }
+
+    /// A factorial study: three variants × two bootstraps × seeds; its family counts each
+    /// pair in each bootstrap and one interaction per env. The study folder's own file (#46)
+    /// expands to its 240 runs and 20 comparisons with the MuJoCo tasks.
+    #[test]
+    fn a_factorial_study_expands_and_declares_its_family() {
+        let text = r#"
+env = "CartPole-v1"
+bootstrap = ["zero", "value"]
+seed = [1, 2]
+[variant.plain512]
+horizon = 512
+partial = 512
+[variant.partial256]
+horizon = 512
+partial = 256
+[variant.plain256]
+horizon = 256
+partial = 256
+[study]
+hypothesis = "h"
+compare = "variant"
+pairs = [["partial256", "plain512"], ["partial256", "plain256"]]
+interaction = { key = "bootstrap", levels = ["zero", "value"], pair = ["partial256", "plain512"] }
+"#;
+        let g = expand(text).unwrap();
+        assert_eq!(g.cells.len(), 12);
+        let c = g
+            .cells
+            .iter()
+            .find(|c| c.name == "CartPole-v1/plain256-horizon256-partial256-bootstrapzero/seed2")
+            .expect("named cell");
+        assert_eq!(
+            (c.config.horizon, c.config.bootstrap),
+            (256, crate::gae::Bootstrap::Zero)
+        );
+        let study = g.study.as_ref().unwrap();
+        assert_eq!(crate::experiments::study::declared(&g, study), 2 * 2 + 1);
+        // Mistakes name the fix.
+        for (bad, says) in [
+            (
+                "interaction = { key = \"gamma\", levels = [\"a\", \"b\"], pair = [\"x\", \"y\"] }",
+                "not a key of the sweep file",
+            ),
+            (
+                "interaction = { key = \"variant\", levels = [\"a\", \"b\"], pair = [\"x\", \"y\"] }",
+                "another grid key",
+            ),
+            (
+                "interaction = { key = \"bootstrap\", levels = [\"a\", \"a\"], pair = [\"x\", \"y\"] }",
+                "must differ",
+            ),
+            ("pairs = [[\"x\", \"x\"]]", "with itself"),
+        ] {
+            let t = text.replace(
+                "pairs = [[\"partial256\", \"plain512\"], [\"partial256\", \"plain256\"]]\ninteraction = { key = \"bootstrap\", levels = [\"zero\", \"value\"], pair = [\"partial256\", \"plain512\"] }",
+                bad,
+            );
+            let e = expand(&t).unwrap_err();
+            assert!(e.contains(says), "{bad}: {e}");
+        }
+        #[cfg(feature = "mujoco")]
+        {
+            let g = expand(include_str!(
+                "../results/mujoco-bootstrap-factorial/sweep.toml"
+            ))
+            .unwrap();
+            assert_eq!(g.cells.len(), 240);
+            let study = g.study.as_ref().unwrap();
+            assert_eq!(crate::experiments::study::declared(&g, study), 20);
+        }
     }
 
     #[test]

@@ -114,6 +114,7 @@ impl RunDir {
             dropped_events,
             init_from: t.run_config().init_from.clone(),
             fresh_games: (t.state().fresh_games.resumes > 0).then_some(t.state().fresh_games),
+            build: Some(env!("PGAE_BUILD").to_string()),
         };
         write_atomic(
             &self.summary(),

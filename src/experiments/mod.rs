@@ -106,6 +106,10 @@ pub struct Summary {
     /// Resumes over fresh games (microRTS) and the episodes in progress they dropped.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub fresh_games: Option<crate::trainer::FreshGames>,
+    /// The commit of the pgae that wrote this summary (`git describe`, `-dirty` for a
+    /// changed checkout); absent in runs written before 2026-12-23.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub build: Option<String>,
 }
 
 impl Summary {
@@ -763,6 +767,7 @@ mod tests {
                 dropped_events: 0,
                 init_from: None,
                 fresh_games: None,
+                build: None,
             },
             curve: vec![],
             win_curve: vec![],
@@ -927,6 +932,120 @@ mod tests {
         let win = e.sentence(&study);
         assert!(win.contains(": +0.06 ["), "{win}");
         assert!(line.contains(": -12500 ["), "{line}");
+    }
+
+    /// A factorial study (`pairs` and an `interaction`) against scipy's `ttest_rel` and
+    /// statsmodels' Holm over its 5 comparisons: plain PPO 10, 20, 30, 40 in every context;
+    /// with bootstrap = zero, partial256 = plain512 + (5, 7, 6, 8) and plain256 = plain512 +
+    /// (1, 2, 0, 1); with bootstrap = value, + (1, −1, 2, 0) and + (0, 1, −1, 0). The
+    /// interaction compares (5, 7, 6, 8) with (1, −1, 2, 0) seed by seed: mean +6.
+    #[test]
+    fn a_factorial_study_tests_its_pairs_and_interaction_with_holm() {
+        let base = [10.0, 20.0, 30.0, 40.0];
+        let arms = [
+            ("zero", [5.0, 7.0, 6.0, 8.0], [1.0, 2.0, 0.0, 1.0]),
+            ("value", [1.0, -1.0, 2.0, 0.0], [0.0, 1.0, -1.0, 0.0]),
+        ];
+        let mut runs = vec![];
+        for (level, partial, plain256) in arms {
+            for s in 0..4 {
+                for (variant, ret) in [
+                    ("plain512", base[s]),
+                    ("partial256", base[s] + partial[s]),
+                    ("plain256", base[s] + plain256[s]),
+                ] {
+                    let mut r = run(512, "512", s as u64 + 1, ret, Some(variant));
+                    r.values.insert(1, ("bootstrap".into(), level.into()));
+                    runs.push(r);
+                }
+            }
+        }
+        // An unfinished run is not counted (its seed-4 pair drops out of nothing: it is extra).
+        let mut extra = run(512, "512", 9, 1e6, Some("partial256"));
+        extra.values.insert(1, ("bootstrap".into(), "zero".into()));
+        extra.state = RunState::Running;
+        runs.push(extra);
+        let exp = Experiment {
+            dir: PathBuf::new(),
+            runs,
+            missing: vec![],
+        };
+        let study: crate::sweep::Study = toml::from_str(
+            "hypothesis = \"h\"\ncompare = \"variant\"\n\
+             pairs = [[\"partial256\", \"plain512\"], [\"partial256\", \"plain256\"]]\n\
+             interaction = { key = \"bootstrap\", levels = [\"zero\", \"value\"], pair = [\"partial256\", \"plain512\"] }",
+        )
+        .unwrap();
+        let c = study::evaluate(&exp, &study);
+        let find = |ctx: &str, baseline: &str, inter: bool| {
+            c.iter()
+                .find(|x| {
+                    x.context == ctx && x.baseline == baseline && x.interaction.is_some() == inter
+                })
+                .unwrap_or_else(|| panic!("no comparison {ctx} {baseline} {inter}: {c:?}"))
+        };
+        assert_eq!(c.len(), 5, "{c:?}");
+        // (context, baseline, interaction?, mean difference, scipy p, Holm-adjusted p)
+        let expected = [
+            (
+                "bootstrap=value",
+                "plain512",
+                false,
+                0.5,
+                0.4950253460597111,
+                0.9900506921194222,
+            ),
+            (
+                "bootstrap=value",
+                "plain256",
+                false,
+                0.5,
+                0.6638080120323687,
+                0.9900506921194222,
+            ),
+            (
+                "bootstrap=zero",
+                "plain512",
+                false,
+                6.5,
+                0.0020854803149752783,
+                0.010427401574876392,
+            ),
+            (
+                "bootstrap=zero",
+                "plain256",
+                false,
+                5.5,
+                0.0033957770638589793,
+                0.013583108255435917,
+            ),
+            (
+                "",
+                "plain512",
+                true,
+                6.0,
+                0.013846832988859045,
+                0.04154049896657713,
+            ),
+        ];
+        for (ctx, b, inter, diff, p, adj) in expected {
+            let x = find(ctx, b, inter);
+            assert_eq!((x.arm.as_str(), x.n), ("partial256", 4));
+            assert!((x.diff - diff).abs() < 1e-9, "{x:?}");
+            assert!((x.test.p / p - 1.0).abs() < 1e-6, "{x:?} vs {p}");
+            assert!((x.p_adjusted / adj - 1.0).abs() < 1e-6, "{x:?} vs {adj}");
+        }
+        let line = find("", "plain512", true).sentence(&study);
+        assert!(
+            line.starts_with(
+                "interaction (variant = partial256 − plain512 | bootstrap = zero) − (… | bootstrap = value) on E: +6.0 ["
+            ),
+            "{line}"
+        );
+        assert!(
+            line.contains(": significant at α = 0.05 (4 seed pairs)"),
+            "{line}"
+        );
     }
 
     /// The heat map's tests against scipy's: ε = 64 at T = 128 is +100 on every seed with a

@@ -4,7 +4,7 @@
 
 use super::stats::{self, TestResult};
 use super::{Experiment, Run};
-use crate::sweep::{Correction, Study, StudyMetric, StudyTest};
+use crate::sweep::{Correction, Interaction, Study, StudyMetric, StudyTest};
 use std::collections::BTreeMap;
 
 /// One arm against the baseline in one context.
@@ -29,6 +29,9 @@ pub struct Comparison {
     /// Runs of this comparison (both arms) whose value is censored: a steps-to-win-rate
     /// metric that the run never reached, counted at its last step.
     pub censored: usize,
+    /// For an interaction: its key and two levels; `diff` is then `(arm − baseline | key =
+    /// levels[0]) − (arm − baseline | key = levels[1])`, per seed.
+    pub interaction: Option<(String, [String; 2])>,
 }
 
 impl Comparison {
@@ -72,11 +75,17 @@ impl Comparison {
             String::new()
         };
         let d = self.metric.decimals();
+        let what = match &self.interaction {
+            None => format!("{} = {} vs {}", study.compare, self.arm, self.baseline),
+            Some((key, [a, b])) => format!(
+                "interaction ({c} = {} − {} | {key} = {a}) − (… | {key} = {b})",
+                self.arm,
+                self.baseline,
+                c = study.compare
+            ),
+        };
         format!(
-            "{metric}{} = {} vs {} on {}{ctx}: {:+.d$} [{:.d$}, {:.d$}], {test} p = {:.3}{adj}: {} at α = {} ({} {unit}{censored})",
-            study.compare,
-            self.arm,
-            self.baseline,
+            "{metric}{what} on {}{ctx}: {:+.d$} [{:.d$}, {:.d$}], {test} p = {:.3}{adj}: {} at α = {} ({} {unit}{censored})",
             self.env,
             self.diff,
             self.ci.0,
@@ -127,13 +136,15 @@ fn arm(r: &Run, study: &Study) -> Option<String> {
         .map(|(_, v)| v.clone())
 }
 
-/// Every grid value of a run but the compared key, the seed, and the keys that have one
-/// value in the whole sweep (`constant`).
-fn context(r: &Run, study: &Study, constant: &[String]) -> String {
+/// Every grid value of a run but the compared key, the seed, the keys that have one value in
+/// the whole sweep (`constant`) and `drop` (an interaction's key, or nothing).
+fn context(r: &Run, study: &Study, constant: &[String], drop: Option<&str>) -> String {
     let mut parts: Vec<String> = r
         .values
         .iter()
-        .filter(|(k, _)| *k != study.compare && k != "seed" && !constant.contains(k))
+        .filter(|(k, _)| {
+            *k != study.compare && k != "seed" && !constant.contains(k) && Some(k.as_str()) != drop
+        })
         .map(|(k, v)| format!("{k}={v}"))
         .collect();
     if !constant.iter().any(|k| k == "preset") {
@@ -159,11 +170,13 @@ pub fn evaluate(exp: &Experiment, study: &Study) -> Vec<Comparison> {
     out
 }
 
-/// The comparisons on one metric, uncorrected.
-fn evaluate_metric(exp: &Experiment, study: &Study, m: StudyMetric) -> Vec<Comparison> {
-    // (env, context) → arm → seed → (value, censored)
-    type Arms = BTreeMap<String, BTreeMap<u64, (f64, bool)>>;
-    let mut groups: BTreeMap<(String, String), Arms> = BTreeMap::new();
+/// One arm's runs: seed → (value, censored).
+type Seeds = BTreeMap<u64, (f64, bool)>;
+/// arm → its runs.
+type Arms = BTreeMap<String, Seeds>;
+
+/// The grid keys (and `preset`) that take one value over the whole sweep.
+fn constant_keys(exp: &Experiment) -> Vec<String> {
     let mut seen: BTreeMap<&str, std::collections::BTreeSet<&str>> = BTreeMap::new();
     for r in &exp.runs {
         for (k, v) in &r.values {
@@ -180,14 +193,95 @@ fn evaluate_metric(exp: &Experiment, study: &Study, m: StudyMetric) -> Vec<Compa
     if presets.len() < 2 {
         constant.push("preset".into());
     }
-    // Only finished runs count: a run still going (or interrupted) has not had its budget,
-    // and its metric would move.
-    for r in exp.runs.iter().filter(|r| r.state == super::RunState::Done) {
-        let (Some(a), Some(v)) = (arm(r, study), metric(r, m)) else {
-            continue;
-        };
+    constant
+}
+
+/// The finished runs' values of `m`, by (env, context) and arm. Only finished runs count: a
+/// run still going (or interrupted) has not had its budget, and its metric would move.
+fn finished<'a>(
+    exp: &'a Experiment,
+    study: &Study,
+    m: StudyMetric,
+) -> impl Iterator<Item = (&'a Run, String, (f64, bool))> {
+    let study = study.clone();
+    exp.runs
+        .iter()
+        .filter(|r| r.state == super::RunState::Done)
+        .filter_map(move |r| Some((r, arm(r, &study)?, metric(r, m)?)))
+}
+
+/// The `[arm, baseline]` pairs compared in one context: the declared pairs, or every arm
+/// present against the baseline.
+fn pairs_of(study: &Study, arms: &Arms) -> Vec<(String, String)> {
+    if !study.pairs.is_empty() {
+        return study
+            .pairs
+            .iter()
+            .map(|[a, b]| (a.clone(), b.clone()))
+            .collect();
+    }
+    arms.keys()
+        .filter(|a| **a != study.baseline)
+        .map(|a| (a.clone(), study.baseline.clone()))
+        .collect()
+}
+
+/// The declared test of `x` against `y`: seed-matched pairs, or Welch's unpaired. `None` with
+/// fewer than 2 pairs (2 runs per arm for Welch). Returns (n, mean difference, its 95 %
+/// interval, the test, censored runs).
+fn test_arms(
+    study: &Study,
+    x: &Seeds,
+    y: &Seeds,
+) -> Option<(usize, f64, (f64, f64), TestResult, usize)> {
+    match study.test {
+        StudyTest::PairedT | StudyTest::Wilcoxon => {
+            let pairs: Vec<((f64, bool), (f64, bool))> = x
+                .iter()
+                .filter_map(|(s, v)| y.get(s).map(|b| (*v, *b)))
+                .collect();
+            if pairs.len() < 2 {
+                return None;
+            }
+            let censored = pairs.iter().map(|(a, b)| a.1 as usize + b.1 as usize).sum();
+            let (x, y): (Vec<f64>, Vec<f64>) = pairs.iter().map(|(a, b)| (a.0, b.0)).unzip();
+            let d: Vec<f64> = x.iter().zip(&y).map(|(a, b)| a - b).collect();
+            let (mean, half) = stats::mean_ci(&d);
+            let test = if study.test == StudyTest::PairedT {
+                stats::paired_t(&x, &y)
+            } else {
+                stats::wilcoxon(&x, &y)
+            };
+            Some((x.len(), mean, (mean - half, mean + half), test, censored))
+        }
+        StudyTest::Welch => {
+            let xs: Vec<f64> = x.values().map(|v| v.0).collect();
+            let ys: Vec<f64> = y.values().map(|v| v.0).collect();
+            if xs.len() < 2 || ys.len() < 2 {
+                return None;
+            }
+            let censored = x.values().chain(y.values()).filter(|v| v.1).count();
+            let test = stats::welch_t(&xs, &ys);
+            let (diff, half) = stats::welch_ci(&xs, &ys);
+            Some((
+                xs.len().min(ys.len()),
+                diff,
+                (diff - half, diff + half),
+                test,
+                censored,
+            ))
+        }
+    }
+}
+
+/// The comparisons on one metric, uncorrected: the pairs in every context, then the
+/// interaction (if declared) in every context but its key.
+fn evaluate_metric(exp: &Experiment, study: &Study, m: StudyMetric) -> Vec<Comparison> {
+    let constant = constant_keys(exp);
+    let mut groups: BTreeMap<(String, String), Arms> = BTreeMap::new();
+    for (r, a, v) in finished(exp, study, m) {
         groups
-            .entry((r.env.clone(), context(r, study, &constant)))
+            .entry((r.env.clone(), context(r, study, &constant, None)))
             .or_default()
             .entry(a)
             .or_default()
@@ -195,66 +289,165 @@ fn evaluate_metric(exp: &Experiment, study: &Study, m: StudyMetric) -> Vec<Compa
     }
     let mut out = vec![];
     for ((env, ctx), arms) in &groups {
-        let Some(base) = arms.get(&study.baseline) else {
-            continue;
-        };
-        for (a, runs) in arms {
-            if *a == study.baseline {
+        for (a, b) in pairs_of(study, arms) {
+            let (Some(x), Some(y)) = (arms.get(&a), arms.get(&b)) else {
                 continue;
-            }
-            let c = match study.test {
-                StudyTest::PairedT | StudyTest::Wilcoxon => {
-                    let pairs: Vec<((f64, bool), (f64, bool))> = runs
-                        .iter()
-                        .filter_map(|(s, v)| base.get(s).map(|b| (*v, *b)))
-                        .collect();
-                    if pairs.len() < 2 {
-                        continue;
-                    }
-                    let censored = pairs.iter().map(|(a, b)| a.1 as usize + b.1 as usize).sum();
-                    let (x, y): (Vec<f64>, Vec<f64>) =
-                        pairs.iter().map(|(a, b)| (a.0, b.0)).unzip();
-                    let d: Vec<f64> = x.iter().zip(&y).map(|(a, b)| a - b).collect();
-                    let (mean, half) = stats::mean_ci(&d);
-                    let test = if study.test == StudyTest::PairedT {
-                        stats::paired_t(&x, &y)
-                    } else {
-                        stats::wilcoxon(&x, &y)
-                    };
-                    (x.len(), mean, (mean - half, mean + half), test, censored)
-                }
-                StudyTest::Welch => {
-                    let x: Vec<f64> = runs.values().map(|v| v.0).collect();
-                    let y: Vec<f64> = base.values().map(|v| v.0).collect();
-                    if x.len() < 2 || y.len() < 2 {
-                        continue;
-                    }
-                    let censored = runs.values().chain(base.values()).filter(|v| v.1).count();
-                    let test = stats::welch_t(&x, &y);
-                    let (diff, half) = stats::welch_ci(&x, &y);
-                    (
-                        x.len().min(y.len()),
-                        diff,
-                        (diff - half, diff + half),
-                        test,
-                        censored,
-                    )
-                }
+            };
+            let Some(c) = test_arms(study, x, y) else {
+                continue;
             };
             out.push(Comparison {
                 metric: m,
                 env: env.clone(),
                 context: ctx.clone(),
-                arm: a.clone(),
-                baseline: study.baseline.clone(),
+                arm: a,
+                baseline: b,
                 n: c.0,
                 diff: c.1,
                 ci: c.2,
                 test: c.3,
                 p_adjusted: c.3.p,
                 censored: c.4,
+                interaction: None,
             });
         }
     }
+    if let Some(i) = &study.interaction {
+        out.extend(evaluate_interaction(exp, study, i, m, &constant));
+    }
     out
+}
+
+/// `(arm − baseline | key = a) − (arm − baseline | key = b)` per env (and context), seed by
+/// seed: the declared test of the per-seed differences at level a against those at level b.
+fn evaluate_interaction(
+    exp: &Experiment,
+    study: &Study,
+    i: &Interaction,
+    m: StudyMetric,
+    constant: &[String],
+) -> Vec<Comparison> {
+    // (env, context without the key) → level → arm → seeds
+    let mut groups: BTreeMap<(String, String), BTreeMap<String, Arms>> = BTreeMap::new();
+    for (r, a, v) in finished(exp, study, m) {
+        let Some((_, level)) = r.values.iter().find(|(k, _)| *k == i.key) else {
+            continue;
+        };
+        groups
+            .entry((r.env.clone(), context(r, study, constant, Some(&i.key))))
+            .or_default()
+            .entry(level.clone())
+            .or_default()
+            .entry(a)
+            .or_default()
+            .insert(r.seed, v);
+    }
+    let [arm, base] = &i.pair;
+    // A seed's difference arm − baseline at one level (censored if either run is).
+    let diffs = |levels: &BTreeMap<String, Arms>, level: &str| -> Seeds {
+        let (Some(x), Some(y)) = (
+            levels.get(level).and_then(|l| l.get(arm)),
+            levels.get(level).and_then(|l| l.get(base)),
+        ) else {
+            return Seeds::new();
+        };
+        x.iter()
+            .filter_map(|(s, a)| y.get(s).map(|b| (*s, (a.0 - b.0, a.1 || b.1))))
+            .collect()
+    };
+    let mut out = vec![];
+    for ((env, ctx), levels) in &groups {
+        let (x, y) = (diffs(levels, &i.levels[0]), diffs(levels, &i.levels[1]));
+        let Some(c) = test_arms(study, &x, &y) else {
+            continue;
+        };
+        out.push(Comparison {
+            metric: m,
+            env: env.clone(),
+            context: ctx.clone(),
+            arm: arm.clone(),
+            baseline: base.clone(),
+            n: c.0,
+            diff: c.1,
+            ci: c.2,
+            test: c.3,
+            p_adjusted: c.3.p,
+            censored: c.4,
+            interaction: Some((i.key.clone(), i.levels.clone())),
+        });
+    }
+    out
+}
+
+/// How many comparisons the grid declares: per metric, one per pair and context, plus one
+/// interaction per context without its key. `pgae report` calls a study with fewer
+/// comparisons than this interim.
+pub fn declared(grid: &crate::sweep::Grid, study: &Study) -> usize {
+    use std::collections::BTreeSet;
+    let mut seen: BTreeMap<&str, BTreeSet<&str>> = BTreeMap::new();
+    for c in &grid.cells {
+        for (k, v) in &c.values {
+            seen.entry(k).or_default().insert(v);
+        }
+    }
+    let presets: BTreeSet<String> = grid
+        .cells
+        .iter()
+        .map(|c| format!("{:?}", c.preset))
+        .collect();
+    let varies = |k: &str| seen.get(k).is_some_and(|v| v.len() > 1);
+    let arm_of = |c: &crate::sweep::Cell| -> Option<String> {
+        if study.compare == "partial" {
+            return Some(
+                if c.config.partial.to_string() == c.config.horizon.to_string() {
+                    "T".to_string()
+                } else {
+                    c.config.partial.to_string()
+                },
+            );
+        }
+        c.values
+            .iter()
+            .find(|(k, _)| *k == study.compare)
+            .map(|(_, v)| v.clone())
+    };
+    let ctx_of = |c: &crate::sweep::Cell, drop: Option<&str>| -> (String, String) {
+        let mut parts: Vec<String> = c
+            .values
+            .iter()
+            .filter(|(k, _)| {
+                *k != study.compare && k != "seed" && varies(k) && Some(k.as_str()) != drop
+            })
+            .map(|(k, v)| format!("{k}={v}"))
+            .collect();
+        if presets.len() > 1 {
+            parts.insert(0, format!("{:?}", c.preset));
+        }
+        (c.env.clone(), parts.join(", "))
+    };
+    let mut arms: BTreeMap<(String, String), BTreeSet<String>> = BTreeMap::new();
+    for c in &grid.cells {
+        if let Some(a) = arm_of(c) {
+            arms.entry(ctx_of(c, None)).or_default().insert(a);
+        }
+    }
+    let mut n = 0;
+    for present in arms.values() {
+        n += if study.pairs.is_empty() {
+            present.iter().filter(|a| **a != study.baseline).count()
+                * present.contains(&study.baseline) as usize
+        } else {
+            study
+                .pairs
+                .iter()
+                .filter(|[a, b]| present.contains(a) && present.contains(b))
+                .count()
+        };
+    }
+    if let Some(i) = &study.interaction {
+        let contexts: BTreeSet<(String, String)> =
+            grid.cells.iter().map(|c| ctx_of(c, Some(&i.key))).collect();
+        n += contexts.len();
+    }
+    n * study.metric.len()
 }

@@ -183,6 +183,28 @@ impl BiasSummary {
 }
 
 impl BiasSummary {
+    /// Mean |B_t| over the positions before `split` and over those from `split` on, each
+    /// weighted by its samples (episodes that went on past their window), with the samples
+    /// behind each: `((mean, n) before, (mean, n) from)`. A mean is `None` without samples.
+    /// With `split = ε` it separates what partial GAE trains on from the tail it discards.
+    pub fn mean_abs_split(&self, split: usize) -> ((Option<f64>, u64), (Option<f64>, u64)) {
+        let part = |range: std::ops::Range<usize>| {
+            let (mut sum, mut n) = (0.0, 0u64);
+            for p in range {
+                if let (Some(m), Some(&c)) = (
+                    self.mean_abs_by_position.get(p).copied().flatten(),
+                    self.count_by_position.get(p),
+                ) {
+                    sum += m * c as f64;
+                    n += c;
+                }
+            }
+            ((n > 0).then(|| sum / n as f64), n)
+        };
+        let split = split.min(self.horizon());
+        (part(0..split), part(split..self.horizon()))
+    }
+
     /// Eq. 19's curve where a linear plot can show it next to the measurements: `None` where
     /// it exceeds 1.5 × the largest measured mean |B_t| (extrapolated far past its anchor,
     /// (γλ)^{a−p} grows without bound). Log plots show the whole `theory_by_position`.
@@ -249,4 +271,42 @@ pub fn summarize_stats(
         s.mean_bias = 0.0;
     }
     s
+}
+
+#[cfg(test)]
+mod split_tests {
+    use super::*;
+
+    /// Positions 0–3 of a T = 4 window: |B| of 1 and 3 at position 0, 2 at 1, nothing at 2, 8
+    /// and 8 and 2 at 3 (one sample that ended in its window, B = 0, is not an open one).
+    /// Split at 2: (1 + 3 + 2) / 3 = 2 over 3 samples; from 2: (8 + 8 + 2) / 3 = 6 over 3.
+    #[test]
+    fn mean_abs_split_weights_each_position_by_its_samples() {
+        let s = |position: usize, bias: f32, ended: bool| BiasSample {
+            env: 0,
+            step: 0,
+            position,
+            horizon: 4,
+            ended_in_window: ended,
+            truncated_advantage: 0.0,
+            full_advantage: bias,
+            bias,
+        };
+        let samples = [
+            s(0, 1.0, false),
+            s(0, -3.0, false),
+            s(1, 2.0, false),
+            s(3, 8.0, false),
+            s(3, -8.0, false),
+            s(3, 2.0, false),
+            s(2, 0.0, true),
+        ];
+        let b = summarize(&samples, 4, 0.9);
+        let ((before, nb), (after, na)) = b.mean_abs_split(2);
+        assert_eq!((nb, na), (3, 3));
+        assert!((before.unwrap() - 2.0).abs() < 1e-12 && (after.unwrap() - 6.0).abs() < 1e-12);
+        // Split at T (plain PPO's ε): nothing after; past T is clamped.
+        assert_eq!(b.mean_abs_split(9).1, (None, 0));
+        assert_eq!(b.mean_abs_split(0).0, (None, 0));
+    }
 }
