@@ -16,7 +16,8 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 sizes="${1:-16 8}"; mb="${2:-256}"; threads_list="${3:-1 2}"; envs="${4:-8}"
-export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-${HOME:-/tmp}/.cache/pgae/target}"
+# The README's target folder (the one `cargo run --release -- train` fills) unless told otherwise.
+export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$PWD/target}"
 py="${PGAE_TORCH_PYTHON:-${HOME:-/tmp}/.cache/pgae/venv-cleanrl/bin/python}"
 if ! "$py" -c "import torch" 2>/dev/null; then
   venv="${HOME:-/tmp}/.cache/pgae/venv-torch-cpu"

@@ -7,7 +7,8 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 ENV="${ENV:-Hopper-v5}" PRESET="${PRESET:-paper}" SHORT="${SHORT:-100000}" LONG="${LONG:-1000000}"
-export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-${HOME:-/tmp}/.cache/pgae/target}"
+# The README's target folder (the one `cargo run --release -- train` fills) unless told otherwise.
+export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$PWD/target}"
 features=""
 case "$ENV" in Hopper*|Walker*|HalfCheetah*|Ant*) bash scripts/fetch-mujoco.sh >/dev/null; features="--features mujoco" ;; esac
 cargo build --quiet --release $features

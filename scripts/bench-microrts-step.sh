@@ -15,7 +15,8 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 threads="${THREADS:-2}"
-export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-${HOME:-/tmp}/.cache/pgae/target}"
+# The README's target folder (the one `cargo run --release -- train` fills) unless told otherwise.
+export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$PWD/target}"
 export JAVA_HOME="${JAVA_HOME:-/usr/lib/jvm/java-17-openjdk-amd64}"
 envs=$(MAP=basesWorkers8x8 BOT=WorkerRush N=8 STEPS=300 ROUNDS=2 bash scripts/bench-microrts.sh | tee >(cat >&2) | sed -nE 's/^median: pgae ([0-9.]+), gym-microrts ([0-9.]+) env.*/\1 \2/p')
 nets=$(bash scripts/bench-gridnet.sh 8 256 "$threads" 8 | tee >(cat >&2))

@@ -7,7 +7,8 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 export MAP="${MAP:-basesWorkers16x16}" BOT="${BOT:-CoacAI}" N="${N:-24}" STEPS="${STEPS:-300}"
 ROUNDS="${ROUNDS:-2}"
-export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-${HOME:-/tmp}/.cache/pgae/target}"
+# The README's target folder (the one `cargo run --release -- train` fills) unless told otherwise.
+export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$PWD/target}"
 export JAVA_HOME="${JAVA_HOME:-/usr/lib/jvm/java-17-openjdk-amd64}"
 bash scripts/setup-test-deps.sh
 bash scripts/fetch-microrts.sh >/dev/null

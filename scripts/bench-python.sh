@@ -9,7 +9,8 @@
 # Uses the venv of scripts/test-python.sh (built there if missing) plus rlox and torchrl.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-${HOME:-/tmp}/.cache/pgae/target}"
+# The README's target folder (the one `cargo run --release -- train` fills) unless told otherwise.
+export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$PWD/target}"
 V="${PGAE_PYTHON_VENV:-$HOME/.cache/pgae/venv-python}"
 [ -x "$V/bin/python" ] || { echo "run bash scripts/test-python.sh first (it sets up $V)"; exit 1; }
 "$V/bin/python" -c "import rlox, torchrl" 2>/dev/null || "$V/bin/pip" install --quiet "rlox==1.2.0" "torchrl==0.15.0"

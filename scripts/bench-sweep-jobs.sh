@@ -6,7 +6,8 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 SWEEP="${SWEEP:-examples/sweeps/cartpole-partial.toml}" JOBS="${JOBS:-2}"
-export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-${HOME:-/tmp}/.cache/pgae/target}"
+# The README's target folder (the one `cargo run --release -- train` fills) unless told otherwise.
+export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$PWD/target}"
 cargo build --quiet --release
 pgae="$CARGO_TARGET_DIR/release/pgae"
 tmp=$(mktemp -d)

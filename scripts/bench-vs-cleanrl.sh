@@ -24,7 +24,8 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 ENV="${ENV:-Hopper-v5}" STEPS="${STEPS:-40960}" ROUNDS="${ROUNDS:-2}"
 PAPER="${PAPER:-1}" PAPER_STEPS="${PAPER_STEPS:-65536}"
-export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-${HOME:-/tmp}/.cache/pgae/target}"
+# The README's target folder (the one `cargo run --release -- train` fills) unless told otherwise.
+export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$PWD/target}"
 V="${PGAE_CLEANRL_VENV:-$HOME/.cache/pgae/venv-cleanrl}"
 if ! "$V/bin/python" -c "import torch, gymnasium, mujoco, imageio, tyro, tensorboard, cleanrl" 2>/dev/null; then
   echo "setting up CleanRL in $V (torch 2.15.0 and its CUDA runtime wheels: a few GB)"

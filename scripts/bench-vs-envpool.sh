@@ -9,7 +9,8 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 ENVS="${ENVS:-Hopper-v5 Ant-v5}" STEPS="${STEPS:-100000}" ROUNDS="${ROUNDS:-3}"
-export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-${HOME:-/tmp}/.cache/pgae/target}"
+# The README's target folder (the one `cargo run --release -- train` fills) unless told otherwise.
+export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$PWD/target}"
 V="${PGAE_ENVPOOL_VENV:-$HOME/.cache/pgae/venv-envpool}"
 if ! "$V/bin/python" -c "import envpool" 2>/dev/null; then
   python3 -m venv "$V"

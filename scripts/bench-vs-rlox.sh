@@ -19,7 +19,8 @@ TASKS="${TASKS:-CartPole-v1 Hopper-v5}"
 for t in $TASKS; do
   case "$t" in CartPole-v1 | Hopper-v5) ;; *) echo "TASKS: unknown task '$t' (CartPole-v1, Hopper-v5)" >&2; exit 2 ;; esac
 done
-export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-${HOME:-/tmp}/.cache/pgae/target}"
+# The README's target folder (the one `cargo run --release -- train` fills) unless told otherwise.
+export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$PWD/target}"
 V="${PGAE_PYTHON_VENV:-$HOME/.cache/pgae/venv-python}"
 [ -x "$V/bin/python" ] || bash scripts/test-python.sh >/dev/null
 "$V/bin/python" -c "import rlox" 2>/dev/null || "$V/bin/pip" install --quiet "rlox==1.2.0"

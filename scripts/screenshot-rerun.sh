@@ -12,7 +12,8 @@ env_id="${2:-CartPole-v1}"
 shift $(( $# > 2 ? 2 : $# ))
 extra=("$@")
 [ ${#extra[@]} -eq 0 ] && extra=(--total-steps 60000 --horizon 256 --partial 64)
-export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-${HOME:-/tmp}/.cache/pgae/target}"
+# The README's target folder (the one `cargo run --release -- train` fills) unless told otherwise.
+export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$PWD/target}"
 venv="${PGAE_RERUN_VENV:-${HOME:-/tmp}/.cache/pgae/venv-rerun}"
 if [ ! -x "$venv/bin/rerun" ]; then
   echo "installing the Rerun viewer (pip rerun-sdk==0.36.3 into $venv)"

@@ -8,7 +8,8 @@
 # "test result: python. N passed; M failed".
 set -euo pipefail
 cd "$(dirname "$0")/.."
-export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-${HOME:-/tmp}/.cache/pgae/target}"
+# The README's target folder (the one `cargo run --release -- train` fills) unless told otherwise.
+export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$PWD/target}"
 V="${PGAE_PYTHON_VENV:-$HOME/.cache/pgae/venv-python}"
 if ! "$V/bin/python" -c "import maturin, numpy, pytest, hypothesis, nbclient, nbformat, ipykernel, matplotlib, torch, stable_baselines3, gymnasium, mujoco, tensorboard, imageio, cleanrl" 2>/dev/null; then
   echo "setting up $V (torch's wheels are a few GB)"
