@@ -168,7 +168,7 @@ fn gae_table<'py>(
     let horizon = horizon.unwrap_or(t);
     let partial = partial.unwrap_or(horizon);
     let name = |s: &str| s.to_string();
-    gae::validate_window(horizon, partial).map_err(|e| gae_error(e, n, two_d, &name))?;
+    gae::validate_partial(horizon, partial).map_err(|e| gae_error(e, n, two_d, &name))?;
     let (r, v, nv) = (
         slice("reward", &reward)?,
         slice("value", &value)?,
@@ -284,7 +284,7 @@ fn rollout_gae<'py>(
         }
         .to_string()
     };
-    gae::validate_window(t, partial).map_err(|e| gae_error(e, n, two_d, &name))?;
+    gae::validate_partial(t, partial).map_err(|e| gae_error(e, n, two_d, &name))?;
     let (r, v, lv) = (
         slice("rewards", &rewards)?,
         slice("values", &values)?,

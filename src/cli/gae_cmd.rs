@@ -109,7 +109,7 @@ fn cell(x: Option<f32>) -> String {
 pub fn run(args: GaeArgs) -> Result<()> {
     let params = GaeParams::new(args.gamma, args.gae_lambda, args.bootstrap)?;
     let partial = args.partial.unwrap_or(args.horizon);
-    gae::validate_window(args.horizon, partial)?;
+    gae::validate_partial(args.horizon, partial)?;
     let cols = match &args.input {
         None => read_csv(std::io::stdin().lock())?,
         Some(p) if p.as_os_str() == "-" => read_csv(std::io::stdin().lock())?,

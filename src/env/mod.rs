@@ -11,6 +11,7 @@ pub mod classic;
 mod geom;
 #[cfg(all(feature = "microrts", not(target_arch = "wasm32")))]
 pub mod microrts;
+pub mod microrts_space;
 #[cfg(all(feature = "mujoco", not(target_arch = "wasm32")))]
 pub mod mujoco;
 pub mod np_random;

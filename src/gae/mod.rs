@@ -27,7 +27,7 @@ pub use bias::{
     BiasSample, BiasSummary, PositionStats, position_stats, summarize, summarize_stats,
 };
 pub use partial::{
-    AUTO_MIN_SAMPLES, AutoChoice, PartialRule, PartialSchedule, StepReport, Window, analyze,
+    AUTO_MIN_SAMPLES, AutoChoice, PartialRule, PartialSchedule, StepReport, WindowSpan, analyze,
     auto_choice, partial_min, partial_windows, partial_windows_with, used_len,
 };
 
@@ -139,7 +139,7 @@ impl GaeParams {
 }
 
 /// Checks 1 ≤ ε ≤ T.
-pub fn validate_window(horizon: usize, partial: usize) -> Result<(), GaeError> {
+pub fn validate_partial(horizon: usize, partial: usize) -> Result<(), GaeError> {
     if horizon == 0 {
         return Err(GaeError::Horizon(horizon));
     }
@@ -519,7 +519,7 @@ mod tests {
 
     #[test]
     fn rejects_partial_above_horizon() {
-        let e = validate_window(4, 5).unwrap_err();
+        let e = validate_partial(4, 5).unwrap_err();
         assert_eq!(
             e,
             GaeError::Partial {
@@ -528,9 +528,9 @@ mod tests {
             }
         );
         assert!(e.to_string().contains("--partial"));
-        assert!(validate_window(4, 0).is_err());
-        assert!(validate_window(0, 0).is_err());
-        assert!(validate_window(4, 4).is_ok());
+        assert!(validate_partial(4, 0).is_err());
+        assert!(validate_partial(0, 0).is_err());
+        assert!(validate_partial(4, 4).is_ok());
     }
 
     #[test]

@@ -2,7 +2,7 @@
 //! the measured bias ([`PartialRule::Auto`]).
 
 use super::bias::BiasSummary;
-use super::{GaeError, GaeParams, Steps, full_gae, gae_block, validate_window};
+use super::{GaeError, GaeParams, Steps, full_gae, gae_block, validate_partial};
 use serde::{Deserialize, Serialize};
 
 /// Number of steps of a window that are trained on: max(ε, j + 1), j the relative index of the
@@ -21,13 +21,13 @@ pub fn used_len(
 /// `[start, start + used)` are trained on, the rest are carried into the next window, which
 /// starts at `start + used`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-pub struct Window {
+pub struct WindowSpan {
     pub start: usize,
     pub horizon: usize,
     pub used: usize,
 }
 
-impl Window {
+impl WindowSpan {
     pub fn end(&self) -> usize {
         self.start + self.horizon
     }
@@ -44,8 +44,8 @@ pub fn partial_windows(
     truncated: &[bool],
     horizon: usize,
     partial: usize,
-) -> Result<Vec<Window>, GaeError> {
-    validate_window(horizon, partial)?;
+) -> Result<Vec<WindowSpan>, GaeError> {
+    validate_partial(horizon, partial)?;
     partial_windows_with(
         terminated,
         truncated,
@@ -58,9 +58,9 @@ pub fn partial_windows_with(
     terminated: &[bool],
     truncated: &[bool],
     rule: &PartialSchedule,
-) -> Result<Vec<Window>, GaeError> {
+) -> Result<Vec<WindowSpan>, GaeError> {
     let horizon = rule.horizon;
-    validate_window(horizon, rule.partial())?;
+    validate_partial(horizon, rule.partial())?;
     if terminated.len() != truncated.len() {
         return Err(GaeError::Length {
             name: "truncated",
@@ -73,7 +73,7 @@ pub fn partial_windows_with(
     while start + horizon <= terminated.len() {
         let done = (start..start + horizon).map(|i| terminated[i] || truncated[i]);
         let used = rule.used_len(done);
-        windows.push(Window {
+        windows.push(WindowSpan {
             start,
             horizon,
             used,
@@ -195,7 +195,7 @@ impl PartialRule {
 
     /// Checks 1 ≤ ε ≤ T for a fixed rule.
     pub fn validate(&self, horizon: usize) -> Result<(), GaeError> {
-        validate_window(horizon, self.initial(horizon))
+        validate_partial(horizon, self.initial(horizon))
     }
 }
 

@@ -2,10 +2,11 @@
 //! of the model (no autodiff graph), and one minibatch step of PPO. What differs between
 //! networks (how a head samples, what a step differentiates) is behind [`Policy`].
 
+#[cfg(not(target_arch = "wasm32"))]
+use super::buffer::TrainBatch;
 pub use super::device::DeviceKind;
 use super::fused::adam::FusedAdam;
 use super::fused::loss::{LossCoefs, LossTargets, ppo_loss};
-#[cfg(not(target_arch = "wasm32"))]
 use super::gridnet::Gridnet;
 use super::model::{ActionKind, ActorCritic, LayerNoise};
 #[cfg(not(target_arch = "wasm32"))]
@@ -15,28 +16,6 @@ use burn::module::{Module, ModuleVisitor, Param};
 use burn::optim::GradientsParams;
 use burn::prelude::*;
 use rand::Rng;
-
-/// The batch one update trains on (flat, sample-major).
-#[derive(Debug, Clone, Default)]
-pub struct TrainBatch {
-    pub obs: Vec<f32>,
-    pub actions: Vec<f32>,
-    pub old_logprob: Vec<f32>,
-    pub advantages: Vec<f32>,
-    pub returns: Vec<f32>,
-    pub old_values: Vec<f32>,
-    /// Action masks (1 valid, 0 not), `mask_dim` bytes per sample; empty without masks.
-    pub masks: Vec<u8>,
-}
-
-impl TrainBatch {
-    pub fn len(&self) -> usize {
-        self.old_logprob.len()
-    }
-    pub fn is_empty(&self) -> bool {
-        self.old_logprob.is_empty()
-    }
-}
 
 /// Numbers from one minibatch step.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
@@ -310,11 +289,11 @@ impl Agent {
                             .into(),
                     );
                 }
-                if obs_dim != height * width * super::gridnet::CHANNELS {
+                if obs_dim != height * width * crate::env::microrts_space::OBS_CHANNELS {
                     return Err(format!(
                         "the gridnet policy needs {height}×{width}×{} observations, got {obs_dim} \
                          numbers",
-                        super::gridnet::CHANNELS
+                        crate::env::microrts_space::OBS_CHANNELS
                     ));
                 }
                 use rand::SeedableRng;

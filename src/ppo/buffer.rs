@@ -5,9 +5,30 @@
 //! dropped by moving `head` forward: the carried samples stay where they are, and only
 //! `used` new steps are collected into the freed slots before the next update.
 
-use super::TrainBatch;
 use crate::gae::{Columns, Steps};
 use serde::{Deserialize, Serialize};
+
+/// The batch one update trains on (flat, sample-major).
+#[derive(Debug, Clone, Default)]
+pub struct TrainBatch {
+    pub obs: Vec<f32>,
+    pub actions: Vec<f32>,
+    pub old_logprob: Vec<f32>,
+    pub advantages: Vec<f32>,
+    pub returns: Vec<f32>,
+    pub old_values: Vec<f32>,
+    /// Action masks (1 valid, 0 not), `mask_dim` bytes per sample; empty without masks.
+    pub masks: Vec<u8>,
+}
+
+impl TrainBatch {
+    pub fn len(&self) -> usize {
+        self.old_logprob.len()
+    }
+    pub fn is_empty(&self) -> bool {
+        self.old_logprob.is_empty()
+    }
+}
 
 /// The scalars of the full windows in logical, time-major order: what GAE reads.
 #[derive(Debug, Clone, Default, PartialEq)]

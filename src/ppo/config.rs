@@ -213,6 +213,18 @@ impl PpoOverrides {
     }
 }
 
+/// The largest `num_envs` pgae accepts (EnvPool's and Isaac Gym's largest settings are a few
+/// thousand).
+pub const MAX_NUM_ENVS: usize = 16_384;
+/// The largest T.
+pub const MAX_HORIZON: usize = 1 << 20;
+/// The largest hidden width of the MLP.
+pub const MAX_HIDDEN: usize = 16_384;
+/// The most hidden layers.
+pub const MAX_LAYERS: usize = 64;
+/// The most epochs per update.
+pub const MAX_UPDATE_EPOCHS: usize = 10_000;
+
 impl PpoConfig {
     pub fn preset(p: Preset) -> Self {
         let fields =
@@ -293,7 +305,7 @@ impl PpoConfig {
 
     /// Every bound a run relies on; the message names the field to change.
     pub fn validate(&self) -> Result<(), String> {
-        gae::validate_window(self.horizon, self.partial.initial(self.horizon))
+        gae::validate_partial(self.horizon, self.partial.initial(self.horizon))
             .map_err(|e| e.to_string())?;
         if self.auto_min_partial > self.horizon {
             return Err(format!(
@@ -308,6 +320,24 @@ impl PpoConfig {
             ));
         }
         self.gae_params().validate().map_err(|e| e.to_string())?;
+        // Bounds far above any real setting, so that a typo (`num_envs = 100000000`) is
+        // refused before the environments or the buffer are allocated; the memory a setting
+        // needs is checked against the machine once the spaces are known
+        // ([`PpoConfig::memory_estimate`]).
+        let bounded = [
+            ("num_envs", self.num_envs, MAX_NUM_ENVS),
+            ("horizon", self.horizon, MAX_HORIZON),
+            ("hidden", self.hidden, MAX_HIDDEN),
+            ("layers", self.layers, MAX_LAYERS),
+            ("update_epochs", self.update_epochs, MAX_UPDATE_EPOCHS),
+        ];
+        for (name, v, max) in bounded {
+            if v > max {
+                return Err(format!(
+                    "{name} = {v} is above pgae's limit of {max} (a typo? real settings are far below it); lower {name}"
+                ));
+            }
+        }
         let positive = [
             ("num_envs", self.num_envs),
             ("update_epochs", self.update_epochs),
@@ -356,6 +386,35 @@ impl PpoConfig {
         } else {
             total.div_ceil(self.num_minibatches).max(1)
         }
+    }
+
+    /// Bytes this configuration allocates for (the rollout buffer, the networks with their
+    /// gradients, Adam's two moments and the acting copy), for observations of `obs_dim`
+    /// floats, actions of `act_dim` and action masks of `mask_dim` bytes per step; `mlp`:
+    /// whether the networks are the MLP (`hidden`, `layers`) rather than the fixed gridnet.
+    /// An estimate from the buffer's and the layers' shapes, checked before anything is built.
+    pub fn memory_estimate(
+        &self,
+        obs_dim: usize,
+        act_dim: usize,
+        mask_dim: usize,
+        mlp: bool,
+    ) -> (f64, f64) {
+        let cells = (self.num_envs as f64) * (self.horizon as f64);
+        // obs and final_obs, actions, 4 f32 scalars (logprob, reward, raw reward as f64 = 2),
+        // the flags and the step index (8 bytes), the mask.
+        let per_cell = 4.0 * (2 * obs_dim + act_dim) as f64 + 4.0 * 4.0 + 10.0 + mask_dim as f64;
+        // The update's batch copies the trained samples once more.
+        let buffer = cells * per_cell * 2.0;
+        let nets = if mlp {
+            let (h, l) = (self.hidden as f64, self.layers.max(1) as f64);
+            let one = obs_dim as f64 * h + (l - 1.0) * h * h + h * (act_dim as f64 + 1.0);
+            // actor + critic; weights, gradients, Adam m and v, the acting copy.
+            2.0 * one * 4.0 * 5.0
+        } else {
+            0.0
+        };
+        (buffer, nets)
     }
 
     /// The smallest ε a window can train on: the fixed ε, or `auto`'s lower clamp.

@@ -29,12 +29,7 @@ use burn::prelude::*;
 use burn::tensor::activation::{log_softmax, relu};
 use rand::Rng;
 
-/// The 7 action components per cell and their sizes (microRTS).
-pub const COMPONENTS: [usize; 7] = super::model::GRID_COMPONENTS;
-/// Logits (and mask entries) per cell.
-pub const CELL_LOGITS: usize = 78;
-/// Observation channels per cell.
-pub const CHANNELS: usize = 27;
+use crate::env::microrts_space::{ACTION_COMPONENTS, MASK_DIM, OBS_CHANNELS};
 
 /// The channel counts of the encoder's levels (the reference's four).
 pub const LEVEL_CHANNELS: [usize; 4] = [32, 64, 128, 256];
@@ -68,7 +63,7 @@ impl GridnetShape {
 
     /// Channels from the input to the bottleneck (`levels + 1` numbers).
     pub fn encoder_channels(&self) -> Vec<usize> {
-        let mut c = vec![CHANNELS];
+        let mut c = vec![OBS_CHANNELS];
         c.extend_from_slice(&LEVEL_CHANNELS[..self.levels]);
         c
     }
@@ -77,7 +72,7 @@ impl GridnetShape {
     /// logits per cell (`levels + 1` numbers).
     pub fn decoder_channels(&self) -> Vec<usize> {
         let mut c: Vec<usize> = self.encoder_channels()[1..].iter().rev().copied().collect();
-        c.push(CELL_LOGITS);
+        c.push(MASK_DIM);
         c
     }
 
@@ -284,9 +279,9 @@ impl Gridnet {
                     .val();
                 x = conv::deconv3x3(x, t.weight.val(), bias, i < last);
             }
-            let logits =
-                x.slice([0..b, 0..h, 0..w, 0..CELL_LOGITS])
-                    .reshape([b, h * w, CELL_LOGITS]);
+            let logits = x
+                .slice([0..b, 0..h, 0..w, 0..MASK_DIM])
+                .reshape([b, h * w, MASK_DIM]);
             return (logits, value);
         }
         for (i, t) in self.decoder.iter().enumerate() {
@@ -296,9 +291,9 @@ impl Gridnet {
             }
         }
         let logits = x
-            .slice([0..b, 0..CELL_LOGITS, 0..h, 0..w])
+            .slice([0..b, 0..MASK_DIM, 0..h, 0..w])
             .permute([0, 2, 3, 1])
-            .reshape([b, h * w, CELL_LOGITS]);
+            .reshape([b, h * w, MASK_DIM]);
         (logits, value)
     }
 }
@@ -334,7 +329,7 @@ pub fn masked_log_prob_entropy_composed(
     let mut logp: Option<Tensor<3>> = None;
     let mut ent: Option<Tensor<3>> = None;
     let mut off = 0;
-    for (k, n) in COMPONENTS.into_iter().enumerate() {
+    for (k, n) in ACTION_COMPONENTS.into_iter().enumerate() {
         let lp = log_softmax(logits.clone().slice([0..b, 0..c, off..off + n]), 2);
         let m = mask.clone().slice([0..b, 0..c, off..off + n]);
         let a = actions.clone().slice([0..b, 0..c, k..k + 1]);
@@ -369,14 +364,14 @@ pub fn sample_masked(
     deterministic: bool,
     out: &mut [f32],
 ) -> f64 {
-    let cells = logits.len() / CELL_LOGITS;
+    let cells = logits.len() / MASK_DIM;
     let mut total = 0.0f64;
     let mut w = [0f64; 49];
     for cell in 0..cells {
-        let l = &logits[cell * CELL_LOGITS..][..CELL_LOGITS];
-        let m = &mask[cell * CELL_LOGITS..][..CELL_LOGITS];
+        let l = &logits[cell * MASK_DIM..][..MASK_DIM];
+        let m = &mask[cell * MASK_DIM..][..MASK_DIM];
         let mut off = 0;
-        for (k, n) in COMPONENTS.into_iter().enumerate() {
+        for (k, n) in ACTION_COMPONENTS.into_iter().enumerate() {
             let any = m[off..off + n].iter().any(|x| *x != 0);
             let max = (0..n)
                 .filter(|&i| m[off + i] != 0)
@@ -409,7 +404,7 @@ pub fn sample_masked(
                     pick = (0..n).rev().find(|&i| w[i] > 0.0).unwrap_or(0);
                 }
             }
-            out[cell * COMPONENTS.len() + k] = pick as f32;
+            out[cell * ACTION_COMPONENTS.len() + k] = pick as f32;
             total += (w[pick] / z).ln();
             off += n;
         }
@@ -422,13 +417,13 @@ pub fn sample_masked(
 /// board), and action masks with about a third of the values valid.
 #[doc(hidden)]
 pub fn random_inputs(rng: &mut impl Rng, samples: usize, cells: usize) -> (Vec<f32>, Vec<u8>) {
-    let mut obs = vec![0f32; samples * cells * CHANNELS];
-    for cell in obs.chunks_mut(CHANNELS) {
+    let mut obs = vec![0f32; samples * cells * OBS_CHANNELS];
+    for cell in obs.chunks_mut(OBS_CHANNELS) {
         for (from, n) in [(0, 5), (5, 5), (10, 3), (13, 8), (21, 6)] {
             cell[from + rng.random_range(0..n)] = 1.0;
         }
     }
-    let masks = (0..samples * cells * CELL_LOGITS)
+    let masks = (0..samples * cells * MASK_DIM)
         .map(|_| rng.random_bool(0.35) as u8)
         .collect();
     (obs, masks)
@@ -452,8 +447,8 @@ mod tests {
         let mut rng = ChaCha8Rng::seed_from_u64(0);
         let net = Gridnet::new(16, 16, &mut rng, &device());
         assert_eq!(net.num_params(), 838_191);
-        let (logits, v) = net.forward(Tensor::zeros([2, 16, 16, CHANNELS], &device()));
-        assert_eq!(logits.dims(), [2, 256, CELL_LOGITS]);
+        let (logits, v) = net.forward(Tensor::zeros([2, 16, 16, OBS_CHANNELS], &device()));
+        assert_eq!(logits.dims(), [2, 256, MASK_DIM]);
         assert_eq!(v.dims(), [2]);
     }
 
@@ -478,8 +473,8 @@ mod tests {
             assert_eq!((shape.levels, shape.padded), (levels, padded), "{h}x{w}");
             let net = Gridnet::new(h, w, &mut rng, &device());
             assert_eq!(net.num_params(), params, "{h}x{w}");
-            let (logits, v) = net.forward(Tensor::ones([3, h, w, CHANNELS], &device()));
-            assert_eq!(logits.dims(), [3, h * w, CELL_LOGITS], "{h}x{w}");
+            let (logits, v) = net.forward(Tensor::ones([3, h, w, OBS_CHANNELS], &device()));
+            assert_eq!(logits.dims(), [3, h * w, MASK_DIM], "{h}x{w}");
             assert_eq!(v.dims(), [3]);
             let data: Vec<f32> = logits
                 .into_data()
@@ -520,21 +515,21 @@ mod tests {
         for (h, w) in [(8, 8), (12, 12), (5, 7)] {
             let mut rng = ChaCha8Rng::seed_from_u64(9);
             let b = 3;
-            let obs: Vec<f32> = (0..b * h * w * CHANNELS)
+            let obs: Vec<f32> = (0..b * h * w * OBS_CHANNELS)
                 .map(|_| rng.random_bool(0.2) as u8 as f32)
                 .collect();
-            let weights: Vec<f32> = (0..b * h * w * CELL_LOGITS)
+            let weights: Vec<f32> = (0..b * h * w * MASK_DIM)
                 .map(|_| rng.random_range(-1.0..1.0))
                 .collect();
             let run = |device: Device| {
                 let net = Gridnet::new(h, w, &mut ChaCha8Rng::seed_from_u64(4), &device);
                 let x = Tensor::<4>::from_data(
-                    TensorData::new(obs.clone(), [b, h, w, CHANNELS]),
+                    TensorData::new(obs.clone(), [b, h, w, OBS_CHANNELS]),
                     &device,
                 );
                 let (logits, v) = net.forward(x);
                 let c = Tensor::<3>::from_data(
-                    TensorData::new(weights.clone(), [b, h * w, CELL_LOGITS]),
+                    TensorData::new(weights.clone(), [b, h * w, MASK_DIM]),
                     &device,
                 );
                 let loss = (logits.clone() * c).sum() + (v.clone() * v.clone()).sum();
@@ -571,10 +566,10 @@ mod tests {
     fn the_8x8_network_sees_the_whole_map() {
         let mut rng = ChaCha8Rng::seed_from_u64(5);
         let net = Gridnet::new(8, 8, &mut rng, &device());
-        let mut obs = vec![0f32; 8 * 8 * CHANNELS];
+        let mut obs = vec![0f32; 8 * 8 * OBS_CHANNELS];
         let run = |obs: &[f32]| -> Vec<f32> {
             let x = Tensor::<4>::from_data(
-                TensorData::new(obs.to_vec(), [1, 8, 8, CHANNELS]),
+                TensorData::new(obs.to_vec(), [1, 8, 8, OBS_CHANNELS]),
                 &device(),
             );
             net.forward(x)
@@ -585,10 +580,10 @@ mod tests {
                 .unwrap()
         };
         let before = run(&obs);
-        obs[(63 * CHANNELS)..][..CHANNELS].fill(1.0);
+        obs[(63 * OBS_CHANNELS)..][..OBS_CHANNELS].fill(1.0);
         let after = run(&obs);
         assert!(
-            (0..CELL_LOGITS).any(|i| (before[i] - after[i]).abs() > 1e-6),
+            (0..MASK_DIM).any(|i| (before[i] - after[i]).abs() > 1e-6),
             "cell 0 does not see cell 63"
         );
     }
@@ -596,11 +591,11 @@ mod tests {
     /// The naive per-cell formula: Σ_cells Σ_components log softmax over the valid values,
     /// and −Σ p·log p over the valid values.
     fn naive(logits: &[f32], mask: &[u8], actions: &[f32]) -> (f64, f64) {
-        let cells = logits.len() / CELL_LOGITS;
+        let cells = logits.len() / MASK_DIM;
         let (mut lp, mut ent) = (0.0, 0.0);
         for c in 0..cells {
             let mut off = 0;
-            for (k, n) in COMPONENTS.into_iter().enumerate() {
+            for (k, n) in ACTION_COMPONENTS.into_iter().enumerate() {
                 let idx: Vec<usize> = (0..n).filter(|i| mask[c * 78 + off + i] != 0).collect();
                 let z: f64 = idx
                     .iter()

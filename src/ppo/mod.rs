@@ -13,7 +13,7 @@ pub mod model;
 pub mod normalize;
 pub mod policy;
 
-pub use agent::{Agent, DeviceKind, StepStats, TrainBatch};
-pub use buffer::{RolloutBuffer, RolloutWindow};
+pub use agent::{Agent, DeviceKind, StepStats};
+pub use buffer::{RolloutBuffer, RolloutWindow, TrainBatch};
 pub use config::{PpoConfig, PpoOverrides, Preset};
 pub use fused::loss::{LossCoefs, LossOutput, LossTargets};

@@ -124,8 +124,8 @@ impl NoisyLinear {
     }
 }
 
-/// ½·ln(2π), the Gaussian log-density's constant (one per action dimension).
-pub const HALF_LOG_2PI: f32 = 0.918_938_5;
+pub use super::fused::gaussian::HALF_LOG_2PI;
+use crate::env::microrts_space::{ACTION_COMPONENTS, MASK_DIM};
 
 /// What the policy outputs for a batch (short-lived; never stored).
 #[allow(clippy::large_enum_variant)]
@@ -135,10 +135,6 @@ pub enum PolicyHead {
     /// Mean `[B, A]` and log-std `[A]`.
     Gaussian { mean: Tensor<2>, log_std: Tensor<1> },
 }
-
-/// The components of one cell of a grid action (microRTS: action type, move, harvest, return,
-/// produce direction, produce type, attack target).
-pub const GRID_COMPONENTS: [usize; 7] = [6, 4, 4, 4, 4, 7, 49];
 
 /// The action-space kind a model was built for.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -159,16 +155,14 @@ impl ActionKind {
         match *self {
             ActionKind::Discrete(_) => 1,
             ActionKind::Continuous(a) => a,
-            ActionKind::Gridnet { height, width } => height * width * GRID_COMPONENTS.len(),
+            ActionKind::Gridnet { height, width } => height * width * ACTION_COMPONENTS.len(),
         }
     }
 
     /// Action-mask entries per sample (0: the policy takes no mask).
     pub fn mask_dim(&self) -> usize {
         match *self {
-            ActionKind::Gridnet { height, width } => {
-                height * width * GRID_COMPONENTS.iter().sum::<usize>()
-            }
+            ActionKind::Gridnet { height, width } => height * width * MASK_DIM,
             _ => 0,
         }
     }

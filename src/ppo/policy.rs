@@ -5,10 +5,11 @@
 
 use super::fused::log_softmax_row;
 #[cfg(not(target_arch = "wasm32"))]
-use super::gridnet::{CELL_LOGITS, CHANNELS, Gridnet, masked_log_prob_entropy, sample_masked};
+use super::gridnet::{Gridnet, masked_log_prob_entropy, sample_masked};
 use super::model::{
     ActionKind, ActorCritic, HALF_LOG_2PI, LayerNoise, PolicyHead, log_prob_entropy, normal,
 };
+use crate::env::microrts_space::{MASK_DIM, OBS_CHANNELS};
 use burn::prelude::*;
 use rand::{Rng, RngCore};
 
@@ -289,19 +290,19 @@ impl Ctx<'_> {
             unreachable!("grid observations for a gridnet policy only")
         };
         Tensor::from_data(
-            TensorData::new(v.to_vec(), [self.rows(v), height, width, CHANNELS]),
+            TensorData::new(v.to_vec(), [self.rows(v), height, width, OBS_CHANNELS]),
             self.device,
         )
     }
 
     /// Masks as the 0/1 floats and actions as the integers the gridnet loss takes.
     fn grid_targets(&self, masks: &[u8], actions: &[f32]) -> (Tensor<3>, Tensor<3, Int>) {
-        let cells = self.kind.mask_dim() / CELL_LOGITS;
+        let cells = self.kind.mask_dim() / MASK_DIM;
         let rows = actions.len() / self.kind.act_dim();
         let m: Vec<f32> = masks.iter().map(|x| *x as f32).collect();
         let a: Vec<i32> = actions.iter().map(|x| *x as i32).collect();
         (
-            Tensor::from_data(TensorData::new(m, [rows, cells, CELL_LOGITS]), self.device),
+            Tensor::from_data(TensorData::new(m, [rows, cells, MASK_DIM]), self.device),
             Tensor::from_data(TensorData::new(a, [rows, cells, 7]), self.device),
         )
     }

@@ -131,6 +131,51 @@ pub enum TrainError {
     Checkpoint(String),
 }
 
+/// Refuses a configuration whose buffer and networks cannot fit this machine's memory, before
+/// either is allocated, with the estimate and the fields to lower.
+fn check_memory(cfg: &PpoConfig, obs_dim: usize, kind: &ActionKind) -> Result<(), TrainError> {
+    let mlp = !matches!(kind, ActionKind::Gridnet { .. });
+    let (buffer, nets) = cfg.memory_estimate(obs_dim, kind.act_dim(), kind.mask_dim(), mlp);
+    let Some(total) = machine_memory_bytes() else {
+        return Ok(());
+    };
+    let gb = |b: f64| b / 1e9;
+    if buffer + nets > 0.9 * total {
+        let what = if buffer >= nets {
+            format!(
+                "num_envs = {} × horizon = {} needs ≈ {:.1} GB for the rollout buffer",
+                cfg.num_envs,
+                cfg.horizon,
+                gb(buffer)
+            )
+        } else {
+            format!(
+                "hidden = {} × layers = {} needs ≈ {:.1} GB for the networks and Adam's state",
+                cfg.hidden,
+                cfg.layers,
+                gb(nets)
+            )
+        };
+        return Err(TrainError::Config(format!(
+            "{what} ({:.1} GB in all); this machine has {:.1} GB: lower num_envs, horizon or hidden",
+            gb(buffer + nets),
+            gb(total)
+        )));
+    }
+    Ok(())
+}
+
+/// The machine's memory (`/proc/meminfo`'s MemTotal), where it can be read.
+fn machine_memory_bytes() -> Option<f64> {
+    if cfg!(target_arch = "wasm32") {
+        return None;
+    }
+    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let line = text.lines().find(|l| l.starts_with("MemTotal:"))?;
+    let kb: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb * 1024.0)
+}
+
 /// Progress of [`Trainer::step_for`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Status {
@@ -198,7 +243,7 @@ fn action_kind(spec: &crate::env::EnvSpec) -> Result<ActionKind, TrainError> {
                 if nvec.len() == height * width * 7
                     && nvec
                         .chunks(7)
-                        .all(|c| c == crate::ppo::model::GRID_COMPONENTS) =>
+                        .all(|c| c == crate::env::microrts_space::ACTION_COMPONENTS) =>
             {
                 Ok(ActionKind::Gridnet { height, width })
             }
@@ -250,6 +295,7 @@ impl Trainer {
         }
         let kind = action_kind(envs.spec())?;
         let obs_dim = envs.obs_dim();
+        check_memory(&cfg, obs_dim, &kind)?;
         let agent = Agent::new(
             obs_dim, kind, cfg.hidden, cfg.layers, cfg.noisy, cfg.seed, run.device,
         )

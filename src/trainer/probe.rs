@@ -86,7 +86,7 @@ impl BiasProbe {
         partial: usize,
     ) -> Result<Self, GaeError> {
         gae::GaeParams::new(gamma, gae_lambda, Bootstrap::Value)?;
-        gae::validate_window(horizon, partial)?;
+        gae::validate_partial(horizon, partial)?;
         Ok(Self {
             gamma,
             gae_lambda,

@@ -201,6 +201,7 @@ fn write_sweep(
             dropped_events: 0,
             init_from: None,
             fresh_games: None,
+            build: None,
         };
         std::fs::write(
             run.join("summary.json"),

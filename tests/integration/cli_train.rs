@@ -185,6 +185,58 @@ fn bad_hyperparameters_are_refused_before_training() {
     assert!(text(&o).contains("horizn"), "{}", text(&o));
 }
 
+/// #47: typos that would allocate without bound are refused at once, naming the field and
+/// the fix, before any environment or buffer exists (each had run the machine out of memory:
+/// `num_envs = 100000000` reached 4 GB in 12 s, `hidden = 100000` 1.4 GB in 18 s); a setting
+/// inside the bounds that still cannot fit gets the memory estimate and this machine's size.
+#[test]
+fn settings_that_cannot_fit_are_refused_before_allocating() {
+    let dir = tempdir("huge");
+    for (field, says) in [
+        (
+            "num_envs = 100000000",
+            "num_envs = 100000000 is above pgae's limit",
+        ),
+        ("hidden = 100000", "hidden = 100000 is above pgae's limit"),
+        (
+            "horizon = 100000000\npartial = 1",
+            "horizon = 100000000 is above pgae's limit",
+        ),
+        (
+            "num_envs = 16384\nhorizon = 1048576",
+            "for the rollout buffer",
+        ),
+        (
+            "hidden = 16384\nlayers = 64",
+            "for the networks and Adam's state",
+        ),
+    ] {
+        let cfg = dir.join("c.toml");
+        std::fs::write(&cfg, field).unwrap();
+        let start = std::time::Instant::now();
+        let o = pgae(&[
+            "train",
+            "--config",
+            cfg.to_str().unwrap(),
+            "--out",
+            dir.join("run").to_str().unwrap(),
+            "--quiet",
+        ]);
+        let t = text(&o);
+        assert!(!o.status.success(), "{field}: {t}");
+        assert!(t.contains(says), "{field}: {t}");
+        // Refused, not tried: well under the seconds an allocation of that size would take.
+        assert!(
+            start.elapsed().as_secs() < 60,
+            "{field}: {:?}",
+            start.elapsed()
+        );
+        if says.contains("for the") {
+            assert!(t.contains("this machine has"), "{field}: {t}");
+        }
+    }
+}
+
 #[test]
 fn envs_lists_every_registered_env() {
     let o = pgae(&["envs"]);

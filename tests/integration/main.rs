@@ -14,6 +14,7 @@ mod env_contract;
 mod env_parity;
 mod envs;
 mod gae_reference;
+mod layers;
 mod microrts_parity;
 mod microrts_train;
 mod mujoco_parity;

@@ -44,15 +44,7 @@ pub use config::{MicroRtsConfig, find_map, map_size, parse_id};
 pub use game::MicroRtsGame;
 pub use jvm::{default_root, java_home};
 
-/// One-hot planes of a cell: hit points, resources, owner, unit type (+1, 0 = empty), action.
-pub const PLANES: [usize; 5] = [5, 5, 3, 8, 6];
-/// Channels of an observation cell (the sum of [`PLANES`]).
-pub const OBS_CHANNELS: usize = 27;
-/// The components of a cell's action: type, move, harvest, return, produce direction, produce
-/// type, attack cell (7 × 7 around the unit).
-pub const ACTION_COMPONENTS: [usize; 7] = [6, 4, 4, 4, 4, 7, 49];
-/// Mask entries per cell (the sum of [`ACTION_COMPONENTS`]).
-pub const MASK_DIM: usize = 78;
+pub use super::microrts_space::{ACTION_COMPONENTS, MASK_DIM, OBS_CHANNELS, PLANES};
 /// The engine's reward functions, in the order of the raw reward vector.
 pub const REWARD_NAMES: [&str; 6] = [
     "win_loss",

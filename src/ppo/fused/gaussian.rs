@@ -4,7 +4,6 @@
 //! pass each way. Other backends use the composed form in `model::log_prob_entropy`.
 
 use super::{flex_f32, host_f32};
-use crate::ppo::model::HALF_LOG_2PI;
 use burn::backend::autodiff::checkpoint::base::Checkpointer;
 use burn::backend::autodiff::checkpoint::strategy::CheckpointStrategy;
 use burn::backend::autodiff::grads::Gradients;
@@ -13,6 +12,9 @@ use burn::backend::{
     Autodiff, Backend, Flex, TensorMetadata, backend_extension, tensor::FloatTensor,
 };
 use burn::prelude::*;
+
+/// ½·ln(2π), the Gaussian log-density's constant (one per action dimension).
+pub const HALF_LOG_2PI: f32 = 0.918_938_5;
 
 /// The fused log-density (Flex only).
 #[backend_extension(Flex, Autodiff)]

@@ -9,7 +9,7 @@
 
 use super::dense::exp_nonpositive;
 use super::{flex_f32, host_f32};
-use crate::ppo::model::GRID_COMPONENTS;
+use crate::env::microrts_space::{ACTION_COMPONENTS, MASK_DIM};
 use burn::backend::autodiff::checkpoint::base::Checkpointer;
 use burn::backend::autodiff::checkpoint::strategy::CheckpointStrategy;
 use burn::backend::autodiff::grads::Gradients;
@@ -19,8 +19,6 @@ use burn::backend::{
 };
 use burn::prelude::*;
 
-/// Logits per cell (the sum of the components' sizes).
-const CELL: usize = 78;
 /// The value a masked logit stands for.
 const MASKED: f32 = -1e8;
 
@@ -62,7 +60,7 @@ const fn padded_layout() -> [(usize, usize); 7] {
     let mut out = [(0, 0); 7];
     let (mut k, mut at) = (0, 0);
     while k < 7 {
-        let span = GRID_COMPONENTS[k].div_ceil(LANES) * LANES;
+        let span = ACTION_COMPONENTS[k].div_ceil(LANES) * LANES;
         out[k] = (at, span);
         at += span;
         k += 1;
@@ -77,7 +75,7 @@ const MASKED_OR_PAD: [f32; PADDED] = {
     let mut k = 0;
     while k < 7 {
         let mut i = 0;
-        while i < GRID_COMPONENTS[k] {
+        while i < ACTION_COMPONENTS[k] {
             out[PADDED_AT[k].0 + i] = MASKED;
             i += 1;
         }
@@ -154,7 +152,7 @@ impl Cell {
         let mut x = MASKED_OR_PAD;
         self.v = [0.0; PADDED];
         let mut off = 0;
-        for (k, n) in GRID_COMPONENTS.into_iter().enumerate() {
+        for (k, n) in ACTION_COMPONENTS.into_iter().enumerate() {
             let at = PADDED_AT[k].0;
             x[at..at + n].copy_from_slice(&l[off..off + n]);
             self.v[at..at + n].copy_from_slice(&m[off..off + n]);
@@ -203,7 +201,10 @@ const ROWS_PER_TASK: usize = 8;
 
 /// Σ over the components of log(1/n): a cell's log π when nothing in it is valid.
 fn uniform_cell_log_prob() -> f32 {
-    GRID_COMPONENTS.into_iter().map(|n| -(n as f32).ln()).sum()
+    ACTION_COMPONENTS
+        .into_iter()
+        .map(|n| -(n as f32).ln())
+        .sum()
 }
 
 /// (log π, entropy) of one sample's cells: with AVX2 intrinsics on x86-64 CPUs that have it,
@@ -219,13 +220,16 @@ fn head_row(l: &[f32], m: &[f32], a: &[f32]) -> (f32, f32) {
 
 #[inline(always)]
 fn head_row_lanes(l: &[f32], m: &[f32], a: &[f32]) -> (f32, f32) {
-    let cells = l.len() / CELL;
+    let cells = l.len() / MASK_DIM;
     let uniform = uniform_cell_log_prob();
     let mut c = Cell::new();
     let mut logp = 0f32;
     let mut ent = [0f32; LANES];
     for cell in 0..cells {
-        let (lc, mc) = (&l[cell * CELL..][..CELL], &m[cell * CELL..][..CELL]);
+        let (lc, mc) = (
+            &l[cell * MASK_DIM..][..MASK_DIM],
+            &m[cell * MASK_DIM..][..MASK_DIM],
+        );
         let ac = &a[cell * 7..][..7];
         if empty(mc) {
             // No valid value (a cell without a unit of the player's, most of a map): every
@@ -237,7 +241,7 @@ fn head_row_lanes(l: &[f32], m: &[f32], a: &[f32]) -> (f32, f32) {
         for (k, (at, _)) in PADDED_AT.into_iter().enumerate() {
             let chosen = ac[k] as usize;
             debug_assert!(
-                chosen < GRID_COMPONENTS[k],
+                chosen < ACTION_COMPONENTS[k],
                 "action {chosen} of component {k}"
             );
             logp += c.lp[at + chosen];
@@ -266,11 +270,14 @@ fn head_row_backward(l: &[f32], m: &[f32], a: &[f32], g_lp: f32, g_ent: f32, dl:
 
 #[inline(always)]
 fn head_row_backward_lanes(l: &[f32], m: &[f32], a: &[f32], g_lp: f32, g_ent: f32, dl: &mut [f32]) {
-    let cells = l.len() / CELL;
+    let cells = l.len() / MASK_DIM;
     let mut c = Cell::new();
     let (mut q, mut d) = ([0f32; PADDED], [0f32; PADDED]);
     for cell in 0..cells {
-        let (lc, mc) = (&l[cell * CELL..][..CELL], &m[cell * CELL..][..CELL]);
+        let (lc, mc) = (
+            &l[cell * MASK_DIM..][..MASK_DIM],
+            &m[cell * MASK_DIM..][..MASK_DIM],
+        );
         let ac = &a[cell * 7..][..7];
         if empty(mc) {
             continue; // no gradient: every component's softmax is uniform over −1e8 logits
@@ -296,9 +303,9 @@ fn head_row_backward_lanes(l: &[f32], m: &[f32], a: &[f32], g_lp: f32, g_ent: f3
                 d[chosen] += g_lp;
             }
         }
-        let dc = &mut dl[cell * CELL..][..CELL];
+        let dc = &mut dl[cell * MASK_DIM..][..MASK_DIM];
         let mut off = 0;
-        for (k, n) in GRID_COMPONENTS.into_iter().enumerate() {
+        for (k, n) in ACTION_COMPONENTS.into_iter().enumerate() {
             let at = PADDED_AT[k].0;
             dc[off..off + n].copy_from_slice(&d[at..at + n]);
             off += n;
@@ -313,7 +320,7 @@ fn head_row_backward_lanes(l: &[f32], m: &[f32], a: &[f32], g_lp: f32, g_ent: f3
 /// at any thread count; they differ from the portable code's in the last bits.
 #[cfg(target_arch = "x86_64")]
 mod avx2 {
-    use super::{CELL, GRID_COMPONENTS, LANES, MASKED, PADDED, PADDED_AT};
+    use super::{ACTION_COMPONENTS, LANES, MASK_DIM, MASKED, PADDED, PADDED_AT};
     use std::arch::x86_64::*;
 
     /// Groups of 8 in a padded cell.
@@ -328,11 +335,11 @@ mod avx2 {
             let (at, span) = PADDED_AT[k];
             let mut g = 0;
             while g < span / LANES {
-                let left = GRID_COMPONENTS[k] - g * LANES;
+                let left = ACTION_COMPONENTS[k] - g * LANES;
                 out[at / LANES + g] = (off + g * LANES, if left < LANES { left } else { LANES });
                 g += 1;
             }
-            off += GRID_COMPONENTS[k];
+            off += ACTION_COMPONENTS[k];
             k += 1;
         }
         out
@@ -497,9 +504,9 @@ mod avx2 {
     /// `super::head_row` with AVX2.
     #[target_feature(enable = "avx2")]
     pub(super) fn head_row(l: &[f32], m: &[f32], a: &[f32]) -> (f32, f32) {
-        let cells = l.len() / CELL;
+        let cells = l.len() / MASK_DIM;
         assert!(
-            m.len() == cells * CELL && a.len() == cells * 7,
+            m.len() == cells * MASK_DIM && a.len() == cells * 7,
             "head: shapes"
         );
         let uniform = super::uniform_cell_log_prob();
@@ -507,7 +514,12 @@ mod avx2 {
         let mut lp = [0f32; PADDED];
         for cell in 0..cells {
             // SAFETY: the cell's 78 values are inside `l` and `m` (asserted above).
-            let soft = unsafe { softmax(l.as_ptr().add(cell * CELL), m.as_ptr().add(cell * CELL)) };
+            let soft = unsafe {
+                softmax(
+                    l.as_ptr().add(cell * MASK_DIM),
+                    m.as_ptr().add(cell * MASK_DIM),
+                )
+            };
             let Some(s) = soft else {
                 logp += uniform; // nothing valid: every component uniform, no entropy
                 continue;
@@ -523,7 +535,7 @@ mod avx2 {
             for (k, (at, _)) in PADDED_AT.into_iter().enumerate() {
                 let chosen = ac[k] as usize;
                 debug_assert!(
-                    chosen < GRID_COMPONENTS[k],
+                    chosen < ACTION_COMPONENTS[k],
                     "action {chosen} of component {k}"
                 );
                 logp += lp[at + chosen];
@@ -542,9 +554,9 @@ mod avx2 {
         g_ent: f32,
         dl: &mut [f32],
     ) {
-        let cells = l.len() / CELL;
+        let cells = l.len() / MASK_DIM;
         assert!(
-            m.len() == cells * CELL && a.len() == cells * 7 && dl.len() == cells * CELL,
+            m.len() == cells * MASK_DIM && a.len() == cells * 7 && dl.len() == cells * MASK_DIM,
             "head backward: shapes"
         );
         let (glp, gent, one) = (
@@ -555,11 +567,16 @@ mod avx2 {
         let mut d = [0f32; PADDED];
         for cell in 0..cells {
             // SAFETY: the cell's 78 values are inside `l` and `m` (asserted above).
-            let soft = unsafe { softmax(l.as_ptr().add(cell * CELL), m.as_ptr().add(cell * CELL)) };
+            let soft = unsafe {
+                softmax(
+                    l.as_ptr().add(cell * MASK_DIM),
+                    m.as_ptr().add(cell * MASK_DIM),
+                )
+            };
             let Some(s) = soft else {
                 continue; // no gradient: every component's softmax is uniform over −1e8 logits
             };
-            let (ac, mc) = (&a[cell * 7..][..7], &m[cell * CELL..][..CELL]);
+            let (ac, mc) = (&a[cell * 7..][..7], &m[cell * MASK_DIM..][..MASK_DIM]);
             let mut off = 0;
             for (k, (at, span)) in PADDED_AT.into_iter().enumerate() {
                 let gs = at / LANES..(at + span) / LANES;
@@ -589,9 +606,9 @@ mod avx2 {
                 if mc[off + chosen] > 0.5 {
                     d[at + chosen] += g_lp;
                 }
-                off += GRID_COMPONENTS[k];
+                off += ACTION_COMPONENTS[k];
             }
-            let dc = &mut dl[cell * CELL..][..CELL];
+            let dc = &mut dl[cell * MASK_DIM..][..MASK_DIM];
             for g in 0..GROUPS {
                 let (src, n) = GROUP_SRC[g];
                 // SAFETY: only the group's n values are written (masked store), inside `dc`.
@@ -613,7 +630,7 @@ impl MaskedHeadOps for Flex {
         use rayon::prelude::*;
         let b = logits.shape()[0];
         let (l, m, a) = (host_f32(&logits), host_f32(&mask), host_f32(&actions));
-        let cells = l.len() / (b * CELL);
+        let cells = l.len() / (b * MASK_DIM);
         // Rows are independent (no sum across them): the same numbers on any thread count.
         let rows: Vec<(f32, f32)> = (0..b)
             .into_par_iter()
@@ -621,8 +638,8 @@ impl MaskedHeadOps for Flex {
             .map(|row| {
                 let r = row * cells;
                 head_row(
-                    &l[r * CELL..(r + cells) * CELL],
-                    &m[r * CELL..(r + cells) * CELL],
+                    &l[r * MASK_DIM..(r + cells) * MASK_DIM],
+                    &m[r * MASK_DIM..(r + cells) * MASK_DIM],
                     &a[r * 7..(r + cells) * 7],
                 )
             })
@@ -650,16 +667,16 @@ impl MaskedHeadOps for Flex {
             host_f32(&actions),
             host_f32(&grad),
         );
-        let cells = l.len() / (b * CELL);
+        let cells = l.len() / (b * MASK_DIM);
         let mut dl = vec![0f32; l.len()];
-        dl.par_chunks_mut(cells * CELL)
+        dl.par_chunks_mut(cells * MASK_DIM)
             .with_min_len(ROWS_PER_TASK)
             .enumerate()
             .for_each(|(row, d)| {
                 let r = row * cells;
                 head_row_backward(
-                    &l[r * CELL..(r + cells) * CELL],
-                    &m[r * CELL..(r + cells) * CELL],
+                    &l[r * MASK_DIM..(r + cells) * MASK_DIM],
+                    &m[r * MASK_DIM..(r + cells) * MASK_DIM],
                     &a[r * 7..(r + cells) * 7],
                     g[row],
                     g[b + row],
@@ -765,7 +782,7 @@ mod tests {
         let mut actions: Vec<i32> = Vec::with_capacity(b * cells * 7);
         for cell in 0..b * cells {
             let mut off = 0;
-            for n in super::GRID_COMPONENTS {
+            for n in super::ACTION_COMPONENTS {
                 let valid: Vec<usize> =
                     (0..n).filter(|i| mask[cell * 78 + off + i] > 0.5).collect();
                 // Mostly a valid value; sometimes a masked one.
@@ -851,7 +868,7 @@ mod tests {
         m[78 * 5 + 29..78 * 5 + 78].fill(0.0); // a cell whose 49 attack targets are masked
         m[78 * 5 + 40] = 1.0; // ... but one
         let a: Vec<f32> = (0..cells)
-            .flat_map(|_| super::GRID_COMPONENTS.map(|k| rng.random_range(0..k) as f32))
+            .flat_map(|_| super::ACTION_COMPONENTS.map(|k| rng.random_range(0..k) as f32))
             .collect();
         let (g_lp, g_ent) = (0.7, -0.3);
         let want = super::head_row_lanes(&l, &m, &a);
