@@ -63,15 +63,24 @@ fn imports(module: &[String], text: &str) -> Vec<Vec<String>> {
         .filter(|l| !l.trim_start().starts_with("//"))
         .collect::<Vec<_>>()
         .join("\n");
+    // The identifiers of a path up to the first character that is not `::` or part of one.
     let path_at = |rest: &str| -> Vec<String> {
-        rest.split("::")
-            .map(|seg| {
-                seg.chars()
-                    .take_while(|c| c.is_ascii_alphanumeric() || *c == '_')
-                    .collect::<String>()
-            })
-            .take_while(|s| !s.is_empty())
-            .collect()
+        let mut out = vec![];
+        for seg in rest.split("::") {
+            let id: String = seg
+                .chars()
+                .take_while(|c| c.is_ascii_alphanumeric() || *c == '_')
+                .collect();
+            if id.is_empty() {
+                break;
+            }
+            let whole = id.len() == seg.len();
+            out.push(id);
+            if !whole {
+                break;
+            }
+        }
+        out
     };
     let mut out = vec![];
     for (i, _) in code.match_indices("crate::") {
@@ -180,4 +189,14 @@ fn the_import_reader_resolves_super_and_crate_paths() {
         ]
     );
     assert_eq!(floor_of(PPO, "model"), Some(1));
+    // With ppo's floors upside down, its real imports (agent → model, …) all climb.
+    let reversed: Vec<&[&str]> = PPO.iter().rev().copied().collect();
+    let (climbs, unplaced) = upward(&reversed, &["ppo"]);
+    assert!(unplaced.is_empty() && climbs.len() >= 4, "{climbs:?}");
+    assert!(
+        climbs
+            .iter()
+            .any(|c| c.starts_with("ppo/agent.rs (agent, floor 0) imports ppo::model")),
+        "{climbs:?}"
+    );
 }
