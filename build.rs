@@ -3,7 +3,7 @@
 //!    anyway, instead of carrying a TOML parser into the browser build (0.2 MB of wasm).
 //!    `configs/presets/*.toml` (the named presets) likewise become `$OUT_DIR/presets.json`, a
 //!    preset's `base = "<preset>"` resolved here (its fields over the base's).
-//! 2. The commit the binary is built from (`git describe --always --dirty`, or `unknown`
+//! 2. The commit the binary is built from (`git describe --always`, or `unknown`
 //!    outside a git checkout) as `PGAE_BUILD`, which every run's `summary.json` records.
 //! 3. With the `mujoco` feature: check that scripts/fetch-mujoco.sh has run and put the MuJoCo
 //!    library folder into the rpath of every binary, test and example.
@@ -28,15 +28,24 @@ fn main() {
     println!("cargo::rustc-link-arg=-Wl,-rpath,{dir}");
 }
 
-/// `PGAE_BUILD`: the checkout's commit, `-dirty` when tracked files differ from it.
+/// `PGAE_BUILD`: the checkout's commit. Rebuilt when HEAD moves (a commit, a checkout), not
+/// when the index changes: a binary built from uncommitted changes says the commit they sit
+/// on (`git describe` without `--dirty`, so that `git add` does not recompile the crate).
 fn build_commit() {
-    for f in [".git/HEAD", ".git/index"] {
-        if std::path::Path::new(f).exists() {
-            println!("cargo::rerun-if-changed={f}");
+    let head = std::path::Path::new(".git/HEAD");
+    if head.exists() {
+        println!("cargo::rerun-if-changed=.git/HEAD");
+        let text = std::fs::read_to_string(head).unwrap_or_default();
+        if let Some(r) = text.trim().strip_prefix("ref: ") {
+            for f in [format!(".git/{r}"), ".git/packed-refs".to_string()] {
+                if std::path::Path::new(&f).exists() {
+                    println!("cargo::rerun-if-changed={f}");
+                }
+            }
         }
     }
     let out = std::process::Command::new("git")
-        .args(["describe", "--always", "--dirty", "--abbrev=10"])
+        .args(["describe", "--always", "--abbrev=10"])
         .output();
     let commit = match out {
         Ok(o) if o.status.success() => String::from_utf8_lossy(&o.stdout).trim().to_string(),

@@ -27,6 +27,10 @@ trap 'rm -rf "$work"' EXIT
 src=$("$V/bin/python" -c "import importlib.util, os; print(os.path.join(list(importlib.util.find_spec('cleanrl').submodule_search_locations)[0], 'ppo_continuous_action.py'))")
 sed 's/lambda obs: np.clip(obs, -10, 10))/lambda obs: np.clip(obs, -10, 10), env.observation_space)/' "$src" >"$work/ppo_continuous_action.py"
 export PGAE_CLEANRL_SCRIPT="$work/ppo_continuous_action.py" OMP_NUM_THREADS=1 MKL_NUM_THREADS=1
+# Rerun's own decoder, for the tests that read an .rrd back (the main build's features: no
+# dependency is compiled again).
+cargo build --release --quiet --example rrd_summary
+export PGAE_RRD_SUMMARY="$CARGO_TARGET_DIR/release/examples/rrd_summary"
 # (run from python/tests' parent with the installed wheel, not the source folder's pgae/)
 log="$work/pytest.log"
 status=0

@@ -17,7 +17,7 @@ def test_the_notebook_runs(tmp_path):
     assert not [o for o in outputs if o.get("output_type") == "error"]
     text = "".join(o.get("text", "") for o in outputs if o.get("output_type") == "stream")
     assert "used steps:" in text and "mean |B_t|" in text
-    # the four figures, as Jupyter shows them (written out for a look: PGAE_NOTEBOOK_PNGS)
+    # the three figures (the windows' advantages, B_t by position, the used/carried steps), as Jupyter shows them (written out for a look: PGAE_NOTEBOOK_PNGS)
     pngs = [o["data"]["image/png"] for o in outputs if "image/png" in o.get("data", {})]
     assert len(pngs) == 3, len(pngs)
     import base64, os

@@ -194,6 +194,10 @@ pub struct Experiment {
     pub dir: PathBuf,
     pub runs: Vec<Run>,
     pub missing: Vec<String>,
+    /// Files that exist but could not be read, each with why (`RUN/summary.json: …`): a run
+    /// whose summary.json is unreadable is left out (and not in `missing`); an unreadable
+    /// metrics.csv or bias.json leaves the run in without its curve or bias.
+    pub unreadable: Vec<String>,
 }
 
 impl Experiment {
@@ -202,14 +206,31 @@ impl Experiment {
         let grid = load_grid(dir)?;
         let mut runs = vec![];
         let mut missing = vec![];
+        let mut unreadable = vec![];
         for c in &grid.cells {
             let path = dir.join(&c.name);
             let state = run_state(&path);
-            let Ok(summary) = Summary::read(&path) else {
-                missing.push(c.name.clone());
-                continue;
+            let summary = match Summary::read(&path) {
+                Ok(s) => s,
+                Err(_) if !path.join(SUMMARY_FILE).exists() => {
+                    missing.push(c.name.clone());
+                    continue;
+                }
+                Err(e) => {
+                    unreadable.push(format!("{}/{SUMMARY_FILE}: {e}", c.name));
+                    continue;
+                }
             };
-            let metrics = MetricsCsv::read(&path.join("metrics.csv")).unwrap_or_default();
+            let metrics_path = path.join("metrics.csv");
+            let metrics = match MetricsCsv::read(&metrics_path) {
+                Ok(m) => m,
+                Err(e) => {
+                    if metrics_path.exists() {
+                        unreadable.push(format!("{}/metrics.csv: {e}", c.name));
+                    }
+                    vec![]
+                }
+            };
             let curve = metrics
                 .iter()
                 .filter_map(|m| m.mean_return_last20.map(|r| (m.global_step as f64, r)))
@@ -229,7 +250,13 @@ impl Experiment {
                 (!bound.is_empty()).then(|| bound.iter().sum::<f64>() / bound.len() as f64);
             let min_partial = metrics.iter().map(|m| m.partial).min();
             let json = |f: &str| std::fs::read_to_string(path.join(f)).ok();
-            let bias = json("bias.json").and_then(|t| serde_json::from_str(&t).ok());
+            let bias = json("bias.json").and_then(|t| match serde_json::from_str(&t) {
+                Ok(b) => Some(b),
+                Err(e) => {
+                    unreadable.push(format!("{}/bias.json: {e}", c.name));
+                    None
+                }
+            });
             let eval = json("eval.json").and_then(|t| serde_json::from_str(&t).ok());
             let eval_vs = VsRecord::read(&path);
             let config = c.name.rsplit_once('/').map(|x| x.0).unwrap_or(&c.name);
@@ -259,6 +286,7 @@ impl Experiment {
             dir: dir.to_path_buf(),
             runs,
             missing,
+            unreadable,
         })
     }
 
@@ -445,6 +473,7 @@ mod tests {
             dir: PathBuf::new(),
             runs,
             missing: vec![],
+            unreadable: vec![],
         };
         let study: crate::sweep::Study = toml::from_str(
             "hypothesis = \"h\"\nmetric = [\"eval_win_rate\", \"steps_to_win_rate_50\"]",
@@ -526,6 +555,7 @@ mod tests {
             dir: PathBuf::new(),
             runs,
             missing: vec![],
+            unreadable: vec![],
         };
         let study: crate::sweep::Study = toml::from_str(
             "hypothesis = \"h\"\ncompare = \"variant\"\n\

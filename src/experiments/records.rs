@@ -45,8 +45,8 @@ pub struct Summary {
     /// Resumes over fresh games (microRTS) and the episodes in progress they dropped.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub fresh_games: Option<crate::trainer::FreshGames>,
-    /// The commit of the pgae that wrote this summary (`git describe`, `-dirty` for a
-    /// changed checkout); absent in runs written before 2026-12-23.
+    /// The commit of the pgae that wrote this summary (`git describe`: the commit its
+    /// checkout sat on); absent in runs written before 2026-12-23.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub build: Option<String>,
 }

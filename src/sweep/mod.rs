@@ -520,7 +520,7 @@ interaction = { key = "bootstrap", levels = ["zero", "value"], pair = ["partial2
         #[cfg(feature = "mujoco")]
         {
             let g = expand(include_str!(
-                "../results/mujoco-bootstrap-factorial/sweep.toml"
+                "../../results/mujoco-bootstrap-factorial/sweep.toml"
             ))
             .unwrap();
             assert_eq!(g.cells.len(), 240);
@@ -531,24 +531,76 @@ interaction = { key = "bootstrap", levels = ["zero", "value"], pair = ["partial2
 
     #[test]
     fn the_shipped_sweep_files_expand() {
-        let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/examples/sweeps");
-        let mut n = 0;
-        for entry in std::fs::read_dir(dir).unwrap() {
-            let path = entry.unwrap().path();
-            let text = std::fs::read_to_string(&path).unwrap();
+        // Every example sweep and every study's sweep file under results/: the grid holds
+        // (or skips, saying why) exactly the product of its lists, envs, presets and variants.
+        let root = env!("CARGO_MANIFEST_DIR");
+        let mut paths: Vec<std::path::PathBuf> =
+            std::fs::read_dir(format!("{root}/examples/sweeps"))
+                .unwrap()
+                .map(|e| e.unwrap().path())
+                .collect();
+        for e in std::fs::read_dir(format!("{root}/results")).unwrap() {
+            let p = e.unwrap().path().join("sweep.toml");
+            if p.exists() {
+                paths.push(p);
+            }
+        }
+        let (mut expanded, mut mujoco) = (0, 0);
+        for path in &paths {
+            let text = std::fs::read_to_string(path).unwrap();
+            let table: toml::Table = toml::from_str(&text).unwrap();
+            let len = |v: &toml::Value| v.as_array().map_or(1, Vec::len);
+            let variants = table
+                .get("variant")
+                .and_then(|v| v.as_table())
+                .map_or(1, |t| t.len());
+            let expected: usize = variants
+                * table
+                    .iter()
+                    .filter(|(k, _)| {
+                        !["variant", "env_args", "study", "init_from", "order"]
+                            .contains(&k.as_str())
+                    })
+                    .map(|(_, v)| len(v))
+                    .product::<usize>();
             match expand(&text) {
-                Ok(g) => assert!(!g.cells.is_empty()),
-                // MuJoCo sweeps need the `mujoco` feature's environments.
-                Err(e) if e.contains("unknown environment") && !cfg!(feature = "mujoco") => {}
+                Ok(g) => {
+                    assert_eq!(
+                        g.cells.len() + g.skipped.len(),
+                        expected,
+                        "{}",
+                        path.display()
+                    );
+                    assert!(!g.cells.is_empty(), "{}", path.display());
+                    assert_eq!(
+                        g.study.is_some(),
+                        table.contains_key("study"),
+                        "{}",
+                        path.display()
+                    );
+                    expanded += 1;
+                }
+                // MuJoCo sweeps need the `mujoco` feature's environments: only those may fail so.
+                Err(e)
+                    if e.contains("unknown environment")
+                        && !cfg!(feature = "mujoco")
+                        && text.contains("-v5") =>
+                {
+                    mujoco += 1
+                }
                 Err(e) => panic!("{}: {e}", path.display()),
             }
-            n += 1;
         }
-        assert!(n >= 4);
+        assert!(
+            expanded + mujoco == paths.len() && paths.len() >= 20,
+            "{} files",
+            paths.len()
+        );
+        assert!(expanded >= 4);
         #[cfg(feature = "mujoco")]
         {
             // The ablation's `paper` variant is exactly the paper preset.
-            let g = expand(include_str!("../examples/sweeps/hopper-ablation.toml")).unwrap();
+            let g = expand(include_str!("../../examples/sweeps/hopper-ablation.toml")).unwrap();
             let cell = g
                 .cells
                 .iter()

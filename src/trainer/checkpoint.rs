@@ -487,9 +487,14 @@ fn parse_checkpoint(bytes: &[u8]) -> Result<(Saved, &[u8], &[u8]), TrainError> {
     let mut at = 0usize;
     for _ in 0..3 {
         let len = body.get(at..at + 8).ok_or_else(|| bad("truncated"))?;
-        let len = u64::from_le_bytes(len.try_into().unwrap()) as usize;
+        // A length is checked against the bytes that are there before anything is sliced or
+        // allocated: a crafted 2⁶⁰ is "truncated", not an overflow or an allocation.
+        let len = usize::try_from(u64::from_le_bytes(len.try_into().unwrap()))
+            .ok()
+            .filter(|&l| l <= body.len() - at - 8)
+            .ok_or_else(|| bad("truncated (a part's length runs past the end of the file)"))?;
         at += 8;
-        parts.push(body.get(at..at + len).ok_or_else(|| bad("truncated"))?);
+        parts.push(&body[at..at + len]);
         at += len;
     }
     let saved: Saved = serde_json::from_slice(parts[0])

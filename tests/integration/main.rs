@@ -13,6 +13,7 @@ mod docs;
 mod env_contract;
 mod env_parity;
 mod envs;
+mod fuzz;
 mod gae_reference;
 mod layers;
 mod microrts_parity;

@@ -283,13 +283,32 @@ fn ids_and_opponents_parse_with_the_fix_in_the_error() {
 
 #[test]
 fn every_bot_starts_and_plays() {
-    // Each bot's class loads and plays a few steps (a missing jar is a Java exception, named).
+    // Each bot's class loads and plays (a missing jar is a Java exception, named): against an
+    // agent that does nothing, every bot but PassiveAI changes the board within 100 steps
+    // (trains, moves or harvests), and every observation stays one-hot (one value per plane
+    // group and cell: 5 of the 27 channels set).
     let mut env = MicroRtsVecEnv::new(MicroRtsConfig::new("basesWorkers8x8", Bot::ALL.to_vec()))
         .unwrap_or_else(|e| panic!("{e}"));
-    env.reset().unwrap();
+    let start = env.reset().unwrap().to_vec();
     let cells = env.height() * env.width();
-    for _ in 0..5 {
+    let per_env = cells * pgae::env::microrts::OBS_CHANNELS;
+    let mut changed = vec![false; Bot::ALL.len()];
+    for _ in 0..100 {
         env.step(&vec![0; Bot::ALL.len() * cells * 7]).unwrap();
+        let obs = env.obs();
+        for (i, c) in changed.iter_mut().enumerate() {
+            let (now, then) = (
+                &obs[i * per_env..][..per_env],
+                &start[i * per_env..][..per_env],
+            );
+            *c |= now != then;
+            for cell in now.chunks_exact(pgae::env::microrts::OBS_CHANNELS) {
+                assert_eq!(cell.iter().sum::<f32>(), 5.0, "{:?}: {cell:?}", Bot::ALL[i]);
+            }
+        }
+    }
+    for (bot, c) in Bot::ALL.iter().zip(&changed) {
+        assert_eq!(*c, *bot != Bot::PassiveAI, "{bot:?} changed the board: {c}");
     }
 }
 

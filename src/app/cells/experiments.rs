@@ -77,11 +77,19 @@ impl ExperimentsCell {
         let dir = &std::fs::canonicalize(dir).unwrap_or_else(|_| dir.to_path_buf());
         match Experiment::read(dir) {
             Ok(e) if e.runs.is_empty() => {
-                self.error = Some(format!(
-                    "{}: no run has a summary.json yet ({} pending); reload when the sweep has run a while",
-                    dir.display(),
-                    e.missing.len()
-                ));
+                self.error = Some(match e.unreadable.first() {
+                    Some(u) => format!(
+                        "{}: no readable run ({} unreadable, first: {u}; {} pending)",
+                        dir.display(),
+                        e.unreadable.len(),
+                        e.missing.len()
+                    ),
+                    None => format!(
+                        "{}: no run has a summary.json yet ({} pending); reload when the sweep has run a while",
+                        dir.display(),
+                        e.missing.len()
+                    ),
+                });
                 self.exp = None;
             }
             Ok(e) => {
@@ -167,13 +175,18 @@ impl Cell for ExperimentsCell {
         };
         let count = |s: RunState| exp.runs.iter().filter(|r| r.state == s).count();
         ui.label(format!(
-            "{} runs read: {} done, {} running, {} interrupted, {} failed; {} without a summary yet",
+            "{} runs read: {} done, {} running, {} interrupted, {} failed; {} without a summary yet{}",
             exp.runs.len(),
             count(RunState::Done),
             count(RunState::Running),
             count(RunState::Interrupted),
             count(RunState::Failed),
-            exp.missing.len()
+            exp.missing.len(),
+            if exp.unreadable.is_empty() {
+                String::new()
+            } else {
+                format!("; {} unreadable files ({})", exp.unreadable.len(), exp.unreadable[0])
+            }
         ));
         let envs = exp.envs();
         self.env = self.env.min(envs.len().saturating_sub(1));

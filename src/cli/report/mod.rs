@@ -34,6 +34,18 @@ pub fn report(args: ReportArgs) -> Result<()> {
     let dir = &args.dir;
     let exp = Experiment::read(dir).map_err(anyhow::Error::msg)?;
     let (rows, missing) = (&exp.runs, &exp.missing);
+    // Files that are there but cannot be read are said as such, each with why (a corrupt
+    // summary.json is not a run that has none yet).
+    for u in &exp.unreadable {
+        eprintln!("warning: unreadable, left out: {u}");
+    }
+    if rows.is_empty() && !exp.unreadable.is_empty() && missing.is_empty() {
+        bail!(
+            "every run's summary.json in {} is unreadable (first: {}); restore the files or rerun those runs",
+            dir.display(),
+            exp.unreadable[0]
+        );
+    }
     if rows.is_empty() {
         bail!(
             "no run in {} has a summary.json yet: run the sweep first (`pgae sweep FILE --out {}`)",
@@ -545,7 +557,10 @@ fn bias_beside_arms(md: &mut String, exp: &Experiment) -> Result<()> {
                  episode went on past their window) over the window's positions before ε′ (the \
                  env's smallest ε < T: what every arm trains on) and from ε′ on (what ε < T \
                  discards and plain PPO trains on), the mean over seeds of each run's \
-                 sample-weighted mean. Descriptive, beside the declared test.\n"
+                 sample-weighted mean. Descriptive, beside the declared test. For ε < T a \
+                 trained step's B_t also holds the change of V between the window that valued \
+                 it and the next (its carried successors are valued again when they are \
+                 trained), so near ε it is not Eq. 19's truncation bias alone.\n"
             )?;
             header = true;
         }
@@ -572,7 +587,7 @@ fn bias_beside_arms(md: &mut String, exp: &Experiment) -> Result<()> {
             let n_after: u64 = parts.iter().map(|p| p.1.1).sum();
             writeln!(
                 md,
-                "| `{}` | {} | {before} | {after} | {n_after} |",
+                "| {} | {} | {before} | {after} | {n_after} |",
                 config_label(cfg, env),
                 parts.len()
             )?;

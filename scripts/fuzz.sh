@@ -1,0 +1,21 @@
+#!/usr/bin/env bash
+# The readers' fuzz targets (tests/integration/fuzz.rs) for longer than the test command gives
+# them: SECONDS per target (default 600), one target at a time. Prints, per target, the cases
+# run, the failures (a failure stops its target and names the file holding the input) and
+# cases/s, then "fuzz: N targets, M failed".
+#   bash scripts/fuzz.sh [SECONDS]
+set -euo pipefail
+cd "$(dirname "$0")/.."
+export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$PWD/target}"
+seconds="${1:-600}"
+features="${PGAE_TEST_FEATURES:-mujoco,microrts}"
+[[ "$features" == *mujoco* ]] && bash scripts/fetch-mujoco.sh >/dev/null
+log=$(mktemp)
+trap 'rm -f "$log"' EXIT
+status=0
+PGAE_FUZZ_SECONDS="$seconds" cargo test --release --features "$features" --test integration fuzz:: \
+  -- --nocapture --test-threads 1 2>&1 | tee "$log" | grep -E "^fuzz |panicked|^test fuzz" || status=$?
+targets=$(grep -c "^test fuzz::" "$log" || true)
+failed=$(grep -c "^test fuzz::.* FAILED" "$log" || true)
+echo "fuzz: $targets targets, $failed failed ($seconds s each)"
+[ "$failed" -eq 0 ] && [ "$targets" -gt 0 ]
