@@ -226,12 +226,11 @@ fn open_run(args: &TrainArgs) -> Result<(Trainer, RunDir, bool)> {
                  --cpu-budget-s: the new totals) can be given"
             );
         }
-        if let Some(total) = args.hp.total_steps {
-            t.set_total_steps(total);
-        }
-        if let Some(budget) = args.hp.cpu_budget_s {
-            t.set_cpu_budget_s(budget);
-        }
+        t.set_budgets(&PpoOverrides {
+            total_steps: args.hp.total_steps,
+            cpu_budget_s: args.hp.cpu_budget_s,
+            ..Default::default()
+        })?;
         let (env, n) = (t.run_config().env_id.clone(), t.config().num_envs);
         t.set_threads(args.threads.resolve(&env, n));
         if let Some(f) = t.resumed_fresh {

@@ -226,14 +226,13 @@ fn pairs_of(study: &Study, arms: &Arms) -> Vec<(String, String)> {
         .collect()
 }
 
+/// One declared test's numbers: pairs (or the smaller arm's runs), the mean difference, its
+/// 95 % interval, the test, and the censored runs.
+type Tested = (usize, f64, (f64, f64), TestResult, usize);
+
 /// The declared test of `x` against `y`: seed-matched pairs, or Welch's unpaired. `None` with
-/// fewer than 2 pairs (2 runs per arm for Welch). Returns (n, mean difference, its 95 %
-/// interval, the test, censored runs).
-fn test_arms(
-    study: &Study,
-    x: &Seeds,
-    y: &Seeds,
-) -> Option<(usize, f64, (f64, f64), TestResult, usize)> {
+/// fewer than 2 pairs (2 runs per arm for Welch).
+fn test_arms(study: &Study, x: &Seeds, y: &Seeds) -> Option<Tested> {
     match study.test {
         StudyTest::PairedT | StudyTest::Wilcoxon => {
             let pairs: Vec<((f64, bool), (f64, bool))> = x

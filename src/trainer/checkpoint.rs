@@ -405,8 +405,11 @@ impl Trainer {
         let mut run = saved.state.run.clone();
         if !restore_envs {
             // One env is enough to build the networks (their shapes do not depend on N).
-            run.ppo.num_envs = 1;
-            run.ppo.num_minibatches = 1;
+            run.ppo = run.ppo.with(&crate::ppo::PpoOverrides {
+                num_envs: Some(1),
+                num_minibatches: Some(1),
+                ..Default::default()
+            });
         }
         let mut t = Trainer::with_queues(run, commands, events)?;
         let b = &saved.state.buffer;

@@ -503,16 +503,25 @@ impl Trainer {
         }
     }
 
-    /// Sets the total step budget (e.g. to continue a finished run for longer).
-    pub fn set_total_steps(&mut self, total: usize) {
-        self.state.run.ppo.total_steps = total;
+    /// Sets the budgets (`total_steps`, `cpu_budget_s`: the only fields a running or resumed
+    /// run may change this way), through [`PpoConfig::with`] like every other change, e.g. to
+    /// continue a finished run for longer. Any other field set is refused.
+    pub fn set_budgets(&mut self, budgets: &crate::ppo::PpoOverrides) -> Result<(), TrainError> {
+        let only = crate::ppo::PpoOverrides {
+            total_steps: budgets.total_steps,
+            cpu_budget_s: budgets.cpu_budget_s,
+            ..Default::default()
+        };
+        if *budgets != only {
+            return Err(TrainError::Config(
+                "only the budgets (total_steps, cpu_budget_s) can be set on a run this way".into(),
+            ));
+        }
+        let cfg = self.state.run.ppo.with(budgets);
+        cfg.validate().map_err(TrainError::Config)?;
+        self.state.run.ppo = cfg;
         self.continue_if_budget_left();
-    }
-
-    /// Sets the CPU budget in seconds (0: none), e.g. to continue a run that reached it.
-    pub fn set_cpu_budget_s(&mut self, budget: f64) {
-        self.state.run.ppo.cpu_budget_s = budget;
-        self.continue_if_budget_left();
+        Ok(())
     }
 
     fn continue_if_budget_left(&mut self) {

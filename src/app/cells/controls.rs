@@ -39,6 +39,22 @@ fn released(r: &egui::Response) -> bool {
     r.drag_stopped() || (r.changed() && !r.dragged())
 }
 
+/// A live field's slider let go: a `Command::Set` of that one field (`set` writes it into
+/// the overrides), acknowledged as `shown(value)`.
+fn live<T: Copy>(
+    r: &egui::Response,
+    sends: &mut Vec<(Command, String)>,
+    value: T,
+    set: impl Fn(&mut PpoOverrides, T),
+    shown: impl Fn(T) -> String,
+) {
+    if released(r) {
+        let mut o = PpoOverrides::default();
+        set(&mut o, value);
+        sends.push((Command::Set(o), shown(value)));
+    }
+}
+
 impl Cell for ControlsCell {
     fn id(&self) -> &'static str {
         "controls"
@@ -154,59 +170,50 @@ impl Cell for ControlsCell {
                     egui::Slider::new(&mut s.auto_tau, 0.0..=1.0)
                         .text("τ (auto: accepted |B_t| / std Â)"),
                 );
-                if released(&r) {
-                    sends.push((
-                        Command::Set(PpoOverrides {
-                            auto_tau: Some(s.auto_tau),
-                            ..Default::default()
-                        }),
-                        format!("τ = {}", s.auto_tau),
-                    ));
-                }
+                live(
+                    &r,
+                    &mut sends,
+                    s.auto_tau,
+                    |o, v| o.auto_tau = Some(v),
+                    |v| format!("τ = {v}"),
+                );
             }
-            if released(&ui.add(egui::Slider::new(&mut s.gamma, 0.8..=1.0).text("γ (discount)"))) {
-                sends.push((
-                    Command::Set(PpoOverrides {
-                        gamma: Some(s.gamma),
-                        ..Default::default()
-                    }),
-                    format!("γ = {}", s.gamma),
-                ));
-            }
-            if released(&ui.add(egui::Slider::new(&mut s.gae_lambda, 0.0..=1.0).text("λ (GAE)"))) {
-                sends.push((
-                    Command::Set(PpoOverrides {
-                        gae_lambda: Some(s.gae_lambda),
-                        ..Default::default()
-                    }),
-                    format!("λ = {}", s.gae_lambda),
-                ));
-            }
-            if released(
-                &ui.add(
-                    egui::Slider::new(&mut s.learning_rate, 1e-5..=1e-2)
-                        .logarithmic(true)
-                        .text("learning rate"),
-                ),
-            ) {
-                sends.push((
-                    Command::Set(PpoOverrides {
-                        learning_rate: Some(s.learning_rate),
-                        ..Default::default()
-                    }),
-                    format!("learning rate = {:.2e}", s.learning_rate),
-                ));
-            }
-            if released(&ui.add(egui::Slider::new(&mut s.ent_coef, 0.0..=0.1).text("entropy coef")))
-            {
-                sends.push((
-                    Command::Set(PpoOverrides {
-                        ent_coef: Some(s.ent_coef),
-                        ..Default::default()
-                    }),
-                    format!("entropy coef = {}", s.ent_coef),
-                ));
-            }
+            let r = ui.add(egui::Slider::new(&mut s.gamma, 0.8..=1.0).text("γ (discount)"));
+            live(
+                &r,
+                &mut sends,
+                s.gamma,
+                |o, v| o.gamma = Some(v),
+                |v| format!("γ = {v}"),
+            );
+            let r = ui.add(egui::Slider::new(&mut s.gae_lambda, 0.0..=1.0).text("λ (GAE)"));
+            live(
+                &r,
+                &mut sends,
+                s.gae_lambda,
+                |o, v| o.gae_lambda = Some(v),
+                |v| format!("λ = {v}"),
+            );
+            let r = ui.add(
+                egui::Slider::new(&mut s.learning_rate, 1e-5..=1e-2)
+                    .logarithmic(true)
+                    .text("learning rate"),
+            );
+            live(
+                &r,
+                &mut sends,
+                s.learning_rate,
+                |o, v| o.learning_rate = Some(v),
+                |v| format!("learning rate = {v:.2e}"),
+            );
+            let r = ui.add(egui::Slider::new(&mut s.ent_coef, 0.0..=0.1).text("entropy coef"));
+            live(
+                &r,
+                &mut sends,
+                s.ent_coef,
+                |o, v| o.ent_coef = Some(v),
+                |v| format!("entropy coef = {v}"),
+            );
         });
         if window_changed {
             sends.push((
