@@ -15,7 +15,7 @@ pub(super) enum FlagArray<'py> {
 }
 
 impl FlagArray<'_> {
-    fn shape(&self) -> Vec<usize> {
+    pub(super) fn shape(&self) -> Vec<usize> {
         match self {
             FlagArray::Bool(a) => a.shape().to_vec(),
             FlagArray::F32(a) => a.shape().to_vec(),
@@ -23,7 +23,7 @@ impl FlagArray<'_> {
     }
 
     /// Checks that every flag is 0 or 1, naming the first that is not.
-    fn check(&self, name: &str, cols: usize, two_d: bool) -> PyResult<()> {
+    pub(super) fn check(&self, name: &str, cols: usize, two_d: bool) -> PyResult<()> {
         if let FlagArray::F32(a) = self {
             let x = slice(name, a)?;
             if x.iter()
@@ -41,7 +41,7 @@ impl FlagArray<'_> {
     }
 
     /// Copies the flags into `out`, naming the first that is neither 0 nor 1.
-    fn copy_into(&self, name: &str, out: &mut [bool], cols: usize, two_d: bool) -> PyResult<()> {
+    pub(super) fn copy_into(&self, name: &str, out: &mut [bool], cols: usize, two_d: bool) -> PyResult<()> {
         match self {
             FlagArray::Bool(a) => out.copy_from_slice(slice(name, a)?),
             FlagArray::F32(a) => {
