@@ -9,6 +9,7 @@ use super::gridnet::{Gridnet, masked_log_prob_entropy, sample_masked};
 use super::model::{
     ActionKind, ActorCritic, HALF_LOG_2PI, LayerNoise, PolicyHead, log_prob_entropy, normal,
 };
+#[cfg(not(target_arch = "wasm32"))]
 use crate::env::microrts_space::{MASK_DIM, OBS_CHANNELS};
 use burn::prelude::*;
 use rand::{Rng, RngCore};

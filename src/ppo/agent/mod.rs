@@ -2,11 +2,11 @@
 //! of the model (no autodiff graph), and one minibatch step of PPO. What differs between
 //! networks (how a head samples, what a step differentiates) is behind [`Policy`].
 
-#[cfg(not(target_arch = "wasm32"))]
 use super::buffer::TrainBatch;
 pub use super::device::DeviceKind;
 use super::fused::adam::FusedAdam;
 use super::fused::loss::{LossCoefs, LossTargets, ppo_loss};
+#[cfg(not(target_arch = "wasm32"))]
 use super::gridnet::Gridnet;
 use super::model::{ActionKind, ActorCritic, LayerNoise};
 #[cfg(not(target_arch = "wasm32"))]
