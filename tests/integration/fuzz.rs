@@ -334,3 +334,24 @@ fn fuzz_url_hash() {
         Ok(())
     });
 }
+
+/// The bug the checkpoint target found (2026-12-24, case 3 248 of seed 20): burn's
+/// optimizer-record decoder panicked ("Optimizer record tensors should carry a parameter id")
+/// on this mutated CartPole checkpoint (tests/golden/fuzz/, the input as the target saved it,
+/// signed here as the target signs it). Loading it is an error now, never a panic.
+#[test]
+fn a_mutated_optimizer_record_is_an_error_not_a_panic() {
+    let input =
+        std::fs::read(Path::new(ROOT).join("tests/golden/fuzz/checkpoint-optimizer-record.bin"))
+            .unwrap();
+    let b = signed(input);
+    let outcome = catch_unwind(AssertUnwindSafe(|| {
+        Trainer::from_checkpoint(&b, CommandSender::default(), EventQueue::new(8))
+            .err()
+            .map(|e| e.to_string())
+    }));
+    let e = outcome
+        .expect("loading a malformed checkpoint panicked")
+        .expect("refused");
+    assert!(e.contains("optimizer state"), "{e}");
+}

@@ -196,7 +196,7 @@ fn the_import_reader_resolves_super_and_crate_paths() {
     assert!(
         climbs
             .iter()
-            .any(|c| c.starts_with("ppo/agent.rs (agent, floor 0) imports ppo::model")),
+            .any(|c| c.starts_with("ppo/agent/mod.rs (agent, floor 0) imports ppo::model")),
         "{climbs:?}"
     );
 }

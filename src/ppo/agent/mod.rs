@@ -289,20 +289,32 @@ impl Agent {
 
     /// Loads what [`Agent::to_bytes`] wrote into an agent built with the same shapes.
     pub fn load_bytes(&mut self, model: &[u8], optim: &[u8]) -> Result<(), String> {
-        let rec = burn::store::ModuleRecord::from_bytes(burn::tensor::Bytes::from_bytes_vec(
-            model.to_vec(),
-        ))
-        .map_err(|e| format!("model weights: {e}"))?;
-        let m = self.model.load(rec)?;
-        let fresh = FusedAdam::init(1e-5);
-        let o = fresh
-            .from_bytes(burn::tensor::Bytes::from_bytes_vec(optim.to_vec()))
-            .map_err(|e| format!("optimizer state: {e}"))?;
+        let m = decode("model weights", || {
+            let rec = burn::store::ModuleRecord::from_bytes(burn::tensor::Bytes::from_bytes_vec(
+                model.to_vec(),
+            ))
+            .map_err(|e| format!("model weights: {e}"))?;
+            self.model.load(rec)
+        })?;
+        let o = decode("optimizer state", || {
+            FusedAdam::init(1e-5)
+                .from_bytes(burn::tensor::Bytes::from_bytes_vec(optim.to_vec()))
+                .map_err(|e| format!("optimizer state: {e}"))
+        })?;
         self.model = m;
         self.optim = o;
         self.sync();
         Ok(())
     }
+}
+
+/// burn's record decoders trust their bytes and panic on some malformed ones (found by
+/// tests/integration/fuzz.rs: a mutated optimizer record hit "Optimizer record tensors should
+/// carry a parameter id"). A checkpoint is untrusted input, so such a panic becomes an error
+/// naming the part (natively; the page aborts on a panic and loads no checkpoints).
+fn decode<T>(what: &str, f: impl FnOnce() -> Result<T, String>) -> Result<T, String> {
+    std::panic::catch_unwind(std::panic::AssertUnwindSafe(f))
+        .unwrap_or_else(|_| Err(format!("{what}: malformed (its decoder gave up on it)")))
 }
 
 #[cfg(all(test, not(target_arch = "wasm32")))]
