@@ -113,6 +113,14 @@ fn a_sweep_runs_resumes_and_reports() {
         study < md.find("## CartPole-v1").unwrap(),
         "the study comes first"
     );
+    // The grid is complete: no interim note; the measured bias beside each arm, split at ε = 16.
+    assert!(!md.contains("Interim"), "{md}");
+    assert!(
+        md.contains("### The measured bias beside each arm")
+            && md.contains("CartPole-v1, ε′ = 16:"),
+        "{md}"
+    );
+    assert!(md.contains("| horizon32-partial32 | 2 |"), "{md}");
     let line = md
         .lines()
         .find(|l| l.starts_with("- partial = 16 vs T on CartPole-v1"))

@@ -56,6 +56,21 @@ pub(super) fn section(md: &mut String, exp: &Experiment, grid: &Grid, study: &St
         );
         outln!("{line}");
         writeln!(md, "\n{line}")?;
+    } else if !comparisons.is_empty() {
+        // Every comparison can be made, but on fewer seeds than the grid declares.
+        let done = exp
+            .runs
+            .iter()
+            .filter(|r| r.state == pgae::experiments::RunState::Done)
+            .count();
+        if done < grid.cells.len() {
+            let line = format!(
+                "Interim: {done} of the grid's {} runs have finished, so these comparisons are                  on fewer seeds than declared; the declared test is the one on the complete                  family, and no difference is called significant before it.",
+                grid.cells.len()
+            );
+            outln!("{line}");
+            writeln!(md, "\n{line}")?;
+        }
     }
     bias_beside_arms(md, exp)?;
     writeln!(md, "\n## Exploratory: everything else\n")?;
