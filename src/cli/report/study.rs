@@ -65,7 +65,7 @@ pub(super) fn section(md: &mut String, exp: &Experiment, grid: &Grid, study: &St
             .count();
         if done < grid.cells.len() {
             let line = format!(
-                "Interim: {done} of the grid's {} runs have finished, so these comparisons are                  on fewer seeds than declared; the declared test is the one on the complete                  family, and no difference is called significant before it.",
+                "Interim: {done} of the grid's {} runs have finished, so these comparisons are on fewer seeds than declared; the declared test is the one on the complete family, and no difference is called significant before it.",
                 grid.cells.len()
             );
             outln!("{line}");
