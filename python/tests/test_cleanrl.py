@@ -41,13 +41,13 @@ def test_cleanrl_trains_hopper_with_partial_gae_and_the_probe(tmp_path):
     sps = [l for l in out.stdout.splitlines() if l.startswith("SPS:")]
     assert len(sps) == 3072 // 512, out.stdout[-2000:]
     # The recording holds the probe's bias, read back with Rerun's decoder (examples/rrd_summary.rs):
-    # the per-rollout mean |B_t| and the profile by position, each with rows.
+    # the per-rollout mean |B_t| (one row per rollout) and the per-step B_t of finished episodes.
     summary = os.environ.get("PGAE_RRD_SUMMARY")
     if not summary:
         pytest.skip("PGAE_RRD_SUMMARY is not set (scripts/test-python.sh sets it)")
-    read = subprocess.run([summary, str(rrd), "--require", "/bias/mean_abs,/bias/profile/recent/measured"],
+    read = subprocess.run([summary, str(rrd), "--require", "/bias/mean_abs,/bias/B_t"],
                           capture_output=True, text=True, timeout=120)
     assert read.returncode == 0, read.stdout[-2000:] + read.stderr[-2000:]
     rows = {l.strip().split(":")[0]: int(l.split(":")[1].split()[0]) for l in read.stdout.splitlines()
             if l.strip().startswith("/bias/")}
-    assert rows.get("/bias/mean_abs", 0) >= 3 and rows.get("/bias/profile/recent/measured", 0) >= 1, rows
+    assert rows.get("/bias/mean_abs", 0) >= 3 and rows.get("/bias/B_t", 0) >= 100, rows
