@@ -139,8 +139,18 @@ fn arm(r: &Run, study: &Study) -> Option<String> {
 /// Every grid value of a run but the compared key, the seed, the keys that have one value in
 /// the whole sweep (`constant`) and `drop` (an interaction's key, or nothing).
 fn context(r: &Run, study: &Study, constant: &[String], drop: Option<&str>) -> String {
-    let mut parts: Vec<String> = r
-        .values
+    context_of(&r.values, &r.preset, study, constant, drop)
+}
+
+/// [`context`] of a run's grid values and preset (a run read back, or a cell of the grid).
+fn context_of(
+    values: &[(String, String)],
+    preset: &str,
+    study: &Study,
+    constant: &[String],
+    drop: Option<&str>,
+) -> String {
+    let mut parts: Vec<String> = values
         .iter()
         .filter(|(k, _)| {
             *k != study.compare && k != "seed" && !constant.contains(k) && Some(k.as_str()) != drop
@@ -148,7 +158,7 @@ fn context(r: &Run, study: &Study, constant: &[String], drop: Option<&str>) -> S
         .map(|(k, v)| format!("{k}={v}"))
         .collect();
     if !constant.iter().any(|k| k == "preset") {
-        parts.insert(0, format!("preset={}", r.preset));
+        parts.insert(0, format!("preset={preset}"));
     }
     parts.join(", ")
 }
@@ -394,7 +404,6 @@ pub fn declared(grid: &crate::sweep::Grid, study: &Study) -> usize {
         .iter()
         .map(|c| format!("{:?}", c.preset))
         .collect();
-    let varies = |k: &str| seen.get(k).is_some_and(|v| v.len() > 1);
     let arm_of = |c: &crate::sweep::Cell| -> Option<String> {
         if study.compare == "partial" {
             return Some(
@@ -410,19 +419,18 @@ pub fn declared(grid: &crate::sweep::Grid, study: &Study) -> usize {
             .find(|(k, _)| *k == study.compare)
             .map(|(_, v)| v.clone())
     };
+    let mut constant: Vec<String> = seen
+        .iter()
+        .filter(|(_, v)| v.len() == 1)
+        .map(|(k, _)| k.to_string())
+        .collect();
+    if presets.len() < 2 {
+        constant.push("preset".into());
+    }
     let ctx_of = |c: &crate::sweep::Cell, drop: Option<&str>| -> (String, String) {
-        let mut parts: Vec<String> = c
-            .values
-            .iter()
-            .filter(|(k, _)| {
-                *k != study.compare && k != "seed" && varies(k) && Some(k.as_str()) != drop
-            })
-            .map(|(k, v)| format!("{k}={v}"))
-            .collect();
-        if presets.len() > 1 {
-            parts.insert(0, format!("{:?}", c.preset));
-        }
-        (c.env.clone(), parts.join(", "))
+        let preset = format!("{:?}", c.preset);
+        let ctx = context_of(&c.values, &preset, study, &constant, drop);
+        (c.env.clone(), ctx)
     };
     let mut arms: BTreeMap<(String, String), BTreeSet<String>> = BTreeMap::new();
     for c in &grid.cells {
