@@ -41,7 +41,13 @@ impl FlagArray<'_> {
     }
 
     /// Copies the flags into `out`, naming the first that is neither 0 nor 1.
-    pub(super) fn copy_into(&self, name: &str, out: &mut [bool], cols: usize, two_d: bool) -> PyResult<()> {
+    pub(super) fn copy_into(
+        &self,
+        name: &str,
+        out: &mut [bool],
+        cols: usize,
+        two_d: bool,
+    ) -> PyResult<()> {
         match self {
             FlagArray::Bool(a) => out.copy_from_slice(slice(name, a)?),
             FlagArray::F32(a) => {
