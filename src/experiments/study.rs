@@ -187,14 +187,25 @@ type Arms = BTreeMap<String, Seeds>;
 
 /// The grid keys (and `preset`) that take one value over the whole sweep.
 fn constant_keys(exp: &Experiment) -> Vec<String> {
+    constant_of(
+        exp.runs.iter().map(|r| r.values.as_slice()),
+        exp.runs.iter().map(|r| r.preset.clone()),
+    )
+}
+
+/// The grid keys that take one value over `values` (each run's or cell's), and `preset` when
+/// the presets are all one.
+fn constant_of<'a>(
+    values: impl Iterator<Item = &'a [(String, String)]>,
+    presets: impl Iterator<Item = String>,
+) -> Vec<String> {
     let mut seen: BTreeMap<&str, std::collections::BTreeSet<&str>> = BTreeMap::new();
-    for r in &exp.runs {
-        for (k, v) in &r.values {
+    for vs in values {
+        for (k, v) in vs {
             seen.entry(k).or_default().insert(v);
         }
     }
-    let presets: std::collections::BTreeSet<&str> =
-        exp.runs.iter().map(|r| r.preset.as_str()).collect();
+    let presets: std::collections::BTreeSet<String> = presets.collect();
     let mut constant: Vec<String> = seen
         .iter()
         .filter(|(_, v)| v.len() == 1)
@@ -393,17 +404,6 @@ fn evaluate_interaction(
 /// comparisons than this interim.
 pub fn declared(grid: &crate::sweep::Grid, study: &Study) -> usize {
     use std::collections::BTreeSet;
-    let mut seen: BTreeMap<&str, BTreeSet<&str>> = BTreeMap::new();
-    for c in &grid.cells {
-        for (k, v) in &c.values {
-            seen.entry(k).or_default().insert(v);
-        }
-    }
-    let presets: BTreeSet<String> = grid
-        .cells
-        .iter()
-        .map(|c| format!("{:?}", c.preset))
-        .collect();
     let arm_of = |c: &crate::sweep::Cell| -> Option<String> {
         if study.compare == "partial" {
             return Some(
@@ -419,14 +419,10 @@ pub fn declared(grid: &crate::sweep::Grid, study: &Study) -> usize {
             .find(|(k, _)| *k == study.compare)
             .map(|(_, v)| v.clone())
     };
-    let mut constant: Vec<String> = seen
-        .iter()
-        .filter(|(_, v)| v.len() == 1)
-        .map(|(k, _)| k.to_string())
-        .collect();
-    if presets.len() < 2 {
-        constant.push("preset".into());
-    }
+    let constant = constant_of(
+        grid.cells.iter().map(|c| c.values.as_slice()),
+        grid.cells.iter().map(|c| format!("{:?}", c.preset)),
+    );
     let ctx_of = |c: &crate::sweep::Cell, drop: Option<&str>| -> (String, String) {
         let preset = format!("{:?}", c.preset);
         let ctx = context_of(&c.values, &preset, study, &constant, drop);
