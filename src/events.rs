@@ -294,6 +294,11 @@ pub trait EventSink {
     fn flush(&mut self) -> Result<(), String> {
         Ok(())
     }
+    /// Whether this sink keeps the run's record (metrics.csv): a checkpoint must not be
+    /// written past rows it failed to write, or a resume would leave a gap in the record.
+    fn keeps_record(&self) -> bool {
+        false
+    }
 }
 
 /// Several sinks, each event to each in order.
@@ -325,6 +330,26 @@ impl FanOut {
             self.log(&e);
         }
     }
+    /// Flushes every sink, as [`EventSink::flush`], with the errors split: those of the sinks
+    /// that keep the run's record ([`EventSink::keeps_record`]) first, the others second.
+    pub fn flush_split(&mut self) -> (Result<(), String>, Vec<String>) {
+        let (mut record, mut other) = (vec![], vec![]);
+        for s in &mut self.sinks {
+            if let Err(e) = s.flush() {
+                if s.keeps_record() {
+                    record.push(e);
+                } else {
+                    other.push(e);
+                }
+            }
+        }
+        let record = if record.is_empty() {
+            Ok(())
+        } else {
+            Err(record.join("; "))
+        };
+        (record, other)
+    }
 }
 
 impl EventSink for FanOut {
@@ -345,5 +370,8 @@ impl EventSink for FanOut {
         } else {
             Err(errs.join("; "))
         }
+    }
+    fn keeps_record(&self) -> bool {
+        self.sinks.iter().any(|s| s.keeps_record())
     }
 }

@@ -1,6 +1,8 @@
 """pgae's Python API against an independent NumPy reference written here (plain loops over
 the formulas of the paper and of CleanRL's ppo.py), with hypothesis on random episodes."""
 
+import warnings
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -403,3 +405,76 @@ def test_bias_probe_refuses_bad_rollouts():
         probe.update(z, z, z, f, f, z, used=[5, 4])
     with pytest.raises(ValueError, match="rerun"):
         pgae.BiasProbe(horizon=4, rerun="sideways")
+
+
+# ---------------------------------------------------------------------------------------------
+# #47: the API's arrays fuzzed. Arbitrary shapes, dtypes, lengths and values (NaN, inf, huge,
+# negative flags, empty, 0-d, 3-d, strings, None, nested lists): every call returns a result or
+# raises ValueError / TypeError with a message, never a panic (pyo3's PanicException) or a crash.
+
+_scalars = st.one_of(
+    st.floats(allow_nan=True, allow_infinity=True, width=32),
+    st.integers(-(2**40), 2**40),
+    st.booleans(),
+)
+
+
+@st.composite
+def arbitrary_array(draw):
+    kind = draw(st.integers(0, 9))
+    if kind == 0:
+        return None
+    if kind == 1:
+        return draw(_scalars)
+    if kind == 2:
+        return draw(st.lists(_scalars, max_size=6))
+    if kind == 3:
+        return np.array(draw(st.lists(st.text(max_size=3), max_size=5)))
+    shape = tuple(draw(st.lists(st.integers(0, 6), min_size=0, max_size=3)))
+    dtype = draw(st.sampled_from([np.float32, np.float64, np.int64, np.int8, np.uint8, bool, np.float16, object]))
+    size = int(np.prod(shape)) if shape else 1
+    vals = draw(st.lists(_scalars, min_size=size, max_size=size))
+    try:
+        with np.errstate(all="ignore"), warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            return np.array(vals, dtype=object).reshape(shape).astype(dtype)
+    except (OverflowError, ValueError, TypeError):
+        return np.zeros(shape, dtype=np.float32)
+
+
+def _call_is_answered(f, *args, **kwargs):
+    try:
+        f(*args, **kwargs)
+    except (ValueError, TypeError) as e:
+        assert str(e).strip(), f"an empty error from {f.__name__}"
+    except BaseException as e:  # a PanicException derives from BaseException
+        raise AssertionError(f"{f.__name__} raised {type(e).__name__}: {e}") from e
+
+
+@settings(max_examples=400, deadline=None)
+@given(
+    cols=st.lists(arbitrary_array(), min_size=5, max_size=5),
+    horizon=st.one_of(st.none(), st.integers(-3, 2**40)),
+    partial=st.one_of(st.none(), st.integers(-3, 70)),
+    gamma=st.floats(allow_nan=True, allow_infinity=True),
+)
+def test_fuzz_gae_arguments(cols, horizon, partial, gamma):
+    kw = {"gamma": gamma}
+    if horizon is not None:
+        kw["horizon"] = horizon
+    if partial is not None:
+        kw["partial"] = partial
+    _call_is_answered(pgae.gae, *cols, **kw)
+
+
+@settings(max_examples=400, deadline=None)
+@given(
+    cols=st.lists(arbitrary_array(), min_size=5, max_size=5),
+    partial=st.one_of(st.none(), st.integers(-3, 70)),
+    lam=st.floats(allow_nan=True, allow_infinity=True),
+)
+def test_fuzz_truncated_gae_arguments(cols, partial, lam):
+    kw = {"lam": lam}
+    if partial is not None:
+        kw["partial"] = partial
+    _call_is_answered(pgae.truncated_gae, *cols, **kw)

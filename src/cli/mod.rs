@@ -11,6 +11,7 @@ macro_rules! outln {
 mod bench;
 mod eval;
 mod gae_cmd;
+mod lock;
 #[cfg(feature = "report")]
 mod report;
 mod run_dir;

@@ -1,6 +1,7 @@
 //! `pgae train`: a run folder, the sinks its events go to, and the loop that drives the
 //! trainer (checkpoints every k iterations, at the end and on Ctrl-C).
 
+use super::lock::FolderLock;
 use super::run_dir::{self, RunDir};
 use anyhow::{Context, Result, bail};
 use clap::Args;
@@ -172,13 +173,28 @@ pub fn drive(
 ) -> Result<Outcome> {
     let events = t.events();
     let mut last_ckpt = t.iteration();
+    // A write that fails (a full disk) stops the run before anything newer than the last
+    // checkpoint is claimed: the checkpoint is written only after every metrics row before it
+    // is on disk, and each file is replaced whole (write_atomic), so the last checkpoint and
+    // the rows up to it stay intact and `--resume` goes on from there.
     let save = |t: &Trainer, sinks: &mut FanOut| -> Result<()> {
-        let flushed = sinks.flush();
-        dir.save(t, events.dropped())?;
-        if let Err(e) = flushed {
+        let (record, others) = sinks.flush_split();
+        for e in others {
             tracing::warn!("{e}");
         }
-        Ok(())
+        record
+            .map_err(anyhow::Error::msg)
+            .and_then(|()| dir.save(t, events.dropped()))
+            .map_err(|e| {
+                anyhow::anyhow!(
+                    "{e:#}: stopped at iteration {} without saving it; the last checkpoint and \
+                     every metrics row before it are intact in {}: free some space (or fix the \
+                     cause) and continue with `pgae train --resume {}`",
+                    t.iteration(),
+                    dir.path.display(),
+                    dir.path.display()
+                )
+            })
     };
     loop {
         let status = t.step_for(Duration::from_millis(100));
@@ -211,9 +227,25 @@ pub fn drive(
 }
 
 /// A new trainer for `args` in a fresh run folder, or the resumed one.
-fn open_run(args: &TrainArgs) -> Result<(Trainer, RunDir, bool)> {
+fn open_run(args: &TrainArgs) -> Result<(Trainer, RunDir, bool, FolderLock)> {
     if let Some(path) = &args.resume {
         let dir = RunDir::new(path);
+        // One process per run: a second `--resume` (or a sweep training it) is refused.
+        if let Some(owner) = super::sweep::live_owner(&dir.path.join(".running")) {
+            bail!(
+                "{} is being trained by {owner} (a sweep; its .running heartbeat is fresh): \
+                 wait for it or stop it",
+                dir.path.display()
+            );
+        }
+        let lock = if dir.path.is_dir() {
+            Some(FolderLock::acquire(
+                &dir.path,
+                &format!("pgae train --resume {}", dir.path.display()),
+            )?)
+        } else {
+            None
+        };
         let mut t = dir.load()?;
         let hp = PpoOverrides {
             total_steps: None,
@@ -236,7 +268,8 @@ fn open_run(args: &TrainArgs) -> Result<(Trainer, RunDir, bool)> {
         if let Some(f) = t.resumed_fresh {
             outln!("{}", run_dir::fresh_games_note(f));
         }
-        return Ok((t, dir, true));
+        let lock = lock.context("a run folder that can be loaded exists")?;
+        return Ok((t, dir, true, lock));
     }
     let env_args: pgae::env::EnvArgs = args.env_arg.iter().cloned().collect();
     pgae::env::make_with(&args.env, &env_args, 0)?;
@@ -274,13 +307,27 @@ fn open_run(args: &TrainArgs) -> Result<(Trainer, RunDir, bool)> {
     if let Some(from) = &args.init_from {
         run_dir::warm_start(&mut t, from)?;
     }
-    // The folder only once the run can start.
+    // The folder only once the run can start, and only by the process that holds its lock:
+    // a second `pgae train` racing this one to an empty folder is refused before it writes.
+    std::fs::create_dir_all(&dir.path)
+        .with_context(|| format!("creating {}", dir.path.display()))?;
+    let lock = FolderLock::acquire(
+        &dir.path,
+        &format!("pgae train --out {}", dir.path.display()),
+    )?;
+    if dir.has_checkpoint() {
+        bail!(
+            "{} already holds a run; continue it with `--resume {}` or choose another --out",
+            dir.path.display(),
+            dir.path.display()
+        );
+    }
     dir.create(&config_toml)?;
-    Ok((t, dir, false))
+    Ok((t, dir, false, lock))
 }
 
 pub fn run(args: TrainArgs) -> Result<()> {
-    let (mut trainer, dir, resumed) = open_run(&args)?;
+    let (mut trainer, dir, resumed, _lock) = open_run(&args)?;
     trainer.checkpoint_path = Some(dir.checkpoint());
     #[allow(unused_mut)]
     let mut specs = args.sink.clone();

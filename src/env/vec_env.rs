@@ -309,59 +309,26 @@ impl VecEnv {
             Ok(Stepped::Seats(out))
         };
         let kw = k.max(1);
-        let results: Vec<Result<Stepped, EnvError>> = if self.num_envs() == self.envs.len() {
-            // One seat per env (every env but self-play): fixed-size chunks, no allocation.
-            match self.parallelism {
-                #[cfg(not(target_arch = "wasm32"))]
-                Parallelism::Threads => {
-                    use rayon::prelude::*;
-                    self.envs
-                        .par_iter_mut()
-                        .zip(self.obs.par_chunks_mut(d))
-                        .zip(self.final_obs.par_chunks_mut(d))
-                        .zip(self.terms.par_chunks_mut(kw))
-                        .enumerate()
-                        .map(|(j, (((env, obs), fin), terms))| one(j, env, obs, fin, terms))
-                        .collect()
-                }
-                _ => self
-                    .envs
-                    .iter_mut()
-                    .zip(self.obs.chunks_mut(d))
-                    .zip(self.final_obs.chunks_mut(d))
-                    .zip(self.terms.chunks_mut(kw))
+        // Each env's rows of the observation, final-observation and reward-term buffers (one
+        // row per seat; one seat per env but in self-play).
+        let seats = self.seats();
+        let obs = split_by(&mut self.obs, &seats, d);
+        let fin = split_by(&mut self.final_obs, &seats, d);
+        let terms = split_by(&mut self.terms, &seats, kw);
+        let step_one = |(j, (((env, obs), fin), terms))| one(j, env, obs, fin, terms);
+        let results: Vec<Result<Stepped, EnvError>> = match self.parallelism {
+            #[cfg(not(target_arch = "wasm32"))]
+            Parallelism::Threads => {
+                use rayon::prelude::*;
+                (self.envs.par_iter_mut().zip(obs).zip(fin).zip(terms))
                     .enumerate()
-                    .map(|(j, (((env, obs), fin), terms))| one(j, env, obs, fin, terms))
-                    .collect(),
+                    .map(step_one)
+                    .collect()
             }
-        } else {
-            let seats = self.seats();
-            let obs = split_by(&mut self.obs, &seats, d);
-            let fin = split_by(&mut self.final_obs, &seats, d);
-            let terms = split_by(&mut self.terms, &seats, kw);
-            match self.parallelism {
-                #[cfg(not(target_arch = "wasm32"))]
-                Parallelism::Threads => {
-                    use rayon::prelude::*;
-                    self.envs
-                        .par_iter_mut()
-                        .zip(obs)
-                        .zip(fin)
-                        .zip(terms)
-                        .enumerate()
-                        .map(|(j, (((env, obs), fin), terms))| one(j, env, obs, fin, terms))
-                        .collect()
-                }
-                _ => self
-                    .envs
-                    .iter_mut()
-                    .zip(obs)
-                    .zip(fin)
-                    .zip(terms)
-                    .enumerate()
-                    .map(|(j, (((env, obs), fin), terms))| one(j, env, obs, fin, terms))
-                    .collect(),
-            }
+            _ => (self.envs.iter_mut().zip(obs).zip(fin).zip(terms))
+                .enumerate()
+                .map(step_one)
+                .collect(),
         };
         for (j, r) in results.into_iter().enumerate() {
             let base = self.first_slot[j];

@@ -105,6 +105,9 @@ impl EventSink for MetricsCsv {
             None => Ok(()),
         }
     }
+    fn keeps_record(&self) -> bool {
+        true
+    }
 }
 
 impl Drop for MetricsCsv {

@@ -30,6 +30,27 @@ impl Trainer {
         Ok(())
     }
 
+    /// After a failure every queued command is still answered: `Reset` starts over (fresh
+    /// networks and environments, the current settings), anything else is refused with the
+    /// failure's reason.
+    pub(super) fn answer_after_failure(&mut self) {
+        for (id, c) in self.commands.take() {
+            let result = match (&c, &self.failure) {
+                (_, None) => self.apply(&c),
+                (Command::Reset, Some(_)) => self.reset().map_err(|e| e.to_string()),
+                (_, Some(e)) => Err(format!(
+                    "training stopped ({e}): send Reset to start over with the current settings"
+                )),
+            };
+            self.emit(Event::Ack(Ack {
+                id,
+                command: c,
+                result,
+                iteration: self.state.iteration,
+            }));
+        }
+    }
+
     fn apply(&mut self, c: &Command) -> Result<(), String> {
         let mut next = self.config().clone();
         match c {
@@ -61,6 +82,10 @@ impl Trainer {
             Command::Save => return self.save_command(),
         }
         next.validate()?;
+        // A live T is as bounded by this machine's memory as a new run's.
+        if let Ok(kind) = super::action_kind(self.envs.spec()) {
+            super::check_memory(&next, self.envs.obs_dim(), &kind).map_err(|e| e.to_string())?;
+        }
         let cur = self.config().clone();
         if next.horizon != cur.horizon {
             let (b, dropped) = self.state.buffer.resized(next.horizon);

@@ -36,8 +36,18 @@ impl Trainer {
 
         // 2. Truncated GAE of every window.
         let mut adv = vec![0.0; n * cfg.horizon];
-        gae::truncated_gae_batch_into(&cfg.gae_params(), n, &w.steps(), &mut adv)
-            .map_err(TrainError::NonFinite)?;
+        gae::truncated_gae_batch_into(&cfg.gae_params(), n, &w.steps(), &mut adv).map_err(|e| {
+            match e {
+                // Rewards were checked as they came in: a non-finite value from finite
+                // observations is the critic's.
+                gae::GaeError::NonFinite { name, .. }
+                    if name != "reward" && b.obs.iter().all(|x| x.is_finite()) =>
+                {
+                    TrainError::CriticNonFinite(e)
+                }
+                e => TrainError::NonFinite(e),
+            }
+        })?;
 
         // 3. Used and carried.
         let rule = &self.state.partial;

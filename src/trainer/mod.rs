@@ -124,6 +124,10 @@ pub enum TrainError {
     #[error("{0} (the environment returned a non-finite number)")]
     NonFinite(GaeError),
     #[error(
+        "{0} (the critic's value estimate): the networks diverged; stopped (lower the learning rate, or enable --norm-reward / --norm-obs)"
+    )]
+    CriticNonFinite(GaeError),
+    #[error(
         "{0} updates in a row had a non-finite loss or gradient; stopped (lower the learning rate, or enable --norm-reward / --norm-obs)"
     )]
     Diverged(u32),
@@ -445,6 +449,9 @@ impl Trainer {
     /// Runs for about `budget` of wall time (at least one env step or minibatch) and returns
     /// where training stands. Errors stop training for good.
     pub fn step_for(&mut self, budget: Duration) -> Result<Status, TrainError> {
+        if self.failure.is_some() {
+            self.answer_after_failure();
+        }
         if let Some(e) = &self.failure {
             return Err(e.clone());
         }

@@ -317,3 +317,35 @@ ent_coef = 0.02
     h.get_by_label("ent2: 202.0 ± 12.7 (2 seeds)");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// The mean |B_t| the problem cell prints under its sliders.
+fn problem_mean_bias(h: &Harness<'_, PgaeApp>) -> f64 {
+    let node = h.get_by_label_contains("mean |B_t| over used steps");
+    // AccessKit keeps a Label's text in its value.
+    let text = node.accesskit_node().value().unwrap_or_default();
+    text.rsplit(' ')
+        .next()
+        .and_then(|x| x.parse().ok())
+        .unwrap_or_else(|| panic!("no number in {text:?}"))
+}
+
+#[test]
+fn the_problem_cell_switches_the_bootstrap_and_the_bias_grows() {
+    let mut h = harness(PgaeApp::new_paused(Settings::default()));
+    h.run_steps(2);
+    let with_value = problem_mean_bias(&h);
+    h.get_by_role_and_label(Role::RadioButton, "zero (the paper's Eq. 12)")
+        .click();
+    h.run_steps(2);
+    let with_zero = problem_mean_bias(&h);
+    // A zero bootstrap leaves the whole missing return γV(s_T+1) in B_T (the made-up
+    // trajectory's values are ≈ 1.5–2): measured 1.51 against 0.82 with the critic's value.
+    assert!(
+        with_zero > with_value + 0.5,
+        "mean |B_t|: zero {with_zero}, value {with_value}"
+    );
+    h.get_by_role_and_label(Role::RadioButton, "the critic's value")
+        .click();
+    h.run_steps(2);
+    assert_eq!(problem_mean_bias(&h), with_value);
+}

@@ -335,6 +335,55 @@ fn fuzz_url_hash() {
     });
 }
 
+/// `pgae gae`'s CSV (a reader in the binary, reached through the command): each case is the
+/// binary run on the mutated file from standard input. It must exit 0 (a table) or 2 with an
+/// `error: …` that says what is wrong (the line and column where it is one), never panic
+/// (exit 101) or hang.
+#[test]
+fn fuzz_gae_csv() {
+    use std::io::Write;
+    use std::process::{Command, Stdio};
+    let bases = read_all(&[Path::new(ROOT).join("examples/rollout.csv")]);
+    fuzz("gae-csv", 40, &bases, |b| {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_pgae"))
+            .args(["gae", "-T", "8", "-e", "4", "-"])
+            .stdin(Stdio::piped())
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .map_err(|e| format!("cannot run pgae: {e}"))?;
+        // The reader may stop reading early (an error on line 1): a broken pipe is fine.
+        let _ = child.stdin.take().unwrap().write_all(b);
+        let t0 = Instant::now();
+        let status = loop {
+            if let Some(s) = child.try_wait().unwrap() {
+                break s;
+            }
+            if t0.elapsed() > Duration::from_secs(10) {
+                let _ = child.kill();
+                return Err("pgae gae hung (killed after 10 s)".into());
+            }
+            std::thread::sleep(Duration::from_millis(1));
+        };
+        let mut err = String::new();
+        use std::io::Read;
+        child
+            .stderr
+            .take()
+            .unwrap()
+            .read_to_string(&mut err)
+            .unwrap();
+        match status.code() {
+            Some(0) => Ok(()),
+            // An error is one `error: …` line that says what is wrong.
+            Some(1 | 2) if err.trim_start().starts_with("error:") && err.len() > 10 => Ok(()),
+            // Reported as the harness's failure (a panic: it saves the input).
+            Some(c) => panic!("pgae gae exited {c}: {err}"),
+            None => Err(format!("pgae gae was killed by a signal: {err}")),
+        }
+    });
+}
+
 /// The bug the checkpoint target found (2026-12-24, case 3 248 of seed 20): burn's
 /// optimizer-record decoder panicked ("Optimizer record tensors should carry a parameter id")
 /// on this mutated CartPole checkpoint (tests/golden/fuzz/, the input as the target saved it,

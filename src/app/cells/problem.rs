@@ -9,6 +9,8 @@ pub struct ProblemCell {
     gae_lambda: f32,
     horizon: usize,
     partial: usize,
+    /// What the window's last step bootstraps with: the critic's value or 0 (the paper's Eq. 12).
+    bootstrap: Bootstrap,
     steps: SyntheticTrajectory,
 }
 
@@ -62,6 +64,7 @@ impl Default for ProblemCell {
             gae_lambda: 0.95,
             horizon: 16,
             partial: 8,
+            bootstrap: Bootstrap::Value,
             steps: SyntheticTrajectory::new(),
         }
     }
@@ -77,7 +80,9 @@ The GAE of the complete episode, `Â_t^D`, sees every step until the episode end
 
 is largest at the end of the rollout. **Partial GAE** computes all T advantages but trains only on the first **ε** of them and keeps the other T − ε samples as the start of the next rollout (if the episode ended inside the rollout, every step up to its end is used). ε = T is plain PPO.
 
-Drag the sliders: the plot shows this made-up 64-step trajectory cut into windows of T steps."#;
+Drag the sliders: the plot shows this made-up 64-step trajectory cut into windows of T steps.
+
+**Bootstrap** is what the window's last step looks ahead with. With *the critic's value* (CleanRL, Stable-Baselines3) `δ_T = r_T + γ V(s_{T+1}) − V(s_T)`, so `B_T` is only the critic's error, as large as the critic is wrong (this made-up critic is quite wrong). With *zero* (the paper's Eq. 12 and its authors' code) `δ_T = r_T − V(s_T)`: `B_T` holds the whole missing return `γ V(s_{T+1})` on top, and the tail of every window is far more biased. Switch it and watch `B_t` near each window's end: that tail is what ε trims. pgae's declared studies measured partial GAE under both (docs/results.md, "Should I use partial GAE?")."#;
 
 impl Cell for ProblemCell {
     fn id(&self) -> &'static str {
@@ -98,10 +103,19 @@ impl Cell for ProblemCell {
             self.partial = self.partial.min(self.horizon);
             ui.add(egui::Slider::new(&mut self.partial, 1..=self.horizon).text("ε"));
         });
+        ui.horizontal_wrapped(|ui| {
+            ui.label("bootstrap:");
+            ui.radio_value(&mut self.bootstrap, Bootstrap::Value, "the critic's value");
+            ui.radio_value(
+                &mut self.bootstrap,
+                Bootstrap::Zero,
+                "zero (the paper's Eq. 12)",
+            );
+        });
         let params = GaeParams {
             gamma: self.gamma,
             gae_lambda: self.gae_lambda,
-            bootstrap: Bootstrap::Value,
+            bootstrap: self.bootstrap,
         };
         let s = &self.steps;
         let steps = Steps {

@@ -218,6 +218,12 @@ pub fn run(args: SweepArgs) -> Result<()> {
             bail!("{flag} is a Slurm option: add `--backend slurm`, or drop {flag} to run here");
         }
     }
+    // One sweep per folder: a second `pgae sweep` on it is refused at once, naming the first.
+    std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
+    let _lock = super::lock::FolderLock::acquire(
+        &out,
+        &format!("pgae sweep {} --out {}", file.display(), out.display()),
+    )?;
     let grid = prepare(&file, &out, args.force)?;
     if !grid.skipped.is_empty() {
         outln!(
@@ -246,6 +252,14 @@ fn run_one(dir: &Path, index: usize) -> Result<()> {
     if run_state(&rd) == RunState::Done {
         outln!("{}: done already", cell.name);
         return Ok(());
+    }
+    if let Some(h) = super::lock::live_holder(&rd.path) {
+        bail!(
+            "{} is in use by {}: a second process on the same run would overwrite its \
+             checkpoint; wait for it or stop it",
+            cell.name,
+            h.describe()
+        );
     }
     let marker = rd.path.join(".running");
     if let Some(owner) = live_owner(&marker) {
@@ -330,16 +344,13 @@ impl std::error::Error for Interrupted {}
 
 /// What a `.running` heartbeat says: `HOST PID`.
 fn owner_tag() -> String {
-    let host = std::fs::read_to_string("/proc/sys/kernel/hostname")
-        .map(|h| h.trim().to_string())
-        .unwrap_or_else(|_| "localhost".into());
-    format!("{host} {}", std::process::id())
+    format!("{} {}", super::lock::hostname(), std::process::id())
 }
 
 /// The process that holds a fresh heartbeat, if another one does: on this host it must still
 /// be alive (a killed run's marker does not block its resume); on another host (Slurm) the
 /// heartbeat's age decides, as in [`run_state`].
-fn live_owner(marker: &Path) -> Option<String> {
+pub(crate) fn live_owner(marker: &Path) -> Option<String> {
     if !pgae::experiments::heartbeat_fresh(marker) {
         return None;
     }
@@ -350,7 +361,7 @@ fn live_owner(marker: &Path) -> Option<String> {
     if tag.trim() == mine {
         return None;
     }
-    if host == my_host && !Path::new(&format!("/proc/{pid}")).exists() {
+    if host == my_host && !pid.parse().is_ok_and(super::lock::process_alive) {
         return None;
     }
     Some(format!("process {pid} on {host}"))
