@@ -88,6 +88,9 @@ pub struct PgaeApp {
     cells: Vec<Box<dyn Cell>>,
     md: egui_commonmark::CommonMarkCache,
     pub frames: FrameStats,
+    /// Whether the status line shows the UI's frame time and rate (off in the layout snapshot:
+    /// the one figure that differs from frame to frame).
+    pub show_frame_timing: bool,
     /// Messages for the status line (Rerun, recording).
     pub notice: Option<String>,
     #[cfg(not(target_arch = "wasm32"))]
@@ -122,6 +125,7 @@ impl PgaeApp {
             cells: cells::all(),
             md: Default::default(),
             frames: FrameStats::default(),
+            show_frame_timing: true,
             notice: None,
             #[cfg(not(target_arch = "wasm32"))]
             screenshot: Screenshot::from_env(),
@@ -451,11 +455,13 @@ impl PgaeApp {
             if let Some(m) = &self.live.last_metrics {
                 ui.label(format!("{:.0} steps/s", m.sps));
             }
-            ui.label(format!(
-                "UI {:.1} ms/frame · {:.0} fps",
-                self.frames.mean_ui_ms(),
-                self.frames.fps()
-            ));
+            if self.show_frame_timing {
+                ui.label(format!(
+                    "UI {:.1} ms/frame · {:.0} fps",
+                    self.frames.mean_ui_ms(),
+                    self.frames.fps()
+                ));
+            }
             #[cfg(all(feature = "rerun", not(target_arch = "wasm32")))]
             if self.recorder.is_some() {
                 ui.colored_label(egui::Color32::RED, "● recording");

@@ -14,10 +14,9 @@ pub struct Settings {
     pub preset: Option<Preset>,
     pub seed: u64,
     pub horizon: usize,
-    /// The fixed ε (the slider; kept while `auto` is on).
-    pub partial: usize,
-    /// ε chosen from the measured bias (`--partial auto`) instead of the slider.
-    pub auto: bool,
+    /// The ε rule, as the config and `--partial` spell it: a fixed ε (the slider), `T`, or
+    /// `auto` (chosen from the measured bias). Kept within T by [`PartialRule::clamped`].
+    pub partial: PartialRule,
     /// τ of the `auto` rule.
     pub auto_tau: f32,
     pub gamma: f32,
@@ -45,23 +44,13 @@ impl Settings {
             preset,
             seed,
             horizon: c.horizon,
-            partial: c.partial.initial(c.horizon),
-            auto: c.partial == PartialRule::Auto,
+            partial: c.partial,
             auto_tau: c.auto_tau,
             gamma: c.gamma,
             gae_lambda: c.gae_lambda,
             learning_rate: c.learning_rate,
             ent_coef: c.ent_coef,
             log_scale: false,
-        }
-    }
-
-    /// The ε rule these settings choose (the slider's ε kept within T).
-    pub fn partial_rule(&self, horizon: usize) -> PartialRule {
-        if self.auto {
-            PartialRule::Auto
-        } else {
-            PartialRule::Fixed(self.partial.clamp(1, horizon.max(1)))
         }
     }
 
@@ -72,7 +61,7 @@ impl Settings {
         let overrides = PpoOverrides {
             seed: Some(self.seed),
             horizon: Some(horizon),
-            partial: Some(self.partial_rule(horizon)),
+            partial: Some(self.partial.clamped(horizon)),
             auto_tau: Some(self.auto_tau),
             gamma: Some(self.gamma),
             gae_lambda: Some(self.gae_lambda),
@@ -99,8 +88,7 @@ impl Settings {
         self.env_id = run.env_id.clone();
         self.seed = c.seed;
         self.horizon = c.horizon;
-        self.partial = c.partial.initial(c.horizon);
-        self.auto = c.partial == PartialRule::Auto;
+        self.partial = c.partial;
         self.auto_tau = c.auto_tau;
         self.gamma = c.gamma;
         self.gae_lambda = c.gae_lambda;
@@ -111,10 +99,9 @@ impl Settings {
     /// `#env=CartPole-v1&horizon=32&partial=16&gamma=0.98&gae_lambda=0.8&seed=1&preset=paper`
     /// (the names of the config fields and flags; `partial=auto&auto_tau=0.1` for `auto`).
     pub fn to_hash(&self) -> String {
-        let partial = if self.auto {
-            format!("auto&auto_tau={}", self.auto_tau)
-        } else {
-            self.partial.to_string()
+        let partial = match self.partial {
+            PartialRule::Auto => format!("auto&auto_tau={}", self.auto_tau),
+            rule => rule.to_string(),
         };
         let mut s = format!(
             "env={}&horizon={}&partial={partial}&gamma={}&gae_lambda={}&seed={}",
@@ -155,17 +142,17 @@ impl Settings {
         if let Some(t) = either("horizon", "T").filter(|t| *t >= 1.0 && *t <= 65536.0) {
             s.horizon = t as usize;
         }
-        if let Some(e) = either("partial", "eps").filter(|e| *e >= 1.0) {
-            s.partial = e as usize;
-            s.auto = false;
-        }
-        if kv.get("partial").is_some_and(|v| v == "auto") {
-            s.auto = true;
+        // `--partial`'s own parser (a number, `T` or `auto`); ε = 0 is skipped.
+        if let Some(rule) = (kv.get("partial").or_else(|| kv.get("eps")))
+            .and_then(|v| v.parse::<PartialRule>().ok())
+            .filter(|r| *r != PartialRule::Fixed(0))
+        {
+            s.partial = rule;
         }
         if let Some(t) = num("auto_tau").filter(|t| *t >= 0.0 && t.is_finite()) {
             s.auto_tau = t as f32;
         }
-        s.partial = s.partial.clamp(1, s.horizon);
+        s.partial = s.partial.clamped(s.horizon);
         if let Some(g) = num("gamma").filter(|g| (0.0..=1.0).contains(g)) {
             s.gamma = g as f32;
         }
@@ -186,16 +173,19 @@ mod tests {
     fn hash_round_trips_and_enforces_eps_le_t() {
         let mut s = Settings::for_env("Pendulum-v1", Some(Preset::Paper), 7);
         s.horizon = 100;
-        s.partial = 40;
+        s.partial = 40.into();
         s.gamma = 0.97;
         let back = Settings::from_hash(&format!("#{}", s.to_hash())).unwrap();
         assert_eq!(back, s);
         let clamped = Settings::from_hash("env=CartPole-v1&T=10&eps=50").unwrap();
-        assert_eq!((clamped.horizon, clamped.partial), (10, 10));
+        assert_eq!((clamped.horizon, clamped.partial), (10, 10.into()));
         let named = Settings::from_hash("env=CartPole-v1&horizon=20&partial=5").unwrap();
-        assert_eq!((named.horizon, named.partial, named.auto), (20, 5, false));
+        assert_eq!((named.horizon, named.partial), (20, 5.into()));
+        let full = Settings::from_hash("env=CartPole-v1&horizon=20&partial=T").unwrap();
+        assert_eq!(full.partial, PartialRule::Full);
+        assert_eq!(full.run_config().ppo.partial, 20);
         let mut a = Settings::for_env("CartPole-v1", None, 2);
-        a.auto = true;
+        a.partial = PartialRule::Auto;
         a.auto_tau = 0.25;
         assert!(a.to_hash().contains("partial=auto&auto_tau=0.25"));
         assert_eq!(Settings::from_hash(&a.to_hash()).unwrap(), a);

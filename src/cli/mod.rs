@@ -209,26 +209,24 @@ fn envs() -> anyhow::Result<()> {
 /// `--partial auto:τ` is `--partial auto --auto-tau τ` (the short form the README and the app
 /// use); every other argument passes through unchanged.
 fn expand_auto_tau(args: impl IntoIterator<Item = std::ffi::OsString>) -> Vec<std::ffi::OsString> {
+    use pgae::gae::PartialRule;
     let mut out = Vec::new();
     let mut args = args.into_iter().peekable();
     while let Some(a) = args.next() {
-        let (flag_value, separate) = match a.to_str() {
+        // The short form is recognised by the rule's own parser (PartialRule::auto_tau_of).
+        let (tau, separate) = match a.to_str() {
             Some("--partial") => match args.peek().and_then(|v| v.to_str()) {
-                Some(v) if v.to_ascii_lowercase().starts_with("auto:") => {
-                    (Some(v.to_string()), true)
-                }
-                _ => (None, false),
+                Some(v) => (PartialRule::auto_tau_of(v).map(str::to_string), true),
+                None => (None, false),
             },
-            Some(s) if s.starts_with("--partial=") => {
-                (Some(s["--partial=".len()..].to_string()), false)
-            }
-            _ => (None, false),
+            Some(s) => match s.strip_prefix("--partial=") {
+                Some(v) => (PartialRule::auto_tau_of(v).map(str::to_string), false),
+                None => (None, false),
+            },
+            None => (None, false),
         };
-        match flag_value.as_deref().and_then(|v| {
-            v.split_once(':')
-                .filter(|(rule, _)| rule.eq_ignore_ascii_case("auto"))
-        }) {
-            Some((_, tau)) => {
+        match tau {
+            Some(tau) => {
                 if separate {
                     args.next();
                 }

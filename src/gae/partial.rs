@@ -197,6 +197,23 @@ impl PartialRule {
     pub fn validate(&self, horizon: usize) -> Result<(), GaeError> {
         validate_partial(horizon, self.initial(horizon))
     }
+
+    /// The rule with a fixed ε kept within 1 ≤ ε ≤ T (the one clamp: the app's sliders and
+    /// its URL hash use it); `T` and `auto` as they are.
+    pub fn clamped(self, horizon: usize) -> Self {
+        match self {
+            PartialRule::Fixed(e) => PartialRule::Fixed(e.clamp(1, horizon.max(1))),
+            other => other,
+        }
+    }
+
+    /// τ of the command line's short form `auto:τ` (`--partial auto:0.2`), if `s` is one.
+    pub fn auto_tau_of(s: &str) -> Option<&str> {
+        s.trim()
+            .split_once(':')
+            .filter(|(rule, _)| rule.eq_ignore_ascii_case("auto"))
+            .map(|(_, tau)| tau)
+    }
 }
 
 impl std::fmt::Display for PartialRule {
@@ -219,9 +236,7 @@ impl std::str::FromStr for PartialRule {
         if s == "T" || s == "t" {
             return Ok(PartialRule::Full);
         }
-        if let Some((rule, tau)) = s.split_once(':')
-            && rule.eq_ignore_ascii_case("auto")
-        {
+        if let Some(tau) = PartialRule::auto_tau_of(s) {
             return Err(format!(
                 "`{s}` is the command line's short form: in TOML write partial = \"auto\" and auto_tau = {tau}"
             ));

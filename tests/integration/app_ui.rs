@@ -76,7 +76,7 @@ fn moving_partial_reaches_the_trainer_and_the_cell_shows_it() {
     set_slider(&mut h, T_LABEL, 3.0);
     assert_eq!(
         (h.state().settings.horizon, h.state().settings.partial),
-        (3, 3)
+        (3, 3.into())
     );
     h.get_by_label_contains("ε must not exceed T, so ε was lowered from 5 to 3");
     let want = Command::Set(PpoOverrides {
@@ -136,7 +136,8 @@ fn a_failing_trainer_shows_an_error_cell_with_restart() {
 #[test]
 fn default_layout_snapshot() {
     // Paused before the first rollout, so the picture does not depend on training speed.
-    let app = PgaeApp::new_paused(Settings::default());
+    let mut app = PgaeApp::new_paused(Settings::default());
+    app.show_frame_timing = false;
     let mut h = harness(app);
     wait_until(&mut h, "the pause", |a| {
         a.live.acks.values().any(|x| x.command == Command::Pause)
@@ -144,7 +145,12 @@ fn default_layout_snapshot() {
     h.run_steps(4);
     h.snapshot_options(
         "default_layout",
-        &egui_kittest::SnapshotOptions::new().max_failed_pixels(4000),
+        // With the frame timing hidden nothing in this picture moves between runs: 5 runs on
+        // this machine differed by 0 pixels (before, the fps figure alone differed by 78–136,
+        // which the old tolerance of 4 000 absorbed along with much more). 500 leaves room for
+        // another Mesa build's anti-aliasing of a few glyphs; a moved widget or a new line of
+        // text differs by tens of thousands (this cell's new paragraph: 635 030).
+        &egui_kittest::SnapshotOptions::new().max_failed_pixels(500),
     );
 }
 

@@ -328,7 +328,7 @@ fn fuzz_url_hash() {
     let bases: Vec<Vec<u8>> = bases.iter().map(|s| s.as_bytes().to_vec()).collect();
     fuzz("url-hash", 30, &bases, |b| {
         if let Some(s) = Settings::from_hash(&String::from_utf8_lossy(b)) {
-            assert!(s.auto || s.partial <= s.horizon, "ε ≤ T: {s:?}");
+            assert!(s.partial.clamped(s.horizon) == s.partial, "ε ≤ T: {s:?}");
             assert!(s.horizon >= 1);
         }
         Ok(())

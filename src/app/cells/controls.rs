@@ -6,6 +6,7 @@ use super::{Cell, CellCtx};
 use crate::app::Request;
 use crate::app::settings::Settings;
 use crate::events::Command;
+use crate::gae::PartialRule;
 use crate::ppo::{PpoOverrides, Preset};
 
 /// Slider labels (also their accessibility names, which the UI tests use).
@@ -20,6 +21,9 @@ pub struct ControlsCell {
     draft: Option<(String, Option<Preset>, u64)>,
     /// Why the last edit of ε was changed by the widget.
     eps_note: Option<String>,
+    /// The slider's ε while `auto` is on (what turning `auto` off goes back to): widget
+    /// state, not a setting.
+    slider_partial: Option<usize>,
 }
 
 const TEXT: &str = "T, ε, γ, λ, the learning rate and the entropy coefficient change the running trainer: each change is a command that takes effect at the next rollout boundary (the status line below says when it was applied, or why it was refused). Environment, preset and seed start a new run.";
@@ -127,35 +131,43 @@ impl Cell for ControlsCell {
         let mut window_changed = false;
         let mut sends: Vec<(Command, String)> = Vec::new();
         ui.vertical(|ui| {
-            let old_eps = s.partial;
+            let old = s.partial;
             let r = ui.add(
                 egui::Slider::new(&mut s.horizon, 1..=2048)
                     .logarithmic(true)
                     .text(T_LABEL),
             );
-            if s.partial > s.horizon {
-                s.partial = s.horizon;
+            s.partial = old.clamped(s.horizon);
+            if s.partial != old {
                 self.eps_note = Some(format!(
-                    "ε must not exceed T, so ε was lowered from {old_eps} to {}",
-                    s.horizon
+                    "ε must not exceed T, so ε was lowered from {old} to {}",
+                    s.partial
                 ));
             }
             window_changed |= released(&r);
             ui.horizontal(|ui| {
+                let mut auto = s.partial == PartialRule::Auto;
+                let mut eps = match s.partial {
+                    PartialRule::Fixed(e) => e,
+                    PartialRule::Full => s.horizon,
+                    PartialRule::Auto => self.slider_partial.unwrap_or(s.horizon),
+                }
+                .clamp(1, s.horizon);
                 let r = ui
                     .add_enabled(
-                        !s.auto,
-                        egui::Slider::new(&mut s.partial, 1..=s.horizon)
+                        !auto,
+                        egui::Slider::new(&mut eps, 1..=s.horizon)
                             .logarithmic(true)
                             .text(EPS_LABEL),
                     )
                     .on_hover_text("1 ≤ ε ≤ T: the slider cannot go beyond T");
                 if r.changed() {
                     self.eps_note = None;
+                    s.partial = PartialRule::Fixed(eps);
                 }
                 window_changed |= released(&r);
                 if ui
-                    .checkbox(&mut s.auto, "auto")
+                    .checkbox(&mut auto, "auto")
                     .on_hover_text(
                         "choose ε after every update from the measured bias: the longest prefix \
                          of the window whose estimated |B_t| stays ≤ τ · std(Â)",
@@ -163,9 +175,15 @@ impl Cell for ControlsCell {
                     .changed()
                 {
                     window_changed = true;
+                    s.partial = if auto {
+                        self.slider_partial = Some(eps);
+                        PartialRule::Auto
+                    } else {
+                        PartialRule::Fixed(eps)
+                    };
                 }
             });
-            if s.auto {
+            if s.partial == PartialRule::Auto {
                 let r = ui.add(
                     egui::Slider::new(&mut s.auto_tau, 0.0..=1.0)
                         .text("τ (auto: accepted |B_t| / std Â)"),
@@ -219,10 +237,10 @@ impl Cell for ControlsCell {
             sends.push((
                 Command::Set(PpoOverrides {
                     horizon: Some(s.horizon),
-                    partial: Some(s.partial_rule(s.horizon)),
+                    partial: Some(s.partial.clamped(s.horizon)),
                     ..Default::default()
                 }),
-                format!("T = {}, ε = {}", s.horizon, s.partial_rule(s.horizon)),
+                format!("T = {}, ε = {}", s.horizon, s.partial.clamped(s.horizon)),
             ));
         }
         if let Some(n) = &self.eps_note {
