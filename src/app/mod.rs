@@ -7,6 +7,7 @@
 
 pub mod cells;
 pub mod fonts;
+pub mod lesson;
 pub mod live;
 #[cfg(not(target_arch = "wasm32"))]
 mod native;
@@ -110,6 +111,8 @@ pub struct PgaeApp {
     pub frame_budget: std::time::Duration,
     /// Whether [`fonts::definitions`] was handed to egui yet.
     fonts_set: bool,
+    /// What the lesson's current step asks of the cells.
+    lesson: lesson::LessonRequests,
 }
 
 #[cfg(not(target_arch = "wasm32"))]
@@ -138,6 +141,7 @@ impl PgaeApp {
             settings,
             frame_budget: std::time::Duration::from_millis(8),
             fonts_set: false,
+            lesson: Default::default(),
         }
     }
 
@@ -383,6 +387,12 @@ impl PgaeApp {
                 ui.set_max_width(900.0);
                 self.error_cell(ui);
                 let mut requests = Vec::new();
+                if self.lesson.enter(&mut self.settings) {
+                    requests.push(Request::Restart);
+                }
+                lesson::panel(ui, &mut self.settings, &mut self.md);
+                ui.add_space(6.0);
+                let focus = self.lesson.focus.take();
                 #[cfg(not(target_arch = "wasm32"))]
                 let open_only = self.screenshot.as_ref().and_then(|s| s.cells.clone());
                 #[cfg(target_arch = "wasm32")]
@@ -390,25 +400,31 @@ impl PgaeApp {
                 for cell in self.cells.iter_mut() {
                     // A screenshot's choice overrides the stored open/closed state.
                     let forced = open_only.as_ref().map(|c| c.iter().any(|c| c == cell.id()));
-                    egui::CollapsingHeader::new(egui::RichText::new(cell.title()).heading())
-                        .id_salt(cell.id())
-                        .default_open(true)
-                        .open(forced)
-                        .show(ui, |ui| {
-                            egui_commonmark::CommonMarkViewer::new().show(
-                                ui,
-                                &mut self.md,
-                                cell.explanation(),
-                            );
-                            let mut cx = CellCtx {
-                                live: &self.live,
-                                runner: &mut self.runner,
-                                settings: &mut self.settings,
-                                md: &mut self.md,
-                                requests: &mut requests,
-                            };
-                            cell.ui(ui, &mut cx);
-                        });
+                    let focused = focus == Some(cell.id());
+                    let shown =
+                        egui::CollapsingHeader::new(egui::RichText::new(cell.title()).heading())
+                            .id_salt(cell.id())
+                            .default_open(true)
+                            .open(forced.or(focused.then_some(true)))
+                            .show(ui, |ui| {
+                                egui_commonmark::CommonMarkViewer::new().show(
+                                    ui,
+                                    &mut self.md,
+                                    cell.explanation(),
+                                );
+                                let mut cx = CellCtx {
+                                    live: &self.live,
+                                    runner: &mut self.runner,
+                                    settings: &mut self.settings,
+                                    md: &mut self.md,
+                                    requests: &mut requests,
+                                    lesson: &mut self.lesson,
+                                };
+                                cell.ui(ui, &mut cx);
+                            });
+                    if focused {
+                        shown.header_response.scroll_to_me(Some(egui::Align::Min));
+                    }
                     ui.add_space(6.0);
                 }
                 for r in requests {

@@ -26,11 +26,19 @@ pub struct Settings {
     pub ent_coef: f32,
     /// Bias plot on a log scale.
     pub log_scale: bool,
+    /// The guided lesson's step (1-based, see [`crate::app::lesson::STEPS`]); `None`: free
+    /// exploration.
+    pub lesson: Option<usize>,
 }
 
 impl Default for Settings {
+    /// What a newcomer opens: CartPole with partial GAE (ε = 16 of its tuned T = 32, so the
+    /// first run shows what the notebook is about), the lesson at its first step.
     fn default() -> Self {
-        Self::for_env("CartPole-v1", None, 1)
+        let mut s = Self::for_env("CartPole-v1", None, 1);
+        s.partial = PartialRule::Fixed(s.horizon / 2);
+        s.lesson = Some(1);
+        s
     }
 }
 
@@ -51,6 +59,7 @@ impl Settings {
             learning_rate: c.learning_rate,
             ent_coef: c.ent_coef,
             log_scale: false,
+            lesson: None,
         }
     }
 
@@ -110,6 +119,9 @@ impl Settings {
         if let Some(p) = self.preset {
             s.push_str(&format!("&preset={p}"));
         }
+        if let Some(n) = self.lesson {
+            s.push_str(&format!("&lesson={n}"));
+        }
         s
     }
 
@@ -159,6 +171,10 @@ impl Settings {
         if let Some(l) = either("gae_lambda", "lambda").filter(|l| (0.0..=1.0).contains(l)) {
             s.gae_lambda = l as f32;
         }
+        s.lesson = kv
+            .get("lesson")
+            .and_then(|v| v.parse::<usize>().ok())
+            .filter(|n| crate::app::lesson::step(*n).is_some());
         Some(s)
     }
 }
@@ -191,6 +207,16 @@ mod tests {
         assert_eq!(Settings::from_hash(&a.to_hash()).unwrap(), a);
         assert_eq!(a.run_config().ppo.partial, PartialRule::Auto);
         assert!(Settings::from_hash("env=NoSuchEnv-v9").is_none());
+        let linked = Settings::from_hash("#lesson=3&env=CartPole-v1&horizon=16").unwrap();
+        assert_eq!(linked.lesson, Some(3));
+        assert!(linked.to_hash().ends_with("&lesson=3"));
+        assert_eq!(Settings::from_hash(&linked.to_hash()).unwrap(), linked);
+        assert_eq!(
+            Settings::from_hash("env=CartPole-v1&lesson=99")
+                .unwrap()
+                .lesson,
+            None
+        );
         assert!(Settings::from_hash("").is_none());
         let bad = Settings::from_hash("env=CartPole-v1&gamma=7&T=abc").unwrap();
         assert_eq!(bad, Settings::for_env("CartPole-v1", None, 1));

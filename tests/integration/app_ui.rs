@@ -337,7 +337,10 @@ fn problem_mean_bias(h: &Harness<'_, PgaeApp>) -> f64 {
 
 #[test]
 fn the_problem_cell_switches_the_bootstrap_and_the_bias_grows() {
-    let mut h = harness(PgaeApp::new_paused(Settings::default()));
+    // Free exploration: the cell at its own defaults (T = 16, ε = 8).
+    let mut s = Settings::default();
+    s.lesson = None;
+    let mut h = harness(PgaeApp::new_paused(s));
     h.run_steps(2);
     let with_value = problem_mean_bias(&h);
     h.get_by_role_and_label(Role::RadioButton, "zero (the paper's Eq. 12)")
@@ -354,4 +357,57 @@ fn the_problem_cell_switches_the_bootstrap_and_the_bias_grows() {
         .click();
     h.run_steps(2);
     assert_eq!(problem_mean_bias(&h), with_value);
+}
+
+#[test]
+fn the_lesson_walks_its_steps_and_sets_each_one_up() {
+    // A newcomer's notebook: the lesson at step 1, partial GAE (ε = 16 of T = 32).
+    let s = Settings::default();
+    assert_eq!((s.lesson, s.horizon, s.partial), (Some(1), 32, 16.into()));
+    let mut h = harness(PgaeApp::new_paused(s));
+    h.run_steps(2);
+    h.get_by_label("Lesson · step 1 of 7");
+    // Step 1's claim: one window of T = 64 holds the episode's end, so B_t = 0 everywhere.
+    assert_eq!(problem_mean_bias(&h), 0.0);
+    let next = |h: &mut Harness<'_, PgaeApp>| {
+        h.get_by_label("Next ▶").click();
+        h.run_steps(2);
+    };
+    next(&mut h);
+    assert_eq!(h.state().settings.lesson, Some(2));
+    h.get_by_label("Lesson · step 2 of 7");
+    let cut = problem_mean_bias(&h);
+    assert!(cut > 0.1, "windows of 16 cut the episode: mean |B_t| {cut}");
+    next(&mut h); // step 3: ε = T = 16
+    let plain = problem_mean_bias(&h);
+    assert_eq!(plain, cut, "steps 2 and 3 start from the same window");
+    next(&mut h); // step 4: ε = 8, the critic's value
+    let partial = problem_mean_bias(&h);
+    // Step 3's claim: trimming the tail lowers the mean |B_t| of the steps used.
+    assert!(partial < plain, "ε 8: {partial}, ε 16: {plain}");
+    // Step 4's figures: 0.82 with the critic's value, 1.51 with zero.
+    assert_eq!(format!("{partial:.2}"), "0.82");
+    h.get_by_role_and_label(Role::RadioButton, "zero (the paper's Eq. 12)")
+        .click();
+    h.run_steps(2);
+    assert_eq!(format!("{:.2}", problem_mean_bias(&h)), "1.51");
+    for n in 5..=7 {
+        next(&mut h);
+        assert_eq!(h.state().settings.lesson, Some(n));
+    }
+    // Step 5 asks for T = 32, ε = 16: what the notebook already trains with.
+    assert_eq!(
+        (h.state().settings.horizon, h.state().settings.partial),
+        (32, 16.into())
+    );
+    assert!(h.get_by_label("Next ▶").accesskit_node().is_disabled());
+    h.get_by_label("◀ Previous").click();
+    h.run_steps(2);
+    assert_eq!(h.state().settings.lesson, Some(6));
+    h.get_by_label("Free exploration").click();
+    h.run_steps(2);
+    assert_eq!(h.state().settings.lesson, None);
+    h.get_by_label("▶ Start the guided lesson").click();
+    h.run_steps(2);
+    assert_eq!(h.state().settings.lesson, Some(1));
 }

@@ -1,7 +1,8 @@
 // Loads the page in headless Chromium (Debian's /usr/bin/chromium, WebGL2 via SwiftShader),
 // waits real seconds, and checks: the wasm loads, the canvas is not blank, training
 // progresses (the app writes the step count and mean return into the document title), the
-// URL hash holds the settings, a hash in the link restores them, and "Download .rrd" (through
+// URL hash holds the settings (a fresh page: partial GAE and the lesson's first step), a hash
+// in the link restores them (a lesson step too: a lecturer's link), and "Download .rrd" (through
 // `window.pgae.download_rrd()`, what the button calls) saves a recording.
 // Usage: node check.mjs http://127.0.0.1:8765/ [seconds] [screenshot.png] [download.rrd]
 import { chromium } from "playwright-core";
@@ -71,6 +72,10 @@ try {
   const hash = await page.evaluate(() => location.hash);
   console.log(`URL hash: ${hash}`);
   if (!hash.includes("env=CartPole-v1") || !hash.includes("horizon=")) fail("settings are not in the URL hash");
+  // A newcomer opens on partial GAE (ε = 16 of T = 32) and the lesson's first step.
+  for (const kv of ["horizon=32", "partial=16", "lesson=1"]) {
+    if (!hash.includes(kv)) fail(`a fresh page's hash lacks ${kv} (${hash})`);
+  }
 
   // "Download .rrd": the recording of this run so far, saved where the caller asked (the
   // caller decodes it with Rerun's decoder: examples/rrd_summary.rs).
@@ -93,12 +98,12 @@ try {
 
   // A shared link restores its settings.
   const page2 = await browser.newPage();
-  await page2.goto(url.replace(/#.*$/, "") + "#env=Pendulum-v1&T=64&eps=16&gamma=0.95&lambda=0.9&seed=3");
+  await page2.goto(url.replace(/#.*$/, "") + "#env=Pendulum-v1&T=64&eps=16&gamma=0.95&lambda=0.9&seed=3&lesson=3");
   await page2.waitForFunction(() => document.title.startsWith("pgae · step"), null, { timeout: 30000 });
   await page2.waitForTimeout(1500);
   const hash2 = await page2.evaluate(() => location.hash);
   console.log(`restored from link: ${hash2}`);
-  for (const kv of ["env=Pendulum-v1", "horizon=64", "partial=16", "gamma=0.95", "gae_lambda=0.9", "seed=3"]) {
+  for (const kv of ["env=Pendulum-v1", "horizon=64", "partial=16", "gamma=0.95", "gae_lambda=0.9", "seed=3", "lesson=3"]) {
     if (!hash2.includes(kv)) fail(`the link's ${kv} was not restored (${hash2})`);
   }
   if (errors.length) console.log("console errors (not fatal): " + errors.slice(0, 3).join(" | "));

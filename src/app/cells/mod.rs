@@ -30,6 +30,8 @@ pub struct CellCtx<'a> {
     pub md: &'a mut egui_commonmark::CommonMarkCache,
     /// Requests from cells to the app (open Rerun, record, restart).
     pub requests: &'a mut Vec<super::Request>,
+    /// What the lesson's step asks of the cells (the problem cell takes its setup).
+    pub lesson: &'a mut super::lesson::LessonRequests,
 }
 
 /// One cell of the notebook: a title, a short explanation (Markdown) and its widgets.

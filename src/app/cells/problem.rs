@@ -95,7 +95,11 @@ impl Cell for ProblemCell {
         TEXT
     }
 
-    fn ui(&mut self, ui: &mut egui::Ui, _cx: &mut CellCtx) {
+    fn ui(&mut self, ui: &mut egui::Ui, cx: &mut CellCtx) {
+        if let Some(p) = cx.lesson.problem.take() {
+            (self.gamma, self.gae_lambda) = (p.gamma, p.gae_lambda);
+            (self.horizon, self.partial, self.bootstrap) = (p.horizon, p.partial, p.bootstrap);
+        }
         ui.horizontal_wrapped(|ui| {
             ui.add(egui::Slider::new(&mut self.gamma, 0.0..=1.0).text("γ"));
             ui.add(egui::Slider::new(&mut self.gae_lambda, 0.0..=1.0).text("λ"));
