@@ -59,7 +59,7 @@ pub const STEPS: [Step; 7] = [
         cell: "problem",
         see: "Windows of T = 16 with γ = 0.99, λ = 0.95: the bias reaches back across most of each window.",
         try_this: "Lower **λ** to 0.5.",
-        notice: "Eq. 19: B_t = (γλ)^(T−t) · B_T. With γλ ≈ 0.94 the gap shrinks slowly with each step back from the cut; with γλ ≈ 0.5 it halves with each step, and only the last few steps of a window are biased. λ trades this bias against variance (step 6).",
+        notice: "Eq. 19: $$B_t = (\\gamma\\lambda)^{T-t} \\cdot B_T$$ With γλ ≈ 0.94 the gap shrinks slowly with each step back from the cut; with γλ ≈ 0.5 it halves with each step, and only the last few steps of a window are biased. λ trades this bias against variance (step 6).",
         setup: problem(16, 16, 0.95, Bootstrap::Value),
     },
     Step {
@@ -188,11 +188,7 @@ pub fn panel(
                 ("Try this", s.try_this),
                 ("What to notice, and why", s.notice),
             ] {
-                egui_commonmark::CommonMarkViewer::new().show(
-                    ui,
-                    md,
-                    &format!("**{head}.** {text}"),
-                );
+                super::math::markdown(ui, md, &format!("**{head}.** {text}"));
             }
             ui.horizontal(|ui| {
                 if ui

@@ -9,6 +9,7 @@ pub mod cells;
 pub mod fonts;
 pub mod lesson;
 pub mod live;
+pub mod math;
 #[cfg(not(target_arch = "wasm32"))]
 mod native;
 pub mod runner;
@@ -407,11 +408,7 @@ impl PgaeApp {
                             .default_open(true)
                             .open(forced.or(focused.then_some(true)))
                             .show(ui, |ui| {
-                                egui_commonmark::CommonMarkViewer::new().show(
-                                    ui,
-                                    &mut self.md,
-                                    cell.explanation(),
-                                );
+                                math::markdown(ui, &mut self.md, cell.explanation());
                                 let mut cx = CellCtx {
                                     live: &self.live,
                                     runner: &mut self.runner,

@@ -72,11 +72,11 @@ impl Default for ProblemCell {
 
 const TEXT: &str = r#"PPO collects rollouts of **T** steps. The GAE at step *t* can only look **T − t** steps ahead:
 
-`Â_t^T = Σ_{l=0}^{T−t} (γλ)^l δ_{t+l}`, with `δ_t = r_t + γ V(s_{t+1}) − V(s_t)`.
+$$\hat{A}_t^T = \sum_{l=0}^{T-t} (\gamma\lambda)^l \, \delta_{t+l}, \quad \delta_t = r_t + \gamma V(s_{t+1}) - V(s_t)$$
 
-The GAE of the complete episode, `Â_t^D`, sees every step until the episode ends. Their gap
+The GAE of the complete episode (D for the whole episode) sees every step until it ends. The gap between the two (Eq. 19)
 
-`B_t = Â_t^D − Â_t^T = (γλ)^{T−t} · B_T`
+$$B_t = \hat{A}_t^D - \hat{A}_t^T = (\gamma\lambda)^{T-t} \cdot B_T$$
 
 is largest at the end of the rollout. **Partial GAE** computes all T advantages but trains only on the first **ε** of them and keeps the other T − ε samples as the start of the next rollout (if the episode ended inside the rollout, every step up to its end is used). ε = T is plain PPO.
 
