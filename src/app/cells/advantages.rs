@@ -54,6 +54,8 @@ impl Cell for AdvantagesCell {
         Plot::new("advantages_plot")
             .height(220.0)
             .legend(Legend::default())
+            .x_axis_label("step t in the window")
+            .y_axis_label("advantage")
             .allow_scroll(false)
             .show(ui, |p| {
                 if lo.is_finite() && used > 0 {

@@ -73,6 +73,12 @@ impl Cell for BiasCell {
         Plot::new("bias_plot")
             .height(220.0)
             .legend(Legend::default())
+            .x_axis_label("position t in the window")
+            .y_axis_label(if log {
+                "log₁₀ mean |B_t|"
+            } else {
+                "mean |B_t|"
+            })
             .allow_scroll(false)
             .show(ui, |p| {
                 p.points(
@@ -127,6 +133,8 @@ impl Cell for BiasCell {
         Plot::new("variance_plot")
             .height(140.0)
             .legend(Legend::default())
+            .x_axis_label("position t in the window")
+            .y_axis_label("Var(Â_t)")
             .allow_scroll(false)
             .show(ui, |p| {
                 p.points(Points::new("Var(Â_t)", PlotPoints::from(var)).radius(2.0));

@@ -160,9 +160,19 @@ impl Cell for ProblemCell {
             bias.len(),
             report.len()
         ));
+        // Room above the data for the legend (five entries), so that it never covers a curve.
+        let (lo, hi) = full
+            .iter()
+            .chain(&trunc)
+            .chain(&bias)
+            .fold((0.0f64, 0.0f64), |(lo, hi), p| (lo.min(p[1]), hi.max(p[1])));
         Plot::new("problem_plot")
-            .height(220.0)
-            .legend(Legend::default())
+            .height(260.0)
+            .legend(Legend::default().position(egui_plot::Corner::RightTop))
+            .include_y(hi + 0.9 * (hi - lo).max(0.5))
+            .include_y(lo)
+            .x_axis_label("step t of the made-up trajectory")
+            .y_axis_label("advantage")
             .allow_scroll(false)
             .show(ui, |p| {
                 p.line(Line::new("full-episode GAE Â^D", PlotPoints::from(full)));
