@@ -490,7 +490,43 @@ impl PgaeApp {
             if let Some(n) = &self.notice {
                 ui.small(n);
             }
+            // For a projector: a light theme and a zoom that scales text and plots alike (also
+            // Ctrl + / Ctrl − / Ctrl 0, egui's keyboard zoom).
+            ui.with_layout(egui::Layout::right_to_left(egui::Align::Center), |ui| {
+                let ctx = ui.ctx().clone();
+                let zoom = ctx.zoom_factor();
+                if ui
+                    .small_button("A+")
+                    .on_hover_text("larger (Ctrl +)")
+                    .clicked()
+                {
+                    ctx.set_zoom_factor((zoom * 1.1).min(3.0));
+                }
+                ui.small(format!("{:.0} %", zoom * 100.0));
+                if ui
+                    .small_button("A−")
+                    .on_hover_text("smaller (Ctrl −)")
+                    .clicked()
+                {
+                    ctx.set_zoom_factor((zoom / 1.1).max(0.5));
+                }
+                if ui
+                    .selectable_label(self.settings.light, "light")
+                    .on_hover_text("a light theme (for a projector)")
+                    .clicked()
+                {
+                    self.settings.light = !self.settings.light;
+                }
+            });
         });
+        let theme = if self.settings.light {
+            egui::Theme::Light
+        } else {
+            egui::Theme::Dark
+        };
+        if ui.ctx().theme() != theme {
+            ui.ctx().set_theme(theme);
+        }
     }
 
     /// Shown when the trainer stopped with an error or panicked: the message and a restart.

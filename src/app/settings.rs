@@ -26,6 +26,8 @@ pub struct Settings {
     pub ent_coef: f32,
     /// Bias plot on a log scale.
     pub log_scale: bool,
+    /// The light theme (for a projector) instead of the dark one.
+    pub light: bool,
     /// The guided lesson's step (1-based, see [`crate::app::lesson::STEPS`]); `None`: free
     /// exploration.
     pub lesson: Option<usize>,
@@ -59,6 +61,7 @@ impl Settings {
             learning_rate: c.learning_rate,
             ent_coef: c.ent_coef,
             log_scale: false,
+            light: false,
             lesson: None,
         }
     }
@@ -122,6 +125,9 @@ impl Settings {
         if let Some(n) = self.lesson {
             s.push_str(&format!("&lesson={n}"));
         }
+        if self.light {
+            s.push_str("&theme=light");
+        }
         s
     }
 
@@ -171,6 +177,7 @@ impl Settings {
         if let Some(l) = either("gae_lambda", "lambda").filter(|l| (0.0..=1.0).contains(l)) {
             s.gae_lambda = l as f32;
         }
+        s.light = kv.get("theme").is_some_and(|t| t == "light");
         s.lesson = kv
             .get("lesson")
             .and_then(|v| v.parse::<usize>().ok())

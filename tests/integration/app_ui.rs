@@ -411,3 +411,25 @@ fn the_lesson_walks_its_steps_and_sets_each_one_up() {
     h.run_steps(2);
     assert_eq!(h.state().settings.lesson, Some(1));
 }
+
+#[test]
+fn a_light_theme_and_a_zoom_for_a_projector() {
+    let mut h = harness(PgaeApp::new_paused(Settings::default()));
+    h.run_steps(2);
+    assert_eq!(h.ctx.theme(), egui::Theme::Dark);
+    h.get_by_label("light").click();
+    h.run_steps(2);
+    assert!(h.state().settings.light);
+    assert_eq!(h.ctx.theme(), egui::Theme::Light);
+    assert!(h.state().settings.to_hash().contains("theme=light"));
+    h.get_by_label("A+").click();
+    h.run_steps(2);
+    assert!(
+        (h.ctx.zoom_factor() - 1.1).abs() < 1e-6,
+        "{}",
+        h.ctx.zoom_factor()
+    );
+    h.get_by_label("A−").click();
+    h.run_steps(2);
+    assert!((h.ctx.zoom_factor() - 1.0).abs() < 1e-6);
+}

@@ -13,16 +13,12 @@ use pgae::gae::{Bootstrap, PartialRule};
 use pgae::ppo::{PpoConfig, PpoOverrides};
 use pgae::trainer::{RunConfig, Trainer};
 
-/// splitmix64: the commands, reproducible from the seed printed with the counts.
-struct Rng(u64);
+/// The commands, reproducible from the seed printed with the counts.
+struct Rng(crate::common::SplitMix);
 
 impl Rng {
     fn u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
+        self.0.next_u64()
     }
     fn below(&mut self, n: u64) -> u64 {
         self.u64() % n
@@ -195,7 +191,7 @@ fn thousands_of_random_commands_while_training_are_each_answered() {
     let tx = t.commands();
     let events = t.events();
     let mut sender = Some(std::thread::spawn(move || {
-        let mut r = Rng(SEED);
+        let mut r = Rng(crate::common::SplitMix(SEED));
         let mut sent = BTreeMap::new();
         for _ in 0..COMMANDS {
             let c = random_command(&mut r);

@@ -365,14 +365,7 @@ fn fuzz_gae_csv() {
             }
             std::thread::sleep(Duration::from_millis(1));
         };
-        let mut err = String::new();
-        use std::io::Read;
-        child
-            .stderr
-            .take()
-            .unwrap()
-            .read_to_string(&mut err)
-            .unwrap();
+        let err = crate::common::stderr_of(&mut child);
         match status.code() {
             Some(0) => Ok(()),
             // An error is one `error: …` line that says what is wrong.

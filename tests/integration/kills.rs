@@ -18,7 +18,9 @@ use pgae::events::Event;
 use pgae::ppo::PpoOverrides;
 use pgae::trainer::{CommandSender, EventQueue, Status, Trainer};
 
-use crate::common::text;
+// The kill moments, reproducible from the seed.
+use crate::common::SplitMix as Moments;
+use crate::common::{stderr_of, text};
 
 fn tempdir(name: &str) -> PathBuf {
     let d =
@@ -169,19 +171,6 @@ fn assert_same_run(want: &Path, got: &Path, what: &str) -> usize {
     a.len() - 1
 }
 
-/// A small fixed-seed generator (splitmix64): the kill moments, reproducible from the seed.
-struct Moments(u64);
-
-impl Moments {
-    fn next_f64(&mut self) -> f64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
-    }
-}
-
 fn spawn(args: &[String], group: bool) -> Child {
     let mut c = Command::new(env!("CARGO_BIN_EXE_pgae"));
     c.args(args).stdout(Stdio::null()).stderr(Stdio::piped());
@@ -238,14 +227,7 @@ fn kill_loop(
         }
         match ended {
             Some(s) => {
-                let mut err = String::new();
-                use std::io::Read;
-                child
-                    .stderr
-                    .take()
-                    .unwrap()
-                    .read_to_string(&mut err)
-                    .unwrap();
+                let err = stderr_of(&mut child);
                 assert!(
                     s.success(),
                     "attempt {attempt} (after {} kills) failed: {err}",
@@ -274,23 +256,28 @@ fn kill_loop(
     k
 }
 
+/// `pgae train --quiet --sink csv --checkpoint-every 1` and `extra`.
+fn train_args(extra: &[&str]) -> Vec<String> {
+    [
+        "train",
+        "--quiet",
+        "--sink",
+        "csv",
+        "--checkpoint-every",
+        "1",
+    ]
+    .iter()
+    .chain(extra)
+    .map(|s| s.to_string())
+    .collect()
+}
+
 /// A `pgae train` run killed `kills` times and resumed, against the same run uninterrupted.
 fn train_killed(name: &str, args: &[&str], kills: usize, seed: u64) {
     let dir = tempdir(name);
     let (want, got) = (dir.join("uninterrupted"), dir.join("killed"));
     let owned = |out: &Path| -> Vec<String> {
-        let mut a: Vec<String> = [
-            "train",
-            "--quiet",
-            "--sink",
-            "csv",
-            "--checkpoint-every",
-            "1",
-        ]
-        .iter()
-        .map(|s| s.to_string())
-        .collect();
-        a.extend(args.iter().map(|s| s.to_string()));
+        let mut a = train_args(args);
         a.extend(["--out".to_string(), out.display().to_string()]);
         a
     };
@@ -305,16 +292,7 @@ fn train_killed(name: &str, args: &[&str], kills: usize, seed: u64) {
     let span = length.mul_f64(1.0 / kills as f64);
     let k = kill_loop(kills, span, seed, false, |_| {
         if got.join("checkpoint.pgae").exists() {
-            vec![
-                "train".into(),
-                "--quiet".into(),
-                "--sink".into(),
-                "csv".into(),
-                "--checkpoint-every".into(),
-                "1".into(),
-                "--resume".into(),
-                got.display().to_string(),
-            ]
+            train_args(&["--resume", got.to_str().unwrap()])
         } else {
             owned(&got)
         }
@@ -618,14 +596,7 @@ fn a_second_writer_is_refused_naming_the_first_and_a_dead_ones_lock_is_taken_ove
         std::thread::sleep(Duration::from_millis(10));
     }
     kill(&mut again, true);
-    let mut err = String::new();
-    use std::io::Read;
-    again
-        .stderr
-        .take()
-        .unwrap()
-        .read_to_string(&mut err)
-        .unwrap();
+    let err = stderr_of(&mut again);
     assert!(
         err.contains("taking over the lock left by process") && err.contains("which is gone"),
         "{err}"
@@ -633,28 +604,13 @@ fn a_second_writer_is_refused_naming_the_first_and_a_dead_ones_lock_is_taken_ove
 
     // Two `pgae train` on one run folder: the same.
     let run = dir.join("run");
-    let train = |extra: &[&str]| -> Vec<String> {
-        let mut a: Vec<String> = [
-            "train",
-            "--quiet",
-            "--sink",
-            "csv",
-            "--checkpoint-every",
-            "1",
-        ]
-        .iter()
-        .map(|s| s.to_string())
-        .collect();
-        a.extend(extra.iter().map(|s| s.to_string()));
-        a
-    };
     let mut first = spawn(
-        &train(&["--total-steps", "400000", "--out", run.to_str().unwrap()]),
+        &train_args(&["--total-steps", "400000", "--out", run.to_str().unwrap()]),
         false,
     );
     wait_for(&run.join("checkpoint.pgae"), &mut first);
     let o = Command::new(env!("CARGO_BIN_EXE_pgae"))
-        .args(train(&["--resume", run.to_str().unwrap()]))
+        .args(train_args(&["--resume", run.to_str().unwrap()]))
         .output()
         .unwrap();
     assert!(!o.status.success());
@@ -665,7 +621,7 @@ fn a_second_writer_is_refused_naming_the_first_and_a_dead_ones_lock_is_taken_ove
     );
     kill(&mut first, false);
     let o = Command::new(env!("CARGO_BIN_EXE_pgae"))
-        .args(train(&[
+        .args(train_args(&[
             "--resume",
             run.to_str().unwrap(),
             "--total-steps",

@@ -105,6 +105,34 @@ pub fn pgae(args: &[&str]) -> std::process::Output {
         .expect("run pgae")
 }
 
+/// A small fixed-seed generator (splitmix64) for tests whose random choices must reproduce
+/// from a printed seed.
+pub struct SplitMix(pub u64);
+
+impl SplitMix {
+    pub fn next_u64(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+    /// Uniform in [0, 1).
+    pub fn next_f64(&mut self) -> f64 {
+        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
+
+/// What a spawned child (with `stderr(Stdio::piped())`) wrote to stderr, read to its end.
+pub fn stderr_of(child: &mut std::process::Child) -> String {
+    use std::io::Read;
+    let mut err = String::new();
+    if let Some(mut e) = child.stderr.take() {
+        let _ = e.read_to_string(&mut err);
+    }
+    err
+}
+
 /// stdout then stderr of a finished command, as one string.
 pub fn text(o: &std::process::Output) -> String {
     format!(
