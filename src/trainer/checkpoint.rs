@@ -411,6 +411,27 @@ impl Trainer {
                 ..Default::default()
             });
         }
+        // The configuration inside is untrusted too: networks much larger than the weights the
+        // file holds would be allocated (and Adam's state beside them) before the weights
+        // failed to load. Refused first, from the sizes alone.
+        let b = &saved.state.buffer;
+        // (The MLP's size; a gridnet's does not follow hidden and layers, and older gridnet
+        // checkpoints do not say they are one.)
+        let mlp = saved.network.is_none() && !run.env_id.starts_with("MicroRTS-");
+        let (_, nets) = run.ppo.memory_estimate(b.obs_dim, b.act_dim, 0, mlp);
+        // memory_estimate counts weights, gradients, Adam's two moments and the acting copy.
+        let weights = nets / 5.0;
+        if (model.len() as f64) < 0.5 * weights {
+            return Err(bad(&format!(
+                "its configuration (hidden = {}, layers = {}) needs ≈ {:.1} MB of weights but \
+                 the file holds {} bytes of them: a corrupt or edited checkpoint, refused \
+                 before building its networks",
+                run.ppo.hidden,
+                run.ppo.layers,
+                weights / 1e6,
+                model.len()
+            )));
+        }
         let mut t = Trainer::with_queues(run, commands, events)?;
         let b = &saved.state.buffer;
         if b.obs_dim != t.state.buffer.obs_dim

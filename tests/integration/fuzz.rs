@@ -306,6 +306,29 @@ fn fuzz_checkpoints() {
         .unwrap()
         .to_string();
     assert!(e.contains("truncated"), "{e}");
+    // A configuration inside that claims networks far larger than the weights the file holds
+    // (hidden = 16384: ≈ 2 GB of weights, 10 GB with Adam's state, which this machine's memory
+    // would allow): refused before they are built.
+    let n = u64::from_le_bytes(bytes[20..28].try_into().unwrap()) as usize;
+    let mut json: serde_json::Value = serde_json::from_slice(&bytes[28..28 + n]).unwrap();
+    json["state"]["run"]["ppo"]["hidden"] = 16384.into();
+    let state = serde_json::to_vec(&json).unwrap();
+    let mut edited = bytes[..20].to_vec();
+    edited.extend_from_slice(&(state.len() as u64).to_le_bytes());
+    edited.extend_from_slice(&state);
+    edited.extend_from_slice(&bytes[28 + n..]);
+    let e = Trainer::from_checkpoint(
+        &signed(edited),
+        CommandSender::default(),
+        EventQueue::new(8),
+    )
+    .err()
+    .expect("refused")
+    .to_string();
+    assert!(
+        e.contains("hidden = 16384") && e.contains("refused before building its networks"),
+        "{e}"
+    );
     fuzz("checkpoint", 20, &[bytes], |b| {
         let b = signed(b.to_vec());
         load(&b)?;
