@@ -338,8 +338,10 @@ fn problem_mean_bias(h: &Harness<'_, PgaeApp>) -> f64 {
 #[test]
 fn the_problem_cell_switches_the_bootstrap_and_the_bias_grows() {
     // Free exploration: the cell at its own defaults (T = 16, ε = 8).
-    let mut s = Settings::default();
-    s.lesson = None;
+    let s = Settings {
+        lesson: None,
+        ..Default::default()
+    };
     let mut h = harness(PgaeApp::new_paused(s));
     h.run_steps(2);
     let with_value = problem_mean_bias(&h);
