@@ -13,9 +13,11 @@ features="${PGAE_TEST_FEATURES:-mujoco,microrts}"
 log=$(mktemp)
 trap 'rm -f "$log"' EXIT
 status=0
-PGAE_FUZZ_SECONDS="$seconds" cargo test --release --features "$features" --test integration fuzz:: \
+RUST_BACKTRACE=0 PGAE_FUZZ_SECONDS="$seconds" cargo test --release --features "$features" --test integration fuzz:: \
   -- --nocapture --test-threads 1 2>&1 | tee "$log" | grep -E "^fuzz |panicked|^test fuzz" || status=$?
 targets=$(grep -c "^test fuzz::" "$log" || true)
-failed=$(grep -c "^test fuzz::.* FAILED" "$log" || true)
+# (With --nocapture a test's "ok" / "FAILED" may land on a later line: count from the summary.)
+failed=$(sed -n 's/^test result: .* \([0-9][0-9]*\) failed.*/\1/p' "$log" | head -1)
+failed=${failed:-1}
 echo "fuzz: $targets targets, $failed failed ($seconds s each)"
 [ "$failed" -eq 0 ] && [ "$targets" -gt 0 ]
