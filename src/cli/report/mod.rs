@@ -289,11 +289,41 @@ pub fn report(args: ReportArgs) -> Result<()> {
                 writeln!(md)?;
             }
         }
-        if variant_chart(&plots, &stem, env, &runs)? {
-            writeln!(
-                md,
-                "![final return per variant](plots/variants_{stem}.png)\n"
-            )?;
+        // Crossed with another key (a factorial's `bootstrap`): one chart per value of it.
+        let skip = ["variant", "seed", "env", "horizon", "partial"];
+        let varies = |k: &str| {
+            let mut seen = runs
+                .iter()
+                .filter_map(|r| r.values.iter().find(|(key, _)| key == k).map(|(_, v)| v));
+            let first = seen.next();
+            seen.any(|v| Some(v) != first)
+        };
+        let mut groups: Vec<(String, String, Vec<&Run>)> = vec![];
+        for r in runs.iter().copied() {
+            let other: Vec<&(String, String)> = r
+                .values
+                .iter()
+                .filter(|(k, _)| !skip.contains(&k.as_str()) && varies(k))
+                .collect();
+            let of: String = other.iter().map(|(k, v)| format!(", {k} = {v}")).collect();
+            let tag: String = other.iter().map(|(k, v)| format!("_{k}{v}")).collect();
+            match groups.iter_mut().find(|g| g.0 == tag) {
+                Some(g) => g.2.push(r),
+                None => groups.push((tag, of, vec![r])),
+            }
+        }
+        if groups.len() == 1 {
+            groups[0].0.clear();
+            groups[0].1.clear();
+        }
+        for (tag, of, group) in &groups {
+            let stem = format!("{stem}{tag}");
+            if variant_chart(&plots, &stem, env, of, group)? {
+                writeln!(
+                    md,
+                    "![final return per variant{of}](plots/variants_{stem}.png)\n"
+                )?;
+            }
         }
         if bias_plot(&plots, &stem, env, &by_cfg)? {
             writeln!(md, "![mean |B_t| by position](plots/bias_{stem}.png)\n")?;
