@@ -334,3 +334,33 @@ fn a_closed_stdout_ends_the_output_not_the_command() {
     assert!(!err.contains("panicked"), "{err}");
     assert!(!err.contains("warning: writing to stdout"), "{err}");
 }
+
+#[test]
+fn an_ablation_crossed_with_a_key_gets_one_variant_chart_per_value() {
+    let dir =
+        Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("ablation-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("ablation.toml");
+    std::fs::write(
+        &file,
+        "env = \"CartPole-v1\"\nbootstrap = [\"zero\", \"value\"]\nseed = [1, 2]\ntotal_steps = 1000\n\
+         [variant.plain]\nhorizon = 16\npartial = 16\n[variant.partial]\nhorizon = 16\npartial = 8\n",
+    )
+    .unwrap();
+    let out = dir.join("out");
+    let (f, o) = (file.to_str().unwrap(), out.to_str().unwrap());
+    let r = pgae(&["sweep", f, "--out", o, "--jobs", "2"]);
+    assert!(r.status.success(), "{}", text(&r));
+    let rep = pgae(&["report", o]);
+    assert!(rep.status.success(), "{}", text(&rep));
+    let md = std::fs::read_to_string(out.join("report.md")).unwrap();
+    for b in ["zero", "value"] {
+        let png = format!("plots/variants_CartPole-v1_bootstrap{b}.png");
+        assert!(out.join(&png).is_file(), "{png} missing");
+        assert!(md.contains(&format!("bootstrap = {b}]({png})")), "{md}");
+    }
+    // Not one chart that pools the two bootstraps.
+    assert!(!out.join("plots/variants_CartPole-v1.png").exists());
+    let _ = std::fs::remove_dir_all(&dir);
+}
