@@ -2,6 +2,7 @@
 //!
 //! The modules, bottom to top (no import runs back up; `ARCHITECTURE.md` is the map):
 //!
+//! * [`palette`]: the colours of every figure (a constant, beside the bottom floor).
 //! * [`gae`]: the advantage estimators over plain slices (truncated GAE, full-episode GAE,
 //!   the bias B_t by position, Algorithm 1's partial windows, the ε rules).
 //! * [`env`]: the `Env` trait with Gymnasium's semantics, `VecEnv`, the classic tasks,
@@ -28,6 +29,7 @@ pub mod events;
 #[cfg(not(target_arch = "wasm32"))]
 pub mod experiments;
 pub mod gae;
+pub mod palette;
 pub mod ppo;
 #[cfg(not(target_arch = "wasm32"))]
 pub mod sweep;

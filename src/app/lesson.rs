@@ -49,9 +49,9 @@ pub const STEPS: [Step; 7] = [
     Step {
         title: "Truncation bias appears where a window cuts an episode",
         cell: "problem",
-        see: "Cell 1's made-up trajectory in a single window of T = 64 steps. The truncated GAE (blue dots) lies on the full-episode GAE (red line) wherever the window holds the episode's end (step 49): B_t, the green line, is 0.",
+        see: "Cell 1's made-up trajectory in a single window of T = 64 steps. The truncated GAE (blue dots) lies on the full-episode GAE (vermillion line) wherever the window holds the episode's end (step 49): $B_t$, the green line, is 0.",
         try_this: "Drag **T** down to 16, so that windows end at steps 15, 31 and 47, before the episode does.",
-        notice: "B_t rises before every cut: a step near a window's end sees only T − t steps ahead, and what happens after the cut is missing from its advantage. Steps whose window holds the episode's end are exact, however short the window.",
+        notice: "$B_t$ rises before every cut: a step near a window's end sees only $T - t$ steps ahead, and what happens after the cut is missing from its advantage. Steps whose window holds the episode's end are exact, however short the window.",
         setup: problem(64, 64, 0.95, Bootstrap::Value),
     },
     Step {
@@ -67,21 +67,21 @@ pub const STEPS: [Step; 7] = [
         cell: "problem",
         see: "Plain PPO (ε = T = 16): every step of every window is trained on, biased tails included.",
         try_this: "Drag **ε** to 8 and read the line above the plot.",
-        notice: "Partial GAE trains on the first ε advantages only (every step up to an episode's end within the window too) and starts the next window at the first step it did not use: the tail is not thrown away, it is trained on later with a longer look-ahead. The mean |B_t| over the steps used drops, because the steps nearest each cut are no longer used from that window.",
+        notice: "Partial GAE trains on the first ε advantages only (every step up to an episode's end within the window too) and starts the next window at the first step it did not use: the tail is not thrown away, it is trained on later with a longer look-ahead. The mean $|B_t|$ over the steps used drops, because the steps nearest each cut are no longer used from that window.",
         setup: problem(16, 16, 0.95, Bootstrap::Value),
     },
     Step {
         title: "A zero bootstrap and the critic's value",
         cell: "problem",
-        see: "T = 16, ε = 8, the window's last step bootstrapped with the critic's value V(s_T+1) (CleanRL, Stable-Baselines3).",
+        see: "T = 16, ε = 8, the window's last step bootstrapped with the critic's value $V(s_{T+1})$ (CleanRL, Stable-Baselines3).",
         try_this: "Switch **bootstrap** to zero (the paper's Eq. 12 and its authors' code).",
-        notice: "With zero, B_T also holds the whole missing return γ·V(s_T+1), so the tail of every window is far more biased (here, at T = 16 and ε = 8, the mean |B_t| over the steps used goes from 0.82 to 1.51), and trimming it with ε removes more. This is the mechanism pgae's factorial study tests: the paper's setting uses a zero bootstrap, and pgae's own studies found partial GAE's effect there and none with the critic's value (docs/results.md).",
+        notice: "With zero, $B_T$ also holds the whole missing return $\\gamma V(s_{T+1})$, so the tail of every window is far more biased (here, at T = 16 and ε = 8, the mean $|B_t|$ over the steps used goes from 0.82 to 1.51), and trimming it with ε removes more. This is the mechanism pgae's factorial study tests: the paper's setting uses a zero bootstrap, and pgae's own studies found partial GAE's effect there and none with the critic's value (docs/results.md).",
         setup: problem(16, 8, 0.95, Bootstrap::Value),
     },
     Step {
         title: "The bias a real training run measures follows Eq. 19",
         cell: "bias",
-        see: "CartPole training with T = 32 and ε = 16 (the step restarts the run with these). Cell 4's bars are the measured mean |B_t| by position in the window, from episodes that ended; the curve is Eq. 19 fitted to them.",
+        see: "CartPole training with T = 32 and ε = 16 (the step restarts the run with these). Cell 4's bars are the measured mean $|B_t|$ by position in the window, from episodes that ended; the curve is Eq. 19 fitted to them.",
         try_this: "Let it train for half a minute, then tick **log scale**.",
         notice: "On a log scale Eq. 19 is a straight line: the bars fall by the same factor with each step back from the window's end, and the fitted decay is compared with γλ (0.98 × 0.8 = 0.784 with CartPole's tuned settings). The vertical line at ε marks the positions left of it, the ones trained on.",
         setup: Setup::Training {
@@ -94,16 +94,19 @@ pub const STEPS: [Step; 7] = [
         cell: "bias",
         see: "The lower plot of cell 4: the variance of the advantages by position.",
         try_this: "Compare the first positions of the window with the last.",
-        notice: "The advantage at position t sums T − t discounted TD errors, so the early positions, which look furthest ahead, vary most: the price a long window pays for its small bias. ε keeps the low-bias head of each window; how the two balance in real runs is measured, not assumed, in docs/results.md.",
+        notice: "The advantage at position $t$ sums $T - t$ discounted TD errors, so the early positions, which look furthest ahead, vary most: the price a long window pays for its small bias. ε keeps the low-bias head of each window; how the two balance in real runs is measured, not assumed, in docs/results.md.",
         setup: Setup::Nothing,
     },
     Step {
         title: "Does it help?",
-        cell: "learning",
-        see: "Cell 5: the learning curve of this one run, ε = 16 of T = 32.",
-        try_this: "Note the return, then set **ε** to 32 (plain PPO) with the same seed in cell 2 and restart: compare the two curves.",
-        notice: "One seed is a demonstration, not a result: runs of one setting differ from seed to seed by more than partial GAE's effect. pgae's answer comes from declared studies (10 seeds a cell, a paired test fixed before the runs, Holm's correction): see docs/results.md, \"Should I use partial GAE?\".",
-        setup: Setup::Nothing,
+        cell: "compare",
+        see: "Cell 7 trains plain PPO (ε = T = 32) and partial GAE (ε = 16) on CartPole at once, same seed and budget, and overlays their learning curves and their measured |B_t| by position.",
+        try_this: "Press **Train both** and watch the two curves; then change the seed in cell 2 and train both again.",
+        notice: "Partial GAE's mean $|B_t|$ over the positions it trains on is smaller: it leaves out the biased tail. Whether its return is higher depends on the seed: one seed is a demonstration, not a result, since runs of one setting differ from seed to seed by more than partial GAE's effect. pgae's answer comes from declared studies (10 seeds a cell, a paired test fixed before the runs, Holm's correction): with the paper's zero bootstrap partial GAE helped on Walker2d, and with the critic's value it did not (docs/results.md, \"Should I use partial GAE?\").",
+        setup: Setup::Training {
+            horizon: 32,
+            partial: 16,
+        },
     },
 ];
 

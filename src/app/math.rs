@@ -6,8 +6,8 @@
 //! The subset: letters, digits, `+ - = ( ) [ ] , . | '`; `_x`, `_{…}`, `^x`, `^{…}`; `\sum` with
 //! limits; `\frac{…}{…}`; `\hat{X}` (and `\hat X`); `\mathrm{…}`; Greek letters by name;
 //! `\cdot`, `\approx`, `\le`, `\ge`, `\ne`, `\infty`, `\ldots`; `\,` `\;` `\quad` for space.
-//! In Markdown a display equation is a paragraph of its own between `$$` marks
-//! ([`markdown`]).
+//! In Markdown a display equation is a paragraph of its own between `$$` marks, an inline one
+//! sits between single `$` marks inside a paragraph ([`markdown`]).
 
 use egui::{Align2, Color32, FontId, Pos2, Sense, Ui, Vec2};
 
@@ -62,7 +62,6 @@ fn hat(s: &str) -> String {
     match s {
         "A" => "Â".into(),
         "a" => "â".into(),
-        "V" => "V̂".into(),
         other => format!("{other}\u{302}"),
     }
 }
@@ -376,26 +375,10 @@ impl Laid {
     }
 }
 
-/// Draws the equation `tex` centred on its own line, at 1.25 × the body text's size; an
-/// equation the subset cannot read is shown as its source, in the error colour, with why.
-pub fn equation(ui: &mut Ui, tex: &str) -> egui::Response {
-    let size = 1.25 * egui::TextStyle::Body.resolve(ui.style()).size;
-    let node = match Parser::parse(tex) {
-        Ok(n) => n,
-        Err(e) => {
-            return ui.colored_label(ui.visuals().error_fg_color, format!("{tex}  ({e})"));
-        }
-    };
-    let laid = layout(ui, &node, size, size);
-    let height = laid.ascent + laid.descent + 0.3 * size;
-    let (rect, response) =
-        ui.allocate_exact_size(Vec2::new(ui.available_width(), height), Sense::hover());
+/// Paints `laid` with its baseline's left end at `origin`.
+fn paint(ui: &Ui, laid: &Laid, origin: Pos2, clip: egui::Rect) {
     let color = ui.visuals().strong_text_color();
-    let origin = Pos2::new(
-        rect.center().x - laid.width / 2.0,
-        rect.top() + 0.15 * size + laid.ascent,
-    );
-    let painter = ui.painter_at(rect.expand(2.0));
+    let painter = ui.painter_at(clip.expand(2.0));
     for (p, text, s) in &laid.texts {
         // Texts are placed by their baseline: egui draws from the top of the row.
         painter.text(
@@ -412,19 +395,171 @@ pub fn equation(ui: &mut Ui, tex: &str) -> egui::Response {
             egui::Stroke::new(1.0, color),
         );
     }
+}
+
+/// Draws the equation `tex` centred on its own line, at 1.25 × the body text's size; an
+/// equation the subset cannot read is shown as its source, in the error colour, with why.
+pub fn equation(ui: &mut Ui, tex: &str) -> egui::Response {
+    let size = 1.25 * egui::TextStyle::Body.resolve(ui.style()).size;
+    let node = match Parser::parse(tex) {
+        Ok(n) => n,
+        Err(e) => {
+            return ui.colored_label(ui.visuals().error_fg_color, format!("{tex}  ({e})"));
+        }
+    };
+    let laid = layout(ui, &node, size, size);
+    let height = laid.ascent + laid.descent + 0.3 * size;
+    let (rect, response) =
+        ui.allocate_exact_size(Vec2::new(ui.available_width(), height), Sense::hover());
+    let origin = Pos2::new(
+        rect.center().x - laid.width / 2.0,
+        rect.top() + 0.15 * size + laid.ascent,
+    );
+    paint(ui, &laid, origin, rect);
     response.on_hover_text(tex)
 }
 
-/// Markdown with display equations: paragraphs between `$$` marks are typeset by
-/// [`equation`], the rest goes to CommonMark.
+/// Draws `tex` inside a line of text, at the body text's size, as one unbreakable box (an
+/// equation the subset cannot read: its source, in the error colour).
+pub fn inline(ui: &mut Ui, tex: &str) -> egui::Response {
+    let size = egui::TextStyle::Body.resolve(ui.style()).size;
+    let node = match Parser::parse(tex) {
+        Ok(n) => n,
+        Err(e) => {
+            return ui.colored_label(ui.visuals().error_fg_color, format!("{tex} ({e})"));
+        }
+    };
+    let laid = layout(ui, &node, size, size);
+    // At least a text row's height, so a line's plain words and its formulas share a baseline.
+    let row = ui.text_style_height(&egui::TextStyle::Body);
+    let (ascent, descent) = (laid.ascent.max(0.78 * row), laid.descent.max(0.22 * row));
+    let (rect, response) =
+        ui.allocate_exact_size(Vec2::new(laid.width, ascent + descent), Sense::hover());
+    paint(ui, &laid, Pos2::new(rect.left(), rect.top() + ascent), rect);
+    response.on_hover_text(tex)
+}
+
+/// A paragraph's pieces: plain text, `**bold**`, `*italic*`, `` `code` `` and `$math$`.
+#[derive(Debug, PartialEq)]
+enum Piece<'a> {
+    Plain(&'a str),
+    Bold(&'a str),
+    Italic(&'a str),
+    Code(&'a str),
+    Math(&'a str),
+}
+
+/// Splits a paragraph into [`Piece`]s; an opening mark without its closing one is plain text.
+fn pieces<'a>(text: &'a str) -> Vec<Piece<'a>> {
+    let mut out = vec![];
+    let mut rest = text;
+    let mut plain_from = 0usize;
+    let mut at = 0usize;
+    let base = text;
+    while let Some(off) = rest.find(['*', '`', '$']) {
+        let i = at + off;
+        let (mark, make): (&str, fn(&'a str) -> Piece<'a>) = if base[i..].starts_with("**") {
+            ("**", Piece::Bold)
+        } else if base[i..].starts_with('*') {
+            ("*", Piece::Italic)
+        } else if base[i..].starts_with('`') {
+            ("`", Piece::Code)
+        } else {
+            ("$", Piece::Math)
+        };
+        let open = i + mark.len();
+        match base[open..].find(mark) {
+            Some(len) if len > 0 => {
+                if plain_from < i {
+                    out.push(Piece::Plain(&base[plain_from..i]));
+                }
+                out.push(make(&base[open..open + len]));
+                at = open + len + mark.len();
+                plain_from = at;
+            }
+            _ => at = open,
+        }
+        rest = &base[at..];
+    }
+    if plain_from < base.len() {
+        out.push(Piece::Plain(&base[plain_from..]));
+    }
+    out
+}
+
+/// A paragraph with inline equations, its words flowing around them as egui's labels do.
+fn inline_paragraph(ui: &mut Ui, text: &str) {
+    ui.horizontal_wrapped(|ui| {
+        ui.spacing_mut().item_spacing.x = 0.0;
+        for p in pieces(text) {
+            match p {
+                Piece::Plain(t) => {
+                    ui.label(t);
+                }
+                Piece::Bold(t) => {
+                    ui.label(egui::RichText::new(t).strong());
+                }
+                Piece::Italic(t) => {
+                    ui.label(egui::RichText::new(t).italics());
+                }
+                Piece::Code(t) => {
+                    ui.code(t);
+                }
+                Piece::Math(t) => {
+                    inline(ui, t.trim());
+                }
+            }
+        }
+    });
+    ui.add_space(0.4 * ui.text_style_height(&egui::TextStyle::Body));
+}
+
+/// Markdown with equations: paragraphs between `$$` marks are typeset by [`equation`];
+/// a paragraph with `$…$` in it is laid out here, its formulas by [`inline`] (bold, italics
+/// and code spans kept); the rest goes to CommonMark.
 pub fn markdown(ui: &mut Ui, md: &mut egui_commonmark::CommonMarkCache, text: &str) {
     for (i, part) in text.split("$$").enumerate() {
         if i % 2 == 1 {
             equation(ui, part.trim());
-        } else if !part.trim().is_empty() {
-            egui_commonmark::CommonMarkViewer::new().show(ui, md, part.trim());
+            continue;
+        }
+        let mut prose = String::new();
+        let flush = |ui: &mut Ui, md: &mut egui_commonmark::CommonMarkCache, prose: &mut String| {
+            if !prose.trim().is_empty() {
+                egui_commonmark::CommonMarkViewer::new().show(ui, md, prose.trim());
+            }
+            prose.clear();
+        };
+        for para in part.split("\n\n") {
+            if pieces(para).iter().any(|p| matches!(p, Piece::Math(_))) {
+                flush(ui, md, &mut prose);
+                inline_paragraph(ui, para.trim());
+            } else {
+                prose.push_str(para);
+                prose.push_str("\n\n");
+            }
+        }
+        flush(ui, md, &mut prose);
+    }
+}
+
+/// Every formula in a notebook text (display and inline), for tests of the texts.
+pub fn formulas(text: &str) -> Vec<&str> {
+    let mut out = vec![];
+    for (i, part) in text.split("$$").enumerate() {
+        if i % 2 == 1 {
+            out.push(part.trim());
+        } else {
+            for para in part.split("\n\n") {
+                for p in pieces(para) {
+                    if let Piece::Math(t) = p {
+                        out.push(t.trim());
+                    }
+                }
+            }
         }
     }
+    out
 }
 
 /// Whether `tex` is in the subset (for tests of the notebook's texts).
@@ -463,6 +598,34 @@ mod tests {
         assert_eq!(
             Parser::parse(r"\hat{A}").unwrap(),
             Node::Row(vec![Node::Text("Â".into())])
+        );
+    }
+
+    #[test]
+    fn a_paragraph_splits_into_text_emphasis_code_and_formulas() {
+        use Piece::*;
+        assert_eq!(
+            pieces(r"With **zero** the gap $B_T$ holds `γ V` and *more*: $\delta_T = r_T$."),
+            vec![
+                Plain("With "),
+                Bold("zero"),
+                Plain(" the gap "),
+                Math("B_T"),
+                Plain(" holds "),
+                Code("γ V"),
+                Plain(" and "),
+                Italic("more"),
+                Plain(": "),
+                Math(r"\delta_T = r_T"),
+                Plain("."),
+            ]
+        );
+        // A mark without its pair is text.
+        assert_eq!(pieces("costs $5 a run"), vec![Plain("costs $5 a run")]);
+        assert_eq!(pieces("a * b"), vec![Plain("a * b")]);
+        assert_eq!(
+            formulas("x $a_1$ y\n\n$$b^2$$\n\nz $c$"),
+            vec!["a_1", "b^2", "c"]
         );
     }
 }

@@ -6,12 +6,14 @@
 //! trainer is stepped inside the frame loop with a time budget per frame.
 
 pub mod cells;
+pub mod compare;
 pub mod fonts;
 pub mod lesson;
 pub mod live;
 pub mod math;
 #[cfg(not(target_arch = "wasm32"))]
 mod native;
+pub mod plot_style;
 pub mod runner;
 pub mod settings;
 #[cfg(target_arch = "wasm32")]
@@ -41,6 +43,9 @@ pub enum Request {
     DownloadRrd,
     /// Continue the run in this folder from its `checkpoint.pgae` (the Experiments cell).
     OpenRun(std::path::PathBuf),
+    /// Train plain PPO and partial GAE side by side with the current settings (the compare
+    /// cell; `window.pgae.train_both()` in the page), pausing the notebook's own run.
+    TrainBoth,
 }
 
 /// The browser build records every run in memory for "Download .rrd" up to this many bytes
@@ -114,6 +119,8 @@ pub struct PgaeApp {
     fonts_set: bool,
     /// What the lesson's current step asks of the cells.
     lesson: lesson::LessonRequests,
+    /// Plain PPO and partial GAE training side by side (the compare cell), if started.
+    pub compare: Option<compare::Comparison>,
 }
 
 #[cfg(not(target_arch = "wasm32"))]
@@ -143,6 +150,7 @@ impl PgaeApp {
             frame_budget: std::time::Duration::from_millis(8),
             fonts_set: false,
             lesson: Default::default(),
+            compare: None,
         }
     }
 
@@ -261,6 +269,10 @@ impl PgaeApp {
     fn handle(&mut self, r: Request) {
         match r {
             Request::Restart => self.restart(),
+            Request::TrainBoth => {
+                self.compare = Some(compare::Comparison::start(&self.settings));
+                self.runner.send(crate::events::Command::Pause);
+            }
             #[cfg(not(target_arch = "wasm32"))]
             Request::OpenRun(dir) => self.open_run(&dir),
             #[cfg(all(feature = "rerun", not(target_arch = "wasm32")))]
@@ -330,6 +342,11 @@ impl PgaeApp {
             );
         }
         self.runner.frame_step(self.frame_budget);
+        // The side-by-side pair: in the page each of the two gets half the frame's budget (the
+        // notebook's own run is paused meanwhile); natively they train on their threads.
+        if let Some(c) = &mut self.compare {
+            c.poll(self.frame_budget / 2);
+        }
         let events = self.runner.poll();
         #[cfg(all(feature = "rerun", not(target_arch = "wasm32")))]
         for e in &events {
@@ -360,6 +377,10 @@ impl PgaeApp {
             // `window.pgae.download_rrd()` from the page's JavaScript (and the web test).
             if web::take_download_request() {
                 self.download_rrd();
+            }
+            // `window.pgae.train_both()`: what the compare cell's button does.
+            if web::take_train_both_request() {
+                self.handle(Request::TrainBoth);
             }
         }
         #[cfg(target_arch = "wasm32")]
@@ -416,6 +437,7 @@ impl PgaeApp {
                                     md: &mut self.md,
                                     requests: &mut requests,
                                     lesson: &mut self.lesson,
+                                    compare: &mut self.compare,
                                 };
                                 cell.ui(ui, &mut cx);
                             });
@@ -433,14 +455,24 @@ impl PgaeApp {
             .push(start, start.elapsed().as_secs_f64() * 1000.0);
         #[cfg(target_arch = "wasm32")]
         {
-            web::set_title(&format!(
-                "pgae · step {} · return {}",
-                self.live.global_step,
-                self.live
-                    .mean_return_last20()
+            let ret = |l: &LiveState| {
+                l.mean_return_last20()
                     .map(|r| format!("{r:.1}"))
                     .unwrap_or_else(|| "-".into())
-            ));
+            };
+            let mut title = format!(
+                "pgae · step {} · return {}",
+                self.live.global_step,
+                ret(&self.live)
+            );
+            // The side-by-side pair's progress, for the web test: "· compare plain S R · partial S R".
+            if let Some(c) = &self.compare {
+                title.push_str(" · compare");
+                for (a, name) in c.arms.iter().zip(["plain", "partial"]) {
+                    title.push_str(&format!(" {name} {} {}", a.live.global_step, ret(&a.live)));
+                }
+            }
+            web::set_title(&title);
             web::set_hash(&self.settings.to_hash());
         }
         #[cfg(not(target_arch = "wasm32"))]

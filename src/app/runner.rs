@@ -29,6 +29,10 @@ pub struct Runner {
     trainer: Option<Trainer>,
     /// A checkpoint the next launch continues from instead of starting `config` afresh.
     checkpoint: Option<Vec<u8>>,
+    /// Natively: whether the trainer saves its checkpoint into `runs/app-<env>-seed<seed>/`
+    /// (the notebook's run; not the side-by-side comparison's two).
+    #[cfg_attr(target_arch = "wasm32", allow(dead_code))]
+    saves: bool,
 }
 
 fn panic_text(p: &(dyn std::any::Any + Send)) -> String {
@@ -55,8 +59,18 @@ fn new_trainer(
 }
 
 impl Runner {
-    /// Starts training `config` (natively on its own thread).
+    /// Starts training `config` (natively on its own thread, saving its checkpoint into
+    /// `runs/app-<env>-seed<seed>/`).
     pub fn start(config: RunConfig) -> Self {
+        Self::launched(config, true)
+    }
+
+    /// [`Runner::start`] without a checkpoint on disk (a run that is only watched).
+    pub fn start_unsaved(config: RunConfig) -> Self {
+        Self::launched(config, false)
+    }
+
+    fn launched(config: RunConfig, saves: bool) -> Self {
         let mut r = Self {
             config,
             commands: CommandSender::default(),
@@ -67,6 +81,7 @@ impl Runner {
             #[cfg(target_arch = "wasm32")]
             trainer: None,
             checkpoint: None,
+            saves,
         };
         r.launch();
         r
@@ -94,6 +109,7 @@ impl Runner {
         );
         let stop2 = stop.clone();
         let checkpoint = self.checkpoint.take();
+        let saves = self.saves;
         let handle = std::thread::Builder::new()
             .name("pgae-trainer".into())
             .spawn(move || {
@@ -105,7 +121,7 @@ impl Runner {
                         Err(e) => return Err(e.to_string()),
                     };
                     t.render_every = RENDER_EVERY;
-                    if std::fs::create_dir_all(&dir).is_ok() {
+                    if saves && std::fs::create_dir_all(&dir).is_ok() {
                         t.checkpoint_path = Some(dir.join(crate::experiments::CHECKPOINT_FILE));
                     }
                     while !stop2.load(Ordering::Relaxed) {

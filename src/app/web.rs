@@ -19,6 +19,20 @@ pub fn take_download_request() -> bool {
     DOWNLOAD_RRD.swap(false, Ordering::Relaxed)
 }
 
+static TRAIN_BOTH: AtomicBool = AtomicBool::new(false);
+
+/// Asks the app to train plain PPO and partial GAE side by side at the next frame, as the
+/// compare cell's "Train both" does: `window.pgae.train_both()` in the page.
+#[wasm_bindgen::prelude::wasm_bindgen]
+pub fn train_both() {
+    TRAIN_BOTH.store(true, Ordering::Relaxed);
+}
+
+/// Whether [`train_both`] was called since the last time this returned true.
+pub fn take_train_both_request() -> bool {
+    TRAIN_BOTH.swap(false, Ordering::Relaxed)
+}
+
 pub fn set_title(title: &str) {
     if let Some(d) = web_sys::window().and_then(|w| w.document()) {
         d.set_title(title);

@@ -8,6 +8,14 @@
 //! that pid, or one that started at another time (the pid was reused); on this host but an
 //! earlier boot, always. A lock held on another host (a shared file system) is never guessed
 //! stale: the message says how to remove it once that process is known to be gone.
+//!
+//! Beside it, a sweep's run folder has a second, different sign of life: the `.running`
+//! heartbeat that `pgae sweep run-one` touches every few seconds (`cli/sweep`). The two answer
+//! different questions and are kept apart on purpose: `.lock` is exact but only on its own host
+//! (it never expires, so a run is never trained twice at once), the heartbeat is approximate but
+//! works from any host (a Slurm array's runs on other nodes: it goes stale on its own when
+//! a node dies, so the sweep can start the run again). Both use [`hostname`] and
+//! [`process_alive`] for the same-host case.
 
 use anyhow::{Context, Result, bail};
 use std::path::{Path, PathBuf};

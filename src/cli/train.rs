@@ -226,51 +226,83 @@ pub fn drive(
     }
 }
 
-/// A new trainer for `args` in a fresh run folder, or the resumed one.
+/// A new trainer for `args` in a fresh run folder, or the resumed one, with the folder's lock
+/// (held until the run ends) and whether it was resumed.
 fn open_run(args: &TrainArgs) -> Result<(Trainer, RunDir, bool, FolderLock)> {
-    if let Some(path) = &args.resume {
-        let dir = RunDir::new(path);
-        // One process per run: a second `--resume` (or a sweep training it) is refused.
-        if let Some(owner) = super::sweep::live_owner(&dir.path.join(".running")) {
-            bail!(
-                "{} is being trained by {owner} (a sweep; its .running heartbeat is fresh): \
-                 wait for it or stop it",
-                dir.path.display()
-            );
+    match &args.resume {
+        Some(path) => {
+            let (t, dir, lock) = resume_run(args, RunDir::new(path))?;
+            Ok((t, dir, true, lock))
         }
-        let lock = if dir.path.is_dir() {
-            Some(FolderLock::acquire(
-                &dir.path,
-                &format!("pgae train --resume {}", dir.path.display()),
-            )?)
-        } else {
-            None
-        };
-        let mut t = dir.load()?;
-        let hp = PpoOverrides {
-            total_steps: None,
-            cpu_budget_s: None,
-            ..args.hp.clone()
-        };
-        if hp != PpoOverrides::default() {
-            bail!(
-                "--resume keeps the run's own hyperparameters; only the budgets (--total-steps, \
-                 --cpu-budget-s: the new totals) can be given"
-            );
+        None => {
+            let (t, dir, lock) = new_run(args)?;
+            Ok((t, dir, false, lock))
         }
-        t.set_budgets(&PpoOverrides {
-            total_steps: args.hp.total_steps,
-            cpu_budget_s: args.hp.cpu_budget_s,
-            ..Default::default()
-        })?;
-        let (env, n) = (t.run_config().env_id.clone(), t.config().num_envs);
-        t.set_threads(args.threads.resolve(&env, n));
-        if let Some(f) = t.resumed_fresh {
-            outln!("{}", run_dir::fresh_games_note(f));
-        }
-        let lock = lock.context("a run folder that can be loaded exists")?;
-        return Ok((t, dir, true, lock));
     }
+}
+
+/// `--resume DIR`: the run's trainer from its checkpoint, with the new budgets, once this
+/// process holds the folder (one process per run: a second `--resume`, or a sweep training it,
+/// is refused).
+fn resume_run(args: &TrainArgs, dir: RunDir) -> Result<(Trainer, RunDir, FolderLock)> {
+    if let Some(owner) = super::sweep::live_owner(&dir.path.join(".running")) {
+        bail!(
+            "{} is being trained by {owner} (a sweep; its .running heartbeat is fresh): \
+             wait for it or stop it",
+            dir.path.display()
+        );
+    }
+    if !dir.path.is_dir() {
+        bail!(
+            "cannot resume {}: no such folder (--resume takes the folder a run wrote: \
+             `pgae train --out DIR`, runs/<env>-<seed>-<time>/ by default)",
+            dir.path.display()
+        );
+    }
+    let lock = FolderLock::acquire(
+        &dir.path,
+        &format!("pgae train --resume {}", dir.path.display()),
+    )?;
+    let mut t = dir.load()?;
+    let hp = PpoOverrides {
+        total_steps: None,
+        cpu_budget_s: None,
+        ..args.hp.clone()
+    };
+    if hp != PpoOverrides::default() {
+        bail!(
+            "--resume keeps the run's own hyperparameters; only the budgets (--total-steps, \
+             --cpu-budget-s: the new totals) can be given"
+        );
+    }
+    t.set_budgets(&PpoOverrides {
+        total_steps: args.hp.total_steps,
+        cpu_budget_s: args.hp.cpu_budget_s,
+        ..Default::default()
+    })?;
+    let (env, n) = (t.run_config().env_id.clone(), t.config().num_envs);
+    t.set_threads(args.threads.resolve(&env, n));
+    if let Some(f) = t.resumed_fresh {
+        outln!("{}", run_dir::fresh_games_note(f));
+    }
+    Ok((t, dir, lock))
+}
+
+/// Refuses a folder that already holds a run (`--out` pointed at one by mistake).
+fn refuse_a_held_folder(dir: &RunDir) -> Result<()> {
+    if dir.has_checkpoint() {
+        bail!(
+            "{} already holds a run; continue it with `--resume {}` or choose another --out",
+            dir.path.display(),
+            dir.path.display()
+        );
+    }
+    Ok(())
+}
+
+/// A new run: its configuration resolved and its trainer built, then its folder created
+/// and locked.
+fn new_run(args: &TrainArgs) -> Result<(Trainer, RunDir, FolderLock)> {
     let env_args: pgae::env::EnvArgs = args.env_arg.iter().cloned().collect();
     pgae::env::make_with(&args.env, &env_args, 0)?;
     let toml = match &args.config {
@@ -291,13 +323,8 @@ fn open_run(args: &TrainArgs) -> Result<(Trainer, RunDir, bool, FolderLock)> {
             .clone()
             .unwrap_or_else(|| run_dir::default_path(&args.env, cfg.seed)),
     );
-    if dir.has_checkpoint() {
-        bail!(
-            "{} already holds a run; continue it with `--resume {}` or choose another --out",
-            dir.path.display(),
-            dir.path.display()
-        );
-    }
+    // Before the (possibly slow) build, so a mistaken --out is said at once.
+    refuse_a_held_folder(&dir)?;
     let config_toml = run_dir::config_toml(&args.env, &env_args, args.init_from.as_deref(), &cfg)?;
     let mut run = RunConfig::new(&args.env, cfg);
     run.env_args = env_args;
@@ -315,15 +342,10 @@ fn open_run(args: &TrainArgs) -> Result<(Trainer, RunDir, bool, FolderLock)> {
         &dir.path,
         &format!("pgae train --out {}", dir.path.display()),
     )?;
-    if dir.has_checkpoint() {
-        bail!(
-            "{} already holds a run; continue it with `--resume {}` or choose another --out",
-            dir.path.display(),
-            dir.path.display()
-        );
-    }
+    // Again under the lock: a racing `pgae train` may have written its run meanwhile.
+    refuse_a_held_folder(&dir)?;
     dir.create(&config_toml)?;
-    Ok((t, dir, false, lock))
+    Ok((t, dir, lock))
 }
 
 pub fn run(args: TrainArgs) -> Result<()> {

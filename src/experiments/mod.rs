@@ -42,19 +42,6 @@ pub const SUMMARY_FILE: &str = "summary.json";
 /// What `pgae eval --vs` writes into a run folder ([`VsRecord`]).
 pub const EVAL_VS_FILE: &str = "eval-vs.json";
 
-/// The colours of the configurations, in order, in every figure of a sweep (the report's
-/// PNG/SVG plots, report.rrd, the app's Experiments cell): matplotlib's tab10.
-pub const PALETTE: [[u8; 3]; 8] = [
-    [31, 119, 180],
-    [255, 127, 14],
-    [44, 160, 44],
-    [214, 39, 40],
-    [148, 103, 189],
-    [140, 86, 75],
-    [227, 119, 194],
-    [127, 127, 127],
-];
-
 /// One environment's runs by configuration name ([`Experiment::by_config`]).
 pub type ByConfig<'a> = BTreeMap<&'a str, Vec<&'a Run>>;
 

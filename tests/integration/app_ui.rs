@@ -435,3 +435,66 @@ fn a_light_theme_and_a_zoom_for_a_projector() {
     h.run_steps(2);
     assert!((h.ctx.zoom_factor() - 1.0).abs() < 1e-6);
 }
+
+#[test]
+fn plain_ppo_and_partial_gae_train_side_by_side() {
+    // The lesson's last step: the compare cell trains both arms of the notebook's settings
+    // (CartPole, T = 32, ε = 16, seed 1) to the tuned budget, the notebook's run paused.
+    let mut h = harness(PgaeApp::new_paused(Settings {
+        lesson: Some(7),
+        ..Settings::default()
+    }));
+    wait_until(&mut h, "the pause", |a| {
+        a.live.acks.values().any(|x| x.command == Command::Pause)
+    });
+    let paused_at = h.state().live.global_step;
+    h.get_by_label("Lesson · step 7 of 7");
+    h.get_by_label("▶ Train both").click();
+    h.run_steps(2);
+    let t0 = Instant::now();
+    while !h.state().compare.as_ref().is_some_and(|c| c.done()) {
+        // Two CartPole runs of 100k steps; a loaded 2-core machine runs other tests beside.
+        assert!(
+            t0.elapsed() < Duration::from_secs(600),
+            "the two runs did not finish"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+        h.step();
+    }
+    h.run_steps(2);
+    let app = h.state();
+    let c = app.compare.as_ref().unwrap();
+    assert!(c.error().is_none(), "{:?}", c.error());
+    let [plain, partial] = &c.arms;
+    assert_eq!(plain.config.ppo.partial, 32);
+    assert_eq!(partial.config.ppo.partial, 16);
+    for a in [plain, partial] {
+        assert_eq!(a.config.ppo.seed, 1);
+        assert!(
+            a.live.global_step >= a.config.ppo.total_steps as u64,
+            "{}",
+            a.name
+        );
+        assert!(
+            a.live.episodes > 100,
+            "{}: {} episodes",
+            a.name,
+            a.live.episodes
+        );
+    }
+    // What step 7 tells the student: partial GAE's trained positions carry less bias than
+    // plain PPO's (it leaves out each window's tail).
+    let (bp, np) = plain.trained_bias().expect("plain PPO measured its bias");
+    let (bq, nq) = partial
+        .trained_bias()
+        .expect("partial GAE measured its bias");
+    assert!(np > 1000 && nq > 1000, "samples: {np}, {nq}");
+    assert!(bq < bp, "mean |B_t| trained on: partial {bq}, plain {bp}");
+    // The notebook's own run stayed paused.
+    assert_eq!(app.live.global_step, paused_at);
+    // The caveat is on screen beside the numbers, and the summary names both budgets spent.
+    h.get_by_label(pgae::app::cells::CAVEAT);
+    let summary = c.summary();
+    assert!(summary.contains("both budgets spent"), "{summary}");
+    h.get_by_label(summary.as_str());
+}

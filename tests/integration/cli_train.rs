@@ -156,6 +156,11 @@ fn train_writes_the_run_folder_and_resume_continues_it() {
         "{}",
         text(&o)
     );
+    // So is a --resume of a folder that is not there (nothing is created).
+    let o = pgae(&["train", "--resume", dir.join("nothing").to_str().unwrap()]);
+    assert!(!o.status.success());
+    assert!(text(&o).contains("no such folder"), "{}", text(&o));
+    assert!(!dir.join("nothing").exists());
 }
 
 #[test]

@@ -272,6 +272,18 @@ fn train_args(extra: &[&str]) -> Vec<String> {
     .collect()
 }
 
+/// Runs `pgae ARGS` to success (else fails with its output) and says how long it took: the
+/// uninterrupted run whose length the kills are spread over.
+fn run_ok(args: &[String]) -> Duration {
+    let t0 = Instant::now();
+    let o = Command::new(env!("CARGO_BIN_EXE_pgae"))
+        .args(args)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    t0.elapsed()
+}
+
 /// A `pgae train` run killed `kills` times and resumed, against the same run uninterrupted.
 fn train_killed(name: &str, args: &[&str], kills: usize, seed: u64) {
     let dir = tempdir(name);
@@ -281,13 +293,7 @@ fn train_killed(name: &str, args: &[&str], kills: usize, seed: u64) {
         a.extend(["--out".to_string(), out.display().to_string()]);
         a
     };
-    let t0 = Instant::now();
-    let o = Command::new(env!("CARGO_BIN_EXE_pgae"))
-        .args(owned(&want))
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", text(&o));
-    let length = t0.elapsed();
+    let length = run_ok(&owned(&want));
     // About half the run's length spread over the kills: the last start finishes the rest.
     let span = length.mul_f64(1.0 / kills as f64);
     let k = kill_loop(kills, span, seed, false, |_| {
@@ -379,13 +385,7 @@ fn a_sweep_with_two_jobs_killed_30_times_ends_as_an_uninterrupted_one() {
         .map(|s| s.to_string())
         .collect()
     };
-    let t0 = Instant::now();
-    let o = Command::new(env!("CARGO_BIN_EXE_pgae"))
-        .args(args(&want))
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", text(&o));
-    let length = t0.elapsed();
+    let length = run_ok(&args(&want));
     let kills = 30;
     let span = length.mul_f64(1.0 / kills as f64);
     let k = kill_loop(kills, span, 0x5EED_0003, true, |_| args(&got));

@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 
 /// The library's rooms, lowest floor first.
 const TOP: &[&[&str]] = &[
-    &["gae"],
+    &["gae", "palette"],
     &["env"],
     &["ppo"],
     &["events", "sweep"],

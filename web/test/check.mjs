@@ -3,7 +3,11 @@
 // progresses (the app writes the step count and mean return into the document title), the
 // URL hash holds the settings (a fresh page: partial GAE and the lesson's first step), a hash
 // in the link restores them (a lesson step too: a lecturer's link), and "Download .rrd" (through
-// `window.pgae.download_rrd()`, what the button calls) saves a recording.
+// `window.pgae.download_rrd()`, what the button calls) saves a recording; the lesson's last
+// step (`#lesson=7`) trains plain PPO and partial GAE side by side (`window.pgae.train_both()`,
+// what the compare cell's button calls) and both runs progress. With PGAE_WEB_SHOTS=DIR it
+// also saves that step at a projector's, a laptop's and a phone's size (1920×1080, 1280×800,
+// 390×844) into DIR.
 // Usage: node check.mjs http://127.0.0.1:8765/ [seconds] [screenshot.png] [download.rrd]
 import { chromium } from "playwright-core";
 
@@ -105,6 +109,33 @@ try {
   console.log(`restored from link: ${hash2}`);
   for (const kv of ["env=Pendulum-v1", "horizon=64", "partial=16", "gamma=0.95", "gae_lambda=0.9", "seed=3", "lesson=3"]) {
     if (!hash2.includes(kv)) fail(`the link's ${kv} was not restored (${hash2})`);
+  }
+
+  // The lesson's last step, linked: plain PPO and partial GAE trained side by side.
+  const base = url.replace(/#.*$/, "");
+  const arms = (t) => {
+    const m = /compare plain (\d+) (\S+) partial (\d+) (\S+)/.exec(t);
+    return m ? { plain: Number(m[1]), partial: Number(m[3]), text: m[0] } : null;
+  };
+  const sizes = process.env.PGAE_WEB_SHOTS
+    ? [[1920, 1080, "projector"], [1280, 800, "laptop"], [390, 844, "phone"]]
+    : [[1100, 900, null]];
+  for (const [width, height, name] of sizes) {
+    const p3 = await browser.newPage({ viewport: { width, height } });
+    await p3.goto(base + "#lesson=7");
+    await p3.waitForFunction(() => document.title.startsWith("pgae · step"), null, { timeout: 30000 })
+      .catch(() => fail(`#lesson=7 at ${width}×${height}: the app did not start`));
+    await p3.evaluate(() => window.pgae.train_both());
+    await p3.waitForFunction(() => / compare plain \d+/.test(document.title), null, { timeout: 10000 })
+      .catch(() => fail("train_both() started no comparison"));
+    const c0 = arms(await p3.title());
+    await p3.waitForTimeout(Math.max(6, seconds / 2) * 1000);
+    const c1 = arms(await p3.title());
+    console.log(`side by side at ${width}×${height}: ${c1.text}`);
+    if (!(c1.plain > c0.plain && c1.partial > c0.partial)) fail(`the two runs did not both progress (${c0.text} -> ${c1.text})`);
+    if (Math.min(c1.plain, c1.partial) < 0.5 * Math.max(c1.plain, c1.partial)) fail(`one of the two runs starves (${c1.text})`);
+    if (name) await p3.locator("#pgae_canvas").screenshot({ path: `${process.env.PGAE_WEB_SHOTS}/lesson7-${name}.png` });
+    await p3.close();
   }
   if (errors.length) console.log("console errors (not fatal): " + errors.slice(0, 3).join(" | "));
   console.log("web check passed");

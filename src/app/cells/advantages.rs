@@ -2,11 +2,12 @@
 //! used/carried split.
 
 use super::{Cell, CellCtx};
+use crate::app::plot_style::{self as style, hover};
 use egui_plot::{Legend, Line, Plot, PlotPoints, Points, Polygon, VLine};
 
 pub struct AdvantagesCell;
 
-const TEXT: &str = "Env 0's latest window: the truncated advantage Â^T that PPO computed for each step t, and the full-episode advantage Â^D, which is known once the step's episode has ended (the dots appear as episodes finish). Shaded: the samples the update trained on; the rest is carried into the next rollout.";
+const TEXT: &str = r"Env 0's latest window: the truncated advantage $\hat{A}_t^T$ that PPO computed for each step $t$ (blue line), and the full-episode advantage $\hat{A}_t^D$ (vermillion dots), which is known once the step's episode has ended (the dots appear as episodes finish). Shaded green: the samples the update trained on; the rest is carried into the next rollout.";
 
 impl Cell for AdvantagesCell {
     fn id(&self) -> &'static str {
@@ -56,6 +57,7 @@ impl Cell for AdvantagesCell {
             .legend(Legend::default())
             .x_axis_label("step t in the window")
             .y_axis_label("advantage")
+            .label_formatter(hover("step t", "advantage"))
             .allow_scroll(false)
             .show(ui, |p| {
                 if lo.is_finite() && used > 0 {
@@ -70,12 +72,21 @@ impl Cell for AdvantagesCell {
                                 [-0.5, hi + pad],
                             ]),
                         )
-                        .fill_color(egui::Color32::from_rgba_unmultiplied(44, 160, 44, 30)),
+                        .fill_color(style::GREEN.gamma_multiply(0.15))
+                        .stroke(egui::Stroke::NONE),
                     );
                 }
-                p.line(Line::new("truncated GAE Â^T", PlotPoints::from(trunc)));
-                p.points(Points::new("full GAE Â^D", PlotPoints::from(full)).radius(2.5));
-                p.vline(VLine::new("used | carried", used as f64 - 0.5));
+                p.line(
+                    Line::new("truncated GAE Â^T", PlotPoints::from(trunc))
+                        .color(style::BLUE)
+                        .width(2.0),
+                );
+                p.points(
+                    Points::new("full GAE Â^D", PlotPoints::from(full))
+                        .color(style::VERMILLION)
+                        .radius(2.5),
+                );
+                p.vline(VLine::new("used | carried", used as f64 - 0.5).color(style::PURPLE));
             });
     }
 }

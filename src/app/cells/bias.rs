@@ -1,11 +1,20 @@
 //! Cell 4: mean B_t by position in the window, with the theory (γλ)^{T−t}·B_T.
 
 use super::{Cell, CellCtx};
+use crate::app::plot_style::{self as style, hover};
 use egui_plot::{Legend, Line, Plot, PlotPoints, Points};
 
 pub struct BiasCell;
 
-const TEXT: &str = "For every step whose episode has ended, B_t = Â^D_t − Â^T_t; the plot shows mean |B_t| by its position t in the window over the recent rollouts (the last 10; with fewer than 4 envs enough for 32 samples per position: 32 rollouts with one env) (samples whose episode went on past their window). Eq. 19 of the paper says B_t = (γλ)^{T−t} B_T: the bias decays geometrically away from the window's end. The theory curve (γλ)^{a−t}·|B_a| is anchored at the last position a with ≥ 16 samples; past a it is extrapolated (with ε < T, positions ≥ ε are not trained on, so they are rarely measured), and the linear plot draws it only up to 1.5 × the largest measured value (the log plot all of it). The fitted decay rate is compared with γλ. The plot below it is Var(Â_t) of the used advantages by position (Eq. 24 of the paper: the variance grows with T − t, the cost that a larger window pays for its smaller bias). The Rerun viewer shows the same numbers.\n\nWith ε = auto the trainer chooses the next ε after every update: with ê_t the estimated |B_t| (measured where a position has ≥ 16 samples, else (ρ)^{q−t}·|B_q| from the nearest measured position q, ρ the fitted decay or γλ) and h = τ·std(Â) the threshold, ε = the number of leading positions whose running maximum of ê stays ≤ h, clamped to [T/8, T] and to [ε/2, 2ε] of the current one; ε = T until enough episodes have ended.";
+const TEXT: &str = r"For every step whose episode has ended, $B_t = \hat{A}_t^D - \hat{A}_t^T$. The plot shows the mean $|B_t|$ by its position $t$ in the window over the recent rollouts (the last 10; with fewer than 4 envs enough for 32 samples per position: 32 rollouts with one env), over samples whose episode went on past their window (blue dots). Eq. 19 of the paper says the bias decays geometrically away from the window's end:
+
+$$B_t = (\gamma\lambda)^{T-t} \cdot B_T$$
+
+The theory curve (vermillion) $(\gamma\lambda)^{a-t} \cdot |B_a|$ is anchored at the last position $a$ with at least 16 samples; past $a$ it is extrapolated (with $\varepsilon < T$, positions from ε on are not trained on, so they are rarely measured), and the linear plot draws it only up to 1.5 × the largest measured value (the log plot all of it). The fitted decay rate is compared with γλ.
+
+The plot below it is $\mathrm{Var}(\hat{A}_t)$ of the used advantages by position (Eq. 24 of the paper: the variance grows with $T - t$, the cost that a larger window pays for its smaller bias). The Rerun viewer shows the same numbers.
+
+With ε = auto (orange) the trainer chooses the next ε after every update: with $\hat{e}_t$ the estimated $|B_t|$ (measured where a position has at least 16 samples, else $\rho^{q-t} \cdot |B_q|$ from the nearest measured position $q$, ρ the fitted decay or γλ) and $h = \tau \cdot \mathrm{std}(\hat{A})$ the threshold, ε = the number of leading positions whose running maximum of $\hat{e}$ stays at most $h$, clamped to $[T/8, T]$ and to $[\varepsilon/2, 2\varepsilon]$ of the current one; ε = T until enough episodes have ended.";
 
 impl Cell for BiasCell {
     fn id(&self) -> &'static str {
@@ -79,6 +88,14 @@ impl Cell for BiasCell {
             } else {
                 "mean |B_t|"
             })
+            .label_formatter(hover(
+                "position t",
+                if log {
+                    "log₁₀ mean |B_t|"
+                } else {
+                    "mean |B_t|"
+                },
+            ))
             .allow_scroll(false)
             .show(ui, |p| {
                 p.points(
@@ -90,18 +107,26 @@ impl Cell for BiasCell {
                         },
                         PlotPoints::from(measured),
                     )
-                    .radius(2.0),
+                    .color(style::BLUE)
+                    .radius(2.5),
                 );
                 let anchor = b
                     .theory_anchor
                     .map(|a| format!("Eq. 19: (γλ)^(a−t)·|B_a|, a = {a}"))
                     .unwrap_or_else(|| "Eq. 19".into());
-                p.line(Line::new(anchor, PlotPoints::from(theory)));
+                p.line(
+                    Line::new(anchor, PlotPoints::from(theory))
+                        .color(style::VERMILLION)
+                        .width(2.0),
+                );
                 if let Some(m) = &cx.live.last_metrics {
-                    p.vline(egui_plot::VLine::new(
-                        format!("ε = {}: trained on positions left of it", m.partial),
-                        m.partial as f64 - 0.5,
-                    ));
+                    p.vline(
+                        egui_plot::VLine::new(
+                            format!("ε = {}: trained on positions left of it", m.partial),
+                            m.partial as f64 - 0.5,
+                        )
+                        .color(style::PURPLE),
+                    );
                 }
                 if let Some(a) = auto.as_ref().filter(|a| a.ready) {
                     let est: Vec<[f64; 2]> = a
@@ -110,12 +135,18 @@ impl Cell for BiasCell {
                         .enumerate()
                         .map(|(t, v)| [t as f64, if log { tf(*v) } else { *v }])
                         .collect();
-                    p.line(Line::new("auto: estimated |B_t|", PlotPoints::from(est)));
-                    p.hline(egui_plot::HLine::new(
-                        "auto: threshold τ·std(Â)",
-                        tf(a.threshold),
-                    ));
-                    p.vline(egui_plot::VLine::new("auto: chosen ε", a.partial as f64));
+                    p.line(
+                        Line::new("auto: estimated |B_t|", PlotPoints::from(est))
+                            .color(style::ORANGE),
+                    );
+                    p.hline(
+                        egui_plot::HLine::new("auto: threshold τ·std(Â)", tf(a.threshold))
+                            .color(style::ORANGE),
+                    );
+                    p.vline(
+                        egui_plot::VLine::new("auto: chosen ε", a.partial as f64)
+                            .color(style::ORANGE),
+                    );
                 }
             });
         // Eq. 24: the variance of the used advantages by position, the other half of the
@@ -134,15 +165,31 @@ impl Cell for BiasCell {
             .height(140.0)
             .legend(Legend::default())
             .x_axis_label("position t in the window")
-            .y_axis_label("Var(Â_t)")
+            .y_axis_label(if log {
+                "log₁₀ Var(Â_t)"
+            } else {
+                "Var(Â_t)"
+            })
+            .label_formatter(hover(
+                "position t",
+                if log {
+                    "log₁₀ Var(Â_t)"
+                } else {
+                    "Var(Â_t)"
+                },
+            ))
             .allow_scroll(false)
             .show(ui, |p| {
-                p.points(Points::new("Var(Â_t)", PlotPoints::from(var)).radius(2.0));
+                p.points(
+                    Points::new("Var(Â_t)", PlotPoints::from(var))
+                        .color(style::SKY)
+                        .radius(2.5),
+                );
                 if let Some(m) = &cx.live.last_metrics {
-                    p.vline(egui_plot::VLine::new(
-                        format!("ε = {}", m.partial),
-                        m.partial as f64 - 0.5,
-                    ));
+                    p.vline(
+                        egui_plot::VLine::new(format!("ε = {}", m.partial), m.partial as f64 - 0.5)
+                            .color(style::PURPLE),
+                    );
                 }
             });
     }

@@ -6,9 +6,10 @@ use super::{Cell, CellCtx};
 use crate::app::Request;
 use crate::experiments::stats::{iqm, mean_ci};
 use crate::experiments::{
-    ByConfig, CHECKPOINT_FILE, CurveKind, Experiment, HeatMap, PALETTE, Run, RunState,
-    config_label, final_returns, final_win_rates, finals_by_variant, mean_abs_biases, mean_curve,
+    ByConfig, CHECKPOINT_FILE, CurveKind, Experiment, HeatMap, Run, RunState, config_label,
+    final_returns, final_win_rates, finals_by_variant, mean_abs_biases, mean_curve,
 };
+use crate::palette::PALETTE;
 use egui::{Color32, RichText};
 use egui_plot::{Legend, Line, Plot, PlotPoints, Points, Polygon};
 use std::path::{Path, PathBuf};
@@ -159,7 +160,7 @@ impl Cell for ExperimentsCell {
         "experiments"
     }
     fn title(&self) -> &'static str {
-        "7 · Experiments"
+        "8 · Experiments"
     }
     fn explanation(&self) -> &'static str {
         TEXT

@@ -2,6 +2,7 @@
 
 use super::{Cell, CellCtx};
 use crate::app::live::CURVES;
+use crate::app::plot_style::{BLUE, hover};
 use egui_plot::{Line, Plot, PlotPoints};
 
 pub struct LearningCell;
@@ -47,8 +48,13 @@ impl Cell for LearningCell {
                             .height(110.0)
                             .allow_scroll(false)
                             .show_axes([false, true])
+                            .label_formatter(hover("env step", *name))
                             .show(ui, |p| {
-                                p.line(Line::new(*name, PlotPoints::from(s.points.clone())));
+                                p.line(
+                                    Line::new(*name, PlotPoints::from(s.points.clone()))
+                                        .color(BLUE)
+                                        .width(1.5),
+                                );
                             });
                     });
                     if i % 2 == 1 {

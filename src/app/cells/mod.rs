@@ -2,6 +2,7 @@
 
 mod advantages;
 mod bias;
+mod compare;
 mod controls;
 #[cfg(not(target_arch = "wasm32"))]
 mod experiments;
@@ -11,6 +12,7 @@ mod rollout;
 
 pub use advantages::AdvantagesCell;
 pub use bias::BiasCell;
+pub use compare::{CAVEAT, CompareCell};
 pub use controls::{ControlsCell, EPS_LABEL, T_LABEL};
 #[cfg(not(target_arch = "wasm32"))]
 pub use experiments::ExperimentsCell;
@@ -32,6 +34,8 @@ pub struct CellCtx<'a> {
     pub requests: &'a mut Vec<super::Request>,
     /// What the lesson's step asks of the cells (the problem cell takes its setup).
     pub lesson: &'a mut super::lesson::LessonRequests,
+    /// Plain PPO and partial GAE side by side, while the compare cell runs them.
+    pub compare: &'a mut Option<super::compare::Comparison>,
 }
 
 /// One cell of the notebook: a title, a short explanation (Markdown) and its widgets.
@@ -53,9 +57,35 @@ pub fn all() -> Vec<Box<dyn Cell>> {
         Box::new(BiasCell),
         Box::new(LearningCell),
         Box::new(RolloutCell),
+        Box::new(CompareCell),
     ];
     // Reads sweep folders from the disk: the desktop build only.
     #[cfg(not(target_arch = "wasm32"))]
     cells.push(Box::new(ExperimentsCell::default()));
     cells
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::app::math::{formulas, parses};
+
+    #[test]
+    fn every_formula_of_the_notebook_is_in_the_typeset_subset() {
+        let mut texts: Vec<&str> = super::all().iter().map(|c| c.explanation()).collect();
+        for s in &crate::app::lesson::STEPS {
+            texts.extend([s.see, s.try_this, s.notice]);
+        }
+        let mut n = 0;
+        for text in texts {
+            for f in formulas(text) {
+                assert_eq!(parses(f), Ok(()), "{f}");
+                n += 1;
+            }
+        }
+        // The problem cell's two display equations, the bias cell's, and the inline ones.
+        assert!(
+            n >= 20,
+            "only {n} formulas: were the texts' `$` marks lost?"
+        );
+    }
 }

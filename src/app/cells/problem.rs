@@ -1,6 +1,7 @@
 //! Cell 1: the problem, with a small synthetic trajectory whose advantages follow the sliders.
 
 use super::{Cell, CellCtx};
+use crate::app::plot_style::{self as style, hover};
 use crate::gae::{self, Bootstrap, GaeParams, Steps};
 use egui_plot::{Legend, Line, Plot, PlotPoints, Points, VLine};
 
@@ -70,7 +71,7 @@ impl Default for ProblemCell {
     }
 }
 
-const TEXT: &str = r#"PPO collects rollouts of **T** steps. The GAE at step *t* can only look **T − t** steps ahead:
+const TEXT: &str = r#"PPO collects rollouts of **T** steps. The GAE at step $t$ can only look $T - t$ steps ahead:
 
 $$\hat{A}_t^T = \sum_{l=0}^{T-t} (\gamma\lambda)^l \, \delta_{t+l}, \quad \delta_t = r_t + \gamma V(s_{t+1}) - V(s_t)$$
 
@@ -82,7 +83,7 @@ is largest at the end of the rollout. **Partial GAE** computes all T advantages 
 
 Drag the sliders: the plot shows this made-up 64-step trajectory cut into windows of T steps.
 
-**Bootstrap** is what the window's last step looks ahead with. With *the critic's value* (CleanRL, Stable-Baselines3) `δ_T = r_T + γ V(s_{T+1}) − V(s_T)`, so `B_T` is only the critic's error, as large as the critic is wrong (this made-up critic is quite wrong). With *zero* (the paper's Eq. 12 and its authors' code) `δ_T = r_T − V(s_T)`: `B_T` holds the whole missing return `γ V(s_{T+1})` on top, and the tail of every window is far more biased. Switch it and watch `B_t` near each window's end: that tail is what ε trims. pgae's declared studies measured partial GAE under both (docs/results.md, "Should I use partial GAE?")."#;
+**Bootstrap** is what the window's last step looks ahead with. With *the critic's value* (CleanRL, Stable-Baselines3) $\delta_T = r_T + \gamma V(s_{T+1}) - V(s_T)$, so $B_T$ is only the critic's error, as large as the critic is wrong (this made-up critic is quite wrong). With *zero* (the paper's Eq. 12 and its authors' code) $\delta_T = r_T - V(s_T)$: $B_T$ holds the whole missing return $\gamma V(s_{T+1})$ on top, and the tail of every window is far more biased. Switch it and watch $B_t$ near each window's end: that tail is what ε trims. pgae's declared studies measured partial GAE under both (docs/results.md, "Should I use partial GAE?")."#;
 
 impl Cell for ProblemCell {
     fn id(&self) -> &'static str {
@@ -173,15 +174,30 @@ impl Cell for ProblemCell {
             .include_y(lo)
             .x_axis_label("step t of the made-up trajectory")
             .y_axis_label("advantage")
+            .label_formatter(hover("step t", "value"))
             .allow_scroll(false)
             .show(ui, |p| {
-                p.line(Line::new("full-episode GAE Â^D", PlotPoints::from(full)));
-                p.points(
-                    Points::new("used truncated GAE Â^T", PlotPoints::from(trunc)).radius(2.5),
+                p.line(
+                    Line::new("full-episode GAE Â^D", PlotPoints::from(full))
+                        .color(style::VERMILLION)
+                        .width(2.0),
                 );
-                p.line(Line::new("B_t = Â^D − Â^T", PlotPoints::from(bias)));
-                p.points(Points::new("never used", PlotPoints::from(unused)).radius(1.5));
-                p.vline(VLine::new("episode end", 49.0));
+                p.points(
+                    Points::new("used truncated GAE Â^T", PlotPoints::from(trunc))
+                        .color(style::BLUE)
+                        .radius(2.5),
+                );
+                p.line(
+                    Line::new("B_t = Â^D − Â^T", PlotPoints::from(bias))
+                        .color(style::GREEN)
+                        .width(2.0),
+                );
+                p.points(
+                    Points::new("never used", PlotPoints::from(unused))
+                        .color(style::PURPLE)
+                        .radius(1.5),
+                );
+                p.vline(VLine::new("episode end", 49.0).color(style::PURPLE));
             });
     }
 }

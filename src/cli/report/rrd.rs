@@ -3,7 +3,8 @@
 //! (`/curves/<env>/<configuration>/{mean,ci95_lower,ci95_upper}`), and every run's own curve
 //! (`/runs/<env>/<configuration>/seed<k>`), on the `env_step` timeline.
 
-use pgae::experiments::{ByConfig, CurveKind, PALETTE, config_label, mean_curve};
+use pgae::experiments::{ByConfig, CurveKind, config_label, mean_curve};
+use pgae::palette::PALETTE;
 use pgae::telemetry::blueprint::{self, Layout, Node, Span, View, ViewKind};
 use pgae::telemetry::memory::MemoryRecording;
 use pgae::telemetry::recorder::Recorder;

@@ -3,12 +3,13 @@
 
 use anyhow::{Context, Result};
 use pgae::experiments::stats::{mean_ci, median};
-use pgae::experiments::{ByConfig, CurveKind, HeatMap, PALETTE, Run, config_label, mean_curve};
+use pgae::experiments::{ByConfig, CurveKind, HeatMap, Run, config_label, mean_curve};
 use pgae::gae::BiasSummary;
+use pgae::palette::PALETTE;
 use plotters::prelude::*;
 use std::path::Path;
 
-/// The sweep's palette ([`pgae::experiments::PALETTE`]) for plotters.
+/// The sweep's palette ([`pgae::palette::PALETTE`]) for plotters.
 fn palette(k: usize) -> RGBColor {
     let [r, g, b] = PALETTE[k % PALETTE.len()];
     RGBColor(r, g, b)

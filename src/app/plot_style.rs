@@ -1,0 +1,95 @@
+//! How the notebook's plots look and read: Okabe and Ito's palette ("Color Universal
+//! Design", 2008), told apart with each of the common colour-vision deficiencies and readable
+//! on the dark and the light theme (the sweeps' [`PALETTE`]; one role, one colour, in every
+//! cell), and the hover label
+//! that names a point's series and both its quantities.
+
+use crate::palette::PALETTE;
+use egui::Color32;
+use egui_plot::HoverPosition;
+
+const fn colour(k: usize) -> Color32 {
+    let [r, g, b] = PALETTE[k];
+    Color32::from_rgb(r, g, b)
+}
+
+/// Okabe–Ito blue: measured values, and plain PPO (ε = T).
+pub const BLUE: Color32 = colour(0);
+/// Okabe–Ito vermillion: theory curves, and partial GAE (ε < T).
+pub const VERMILLION: Color32 = colour(1);
+/// Okabe–Ito bluish green: the bias B_t itself, and the samples trained on.
+pub const GREEN: Color32 = colour(2);
+/// Okabe–Ito orange: the `auto` rule's estimates and thresholds.
+pub const ORANGE: Color32 = colour(3);
+/// Okabe–Ito sky blue: a second measured quantity (Var(Â_t)).
+pub const SKY: Color32 = colour(4);
+/// Okabe–Ito reddish purple: markers (ε, an episode's end, steps never used).
+pub const PURPLE: Color32 = colour(5);
+
+/// Plain PPO's colour in every plot that sets the two side by side.
+pub const PLAIN: Color32 = BLUE;
+/// Partial GAE's colour in every plot that sets the two side by side.
+pub const PARTIAL: Color32 = VERMILLION;
+
+/// The hover label of a plot whose axes are `x` and `y`: near a point, its series and both
+/// values by name ("mean |B_t| (ε = 16)\nposition t = 12\nmean |B_t| = 0.0421"); elsewhere
+/// the pointer's coordinates, named the same way.
+pub fn hover(x: &'static str, y: &'static str) -> impl Fn(&HoverPosition<'_>) -> Option<String> {
+    move |pos| {
+        Some(match pos {
+            HoverPosition::NearDataPoint {
+                plot_name,
+                position,
+                ..
+            } if !plot_name.is_empty() => {
+                format!(
+                    "{plot_name}\n{x} = {}\n{y} = {}",
+                    num(position.x),
+                    num(position.y)
+                )
+            }
+            HoverPosition::NearDataPoint { position, .. }
+            | HoverPosition::Elsewhere { position } => {
+                format!("{x} = {}\n{y} = {}", num(position.x), num(position.y))
+            }
+        })
+    }
+}
+
+/// A value as a label shows it: integers whole, others to 4 significant digits.
+fn num(v: f64) -> String {
+    if v.fract() == 0.0 && v.abs() < 1e15 {
+        format!("{v:.0}")
+    } else if v != 0.0 && (v.abs() < 1e-3 || v.abs() >= 1e6) {
+        format!("{v:.3e}")
+    } else {
+        let digits = (3 - v.abs().log10().floor() as i32).clamp(0, 6) as usize;
+        format!("{v:.digits$}")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use egui_plot::PlotPoint;
+
+    #[test]
+    fn a_hovered_point_says_its_series_and_both_quantities() {
+        let f = hover("position t", "mean |B_t|");
+        let near = HoverPosition::NearDataPoint {
+            plot_name: "plain PPO",
+            position: PlotPoint::new(12.0, 0.042137),
+            index: 3,
+        };
+        assert_eq!(
+            f(&near).unwrap(),
+            "plain PPO\nposition t = 12\nmean |B_t| = 0.04214"
+        );
+        let away = HoverPosition::Elsewhere {
+            position: PlotPoint::new(2.5, 1234.5678),
+        };
+        assert_eq!(f(&away).unwrap(), "position t = 2.500\nmean |B_t| = 1235");
+        assert_eq!(num(3.0e-5), "3.000e-5");
+        assert_eq!(num(-0.5), "-0.5000");
+    }
+}
