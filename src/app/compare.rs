@@ -7,6 +7,7 @@
 //! One seed is a demonstration, not a result: the cell says so, with the declared studies.
 
 use super::live::LiveState;
+use super::plot_style::num;
 use super::runner::Runner;
 use super::settings::Settings;
 use crate::gae::PartialRule;
@@ -165,8 +166,11 @@ impl Comparison {
             _ => "Waiting for both runs' first episodes…".to_string(),
         };
         if let (Some((a, _)), Some((b, _))) = (p.trained_bias(), q.trained_bias()) {
+            // Four significant digits: with a value bootstrap the bias can be far below 0.001.
             s.push_str(&format!(
-                " Mean |B_t| over the positions each trains on: {a:.3} (plain PPO, all T) and {b:.3} (partial GAE, before ε)."
+                " Mean |B_t| over the positions each trains on: {} (plain PPO, all T) and {} (partial GAE, before ε).",
+                num(a),
+                num(b)
             ));
         }
         s
@@ -192,8 +196,10 @@ mod tests {
         assert_eq!(p, plain.ppo);
         assert_eq!(plain.env_id, partial.env_id);
         // The notebook on plain PPO: the partial arm takes T/2.
-        let mut s = Settings::default();
-        s.partial = PartialRule::Full;
+        let s = Settings {
+            partial: PartialRule::Full,
+            ..Default::default()
+        };
         let [_, half] = configs(&s);
         assert_eq!(half.ppo.partial, PartialRule::Fixed(s.horizon / 2));
     }

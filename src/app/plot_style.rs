@@ -57,7 +57,8 @@ pub fn hover(x: &'static str, y: &'static str) -> impl Fn(&HoverPosition<'_>) ->
 }
 
 /// A value as a label shows it: integers whole, others to 4 significant digits.
-fn num(v: f64) -> String {
+/// A number with about four significant digits (scientific below 10⁻³ and from 10⁶).
+pub fn num(v: f64) -> String {
     if v.fract() == 0.0 && v.abs() < 1e15 {
         format!("{v:.0}")
     } else if v != 0.0 && (v.abs() < 1e-3 || v.abs() >= 1e6) {

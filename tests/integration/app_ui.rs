@@ -15,7 +15,9 @@ use std::time::{Duration, Instant};
 
 fn harness(app: PgaeApp) -> Harness<'static, PgaeApp> {
     Harness::builder()
-        .with_size([1000.0, 2600.0])
+        // Tall enough for every cell at once: a notebook taller than the window scrolls to the
+        // lesson's step, and a widget scrolled out of view cannot be clicked.
+        .with_size([1000.0, 3000.0])
         .build_ui_state(|ui, app: &mut PgaeApp| app.ui(ui), app)
 }
 
@@ -23,10 +25,17 @@ fn harness(app: PgaeApp) -> Harness<'static, PgaeApp> {
 fn wait_until(h: &mut Harness<'_, PgaeApp>, what: &str, cond: impl Fn(&PgaeApp) -> bool) {
     let t0 = Instant::now();
     while !cond(h.state()) {
-        assert!(
-            t0.elapsed() < Duration::from_secs(120),
-            "timed out waiting for {what}"
-        );
+        if t0.elapsed() > Duration::from_secs(120) {
+            let a = h.state();
+            panic!(
+                "timed out waiting for {what} (trainer error: {:?}; failed: {:?}; {} env steps; finished: {}; warnings: {:?})",
+                a.runner.error(),
+                a.live.failed,
+                a.live.global_step,
+                a.live.finished,
+                a.live.warnings
+            );
+        }
         std::thread::sleep(Duration::from_millis(20));
         h.step();
     }
@@ -248,11 +257,14 @@ fn experiments_cell_reads_a_sweep_and_opens_a_run_in_the_notebook() {
         cell.config.clone(),
     ))
     .unwrap();
+    // Short slices: CartPole trains the whole 2 048-step budget in well under 50 ms on a fast
+    // machine, and a checkpoint of a finished run would have nothing left to continue.
     while t.iteration() < 2 {
-        t.step_for(Duration::from_millis(50)).unwrap();
+        t.step_for(Duration::from_millis(1)).unwrap();
     }
     t.finish_pending_update().unwrap();
     let saved_step = t.global_step();
+    assert!(saved_step < 2048, "the checkpoint is of a finished run (step {saved_step})");
     std::fs::write(
         dir.join(&cell.name).join("checkpoint.pgae"),
         t.checkpoint_bytes().unwrap(),
@@ -440,10 +452,17 @@ fn a_light_theme_and_a_zoom_for_a_projector() {
 fn plain_ppo_and_partial_gae_train_side_by_side() {
     // The lesson's last step: the compare cell trains both arms of the notebook's settings
     // (CartPole, T = 32, ε = 16, seed 1) to the tuned budget, the notebook's run paused.
-    let mut h = harness(PgaeApp::new_paused(Settings {
-        lesson: Some(7),
-        ..Settings::default()
-    }));
+    // (Taller than the other tests' harness: the compare cell's two plots, trained, are on
+    // screen in the picture PGAE_UI_SHOTS saves.)
+    let mut h = Harness::builder()
+        .with_size([1000.0, 3600.0])
+        .build_ui_state(
+            |ui, app: &mut PgaeApp| app.ui(ui),
+            PgaeApp::new_paused(Settings {
+                lesson: Some(7),
+                ..Settings::default()
+            }),
+        );
     wait_until(&mut h, "the pause", |a| {
         a.live.acks.values().any(|x| x.command == Command::Pause)
     });
@@ -488,7 +507,8 @@ fn plain_ppo_and_partial_gae_train_side_by_side() {
     let (bq, nq) = partial
         .trained_bias()
         .expect("partial GAE measured its bias");
-    assert!(np > 1000 && nq > 1000, "samples: {np}, {nq}");
+    // (CartPole, the last 10 windows of 8 envs: about 2 400 samples over 32 positions, 1 000 over 16.)
+    assert!(np > 500 && nq > 500, "samples: {np}, {nq}");
     assert!(bq < bp, "mean |B_t| trained on: partial {bq}, plain {bp}");
     // The notebook's own run stayed paused.
     assert_eq!(app.live.global_step, paused_at);
@@ -497,4 +517,10 @@ fn plain_ppo_and_partial_gae_train_side_by_side() {
     let summary = c.summary();
     assert!(summary.contains("both budgets spent"), "{summary}");
     h.get_by_label(summary.as_str());
+    // PGAE_UI_SHOTS=DIR: the finished comparison as a picture, for a person to look at.
+    if let Ok(dir) = std::env::var("PGAE_UI_SHOTS") {
+        let img = h.render().expect("the harness renders");
+        img.save(std::path::Path::new(&dir).join("compare-trained.png"))
+            .unwrap();
+    }
 }

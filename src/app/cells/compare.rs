@@ -11,7 +11,7 @@ use egui_plot::{Corner, Legend, Line, Plot, PlotPoints, Points, VLine};
 
 pub struct CompareCell;
 
-const TEXT: &str = "Does partial GAE help? Two runs of the notebook's settings train at once: same environment, seed, T, γ, λ and learning rate, the environment's tuned budget, one with ε = T (plain PPO, blue) and one with ε < T (partial GAE, vermillion: the notebook's ε, or T/2 when the notebook trains plain PPO). Their learning curves and their measured mean |B_t| by position in the window are overlaid. The notebook's own run pauses meanwhile.";
+const TEXT: &str = "Does partial GAE help? Two runs of the notebook's settings train at once: same environment, seed, T, γ, λ and learning rate, the environment's tuned budget, one with ε = T (plain PPO, blue) and one with ε < T (partial GAE, vermillion: the notebook's ε, or T/2 when the notebook trains plain PPO). Their learning curves and their measured mean $|B_t|$ by position $t$ in the window are overlaid. The notebook's own run pauses meanwhile.";
 
 /// What the demonstration can and cannot say (always on screen beside its numbers).
 pub const CAVEAT: &str = "One seed is a demonstration, not a result: runs of one setting differ from seed to seed by more than partial GAE's effect, so this pair can come out either way. pgae's answer comes from declared studies (10 seeds a cell, a paired test fixed before the runs, Holm's correction): docs/results.md, \"Should I use partial GAE?\".";
@@ -114,7 +114,8 @@ impl Cell for CompareCell {
         Plot::new("compare_returns")
             .width(w)
             .height(200.0)
-            .legend(Legend::default().position(Corner::LeftTop))
+            // Returns rise to the right: the lower right is where a curve is least.
+            .legend(Legend::default().position(Corner::RightBottom))
             .x_axis_label("env steps")
             .y_axis_label("episode return")
             .label_formatter(hover("env step", "mean return of the last 20 episodes"))

@@ -48,7 +48,7 @@ impl Cell for LearningCell {
                             .height(110.0)
                             .allow_scroll(false)
                             .show_axes([false, true])
-                            .label_formatter(hover("env step", *name))
+                            .label_formatter(hover("env step", name))
                             .show(ui, |p| {
                                 p.line(
                                     Line::new(*name, PlotPoints::from(s.points.clone()))
