@@ -125,9 +125,34 @@ pub struct LessonRequests {
     /// The step whose setup was applied last (a link, the stored settings, or the buttons
     /// change `Settings::lesson`; a step is set up once each time it is entered).
     entered: Option<usize>,
+    /// The step's cell, kept in view while the cells above it grow (their plots appear as
+    /// data arrives), until the reader scrolls, clicks or types, or [`FOCUS_HOLD_S`] pass.
+    hold: Option<(&'static str, f64)>,
 }
 
+/// At most this long (seconds) a step's cell is held in view after the step is entered: in a
+/// page opened at `#lesson=7` the plots of cells 3–5 appear over the first seconds and would
+/// otherwise push cell 7 out of the screen it was scrolled to.
+pub const FOCUS_HOLD_S: f64 = 20.0;
+
 impl LessonRequests {
+    /// The cell to open and scroll to this frame: the step's just entered, then the same one
+    /// each frame until `reader_moved` (the reader's own scroll, click or key) or
+    /// [`FOCUS_HOLD_S`] after `now` (seconds, egui's clock) first saw it.
+    pub fn take_focus(&mut self, now: f64, reader_moved: bool) -> Option<&'static str> {
+        if let Some(c) = self.focus.take() {
+            self.hold = Some((c, now + FOCUS_HOLD_S));
+            return Some(c);
+        }
+        match self.hold {
+            Some((c, until)) if now < until && !reader_moved => Some(c),
+            _ => {
+                self.hold = None;
+                None
+            }
+        }
+    }
+
     /// Sets up the step `settings.lesson` names if it was not entered yet; returns whether
     /// the training run must restart (its T or ε changed).
     pub fn enter(&mut self, settings: &mut super::settings::Settings) -> bool {
@@ -164,7 +189,7 @@ pub fn panel(
     md: &mut egui_commonmark::CommonMarkCache,
 ) {
     let Some(n) = settings.lesson.filter(|n| step(*n).is_some()) else {
-        ui.horizontal(|ui| {
+        ui.horizontal_wrapped(|ui| {
             if ui
                 .button("▶ Start the guided lesson")
                 .on_hover_text("seven steps through truncation bias and partial GAE")
@@ -193,7 +218,7 @@ pub fn panel(
             ] {
                 super::math::markdown(ui, md, &format!("**{head}.** {text}"));
             }
-            ui.horizontal(|ui| {
+            ui.horizontal_wrapped(|ui| {
                 if ui
                     .add_enabled(n > 1, egui::Button::new("◀ Previous"))
                     .clicked()
@@ -254,5 +279,24 @@ mod tests {
         }
         assert!(step(0).is_none() && step(8).is_none());
         assert_eq!(step(1).unwrap().title, STEPS[0].title);
+    }
+
+    #[test]
+    fn a_step_holds_its_cell_in_view_until_the_reader_moves() {
+        let mut l = LessonRequests {
+            focus: Some("compare"),
+            ..Default::default()
+        };
+        assert_eq!(l.take_focus(1.0, false), Some("compare"));
+        assert_eq!(l.take_focus(2.0, false), Some("compare"));
+        assert_eq!(l.take_focus(2.5, true), None, "the reader scrolled");
+        assert_eq!(l.take_focus(3.0, false), None, "and it stays let go");
+        l.focus = Some("bias");
+        assert_eq!(l.take_focus(10.0, false), Some("bias"));
+        assert_eq!(
+            l.take_focus(10.0 + FOCUS_HOLD_S + 0.1, false),
+            None,
+            "held at most so long"
+        );
     }
 }

@@ -406,7 +406,9 @@ impl PgaeApp {
         egui::Panel::top("status").show(ui, |ui| self.status_bar(ui));
         egui::CentralPanel::default().show(ui, |ui| {
             egui::ScrollArea::vertical().show(ui, |ui| {
-                ui.set_max_width(900.0);
+                // At most 900 points wide, never wider than the window (a phone's 390: the
+                // text wraps there instead of running off the screen).
+                ui.set_max_width(ui.available_width().min(900.0));
                 self.error_cell(ui);
                 let mut requests = Vec::new();
                 if self.lesson.enter(&mut self.settings) {
@@ -414,7 +416,20 @@ impl PgaeApp {
                 }
                 lesson::panel(ui, &mut self.settings, &mut self.md);
                 ui.add_space(6.0);
-                let focus = self.lesson.focus.take();
+                // The reader's own scroll, click, touch or key lets go of a step's cell.
+                let (now, reader_moved) = ui.ctx().input(|i| {
+                    let moved = i.events.iter().any(|e| {
+                        matches!(
+                            e,
+                            egui::Event::PointerButton { .. }
+                                | egui::Event::MouseWheel { .. }
+                                | egui::Event::Touch { .. }
+                                | egui::Event::Key { .. }
+                        )
+                    });
+                    (i.time, moved)
+                });
+                let focus = self.lesson.take_focus(now, reader_moved);
                 #[cfg(not(target_arch = "wasm32"))]
                 let open_only = self.screenshot.as_ref().and_then(|s| s.cells.clone());
                 #[cfg(target_arch = "wasm32")]

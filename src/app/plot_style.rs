@@ -69,6 +69,29 @@ pub fn num(v: f64) -> String {
     }
 }
 
+/// Where a legend covers the least of a series over the window's positions: at the top, on
+/// the side whose highest point is lower (the report picks its emptiest corner the same way).
+pub fn quiet_top_corner(points: &[[f64; 2]]) -> egui_plot::Corner {
+    let (lo, hi) = points
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| {
+            (a.min(p[0]), b.max(p[0]))
+        });
+    let third = (hi - lo) / 3.0;
+    let top = |keep: &dyn Fn(f64) -> bool| {
+        points
+            .iter()
+            .filter(|p| keep(p[0]) && p[1].is_finite())
+            .map(|p| p[1])
+            .fold(f64::NEG_INFINITY, f64::max)
+    };
+    if top(&|x| x <= lo + third) <= top(&|x| x >= hi - third) {
+        egui_plot::Corner::LeftTop
+    } else {
+        egui_plot::Corner::RightTop
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -92,5 +115,15 @@ mod tests {
         assert_eq!(f(&away).unwrap(), "position t = 2.500\nmean |B_t| = 1235");
         assert_eq!(num(3.0e-5), "3.000e-5");
         assert_eq!(num(-0.5), "-0.5000");
+    }
+
+    #[test]
+    fn the_legend_goes_to_the_top_corner_above_the_lower_end() {
+        let rising: Vec<[f64; 2]> = (0..32)
+            .map(|t| [t as f64, (t as f64 / 8.0).exp()])
+            .collect();
+        let falling: Vec<[f64; 2]> = rising.iter().map(|p| [31.0 - p[0], p[1]]).collect();
+        assert_eq!(quiet_top_corner(&rising), egui_plot::Corner::LeftTop);
+        assert_eq!(quiet_top_corner(&falling), egui_plot::Corner::RightTop);
     }
 }

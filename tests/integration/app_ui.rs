@@ -264,7 +264,10 @@ fn experiments_cell_reads_a_sweep_and_opens_a_run_in_the_notebook() {
     }
     t.finish_pending_update().unwrap();
     let saved_step = t.global_step();
-    assert!(saved_step < 2048, "the checkpoint is of a finished run (step {saved_step})");
+    assert!(
+        saved_step < 2048,
+        "the checkpoint is of a finished run (step {saved_step})"
+    );
     std::fs::write(
         dir.join(&cell.name).join("checkpoint.pgae"),
         t.checkpoint_bytes().unwrap(),

@@ -79,9 +79,15 @@ impl Cell for BiasCell {
                 100.0 * m.used_samples as f64 / total as f64
             ));
         }
+        // The whole window on the x axis from the first sample on (one measured position alone
+        // made a plot of 15.0–15.9), and the legend above the lower end of the data.
+        let last = cx.settings.horizon.saturating_sub(1) as f64;
+        let corner = style::quiet_top_corner(&measured);
         Plot::new("bias_plot")
             .height(220.0)
-            .legend(Legend::default())
+            .include_x(0.0)
+            .include_x(last)
+            .legend(Legend::default().position(corner))
             .x_axis_label("position t in the window")
             .y_axis_label(if log {
                 "log₁₀ mean |B_t|"
@@ -161,9 +167,12 @@ impl Cell for BiasCell {
         } else {
             "Var(Â_t) of the used advantages by position (Eq. 24 predicts it grows with T − t)"
         });
+        let corner = style::quiet_top_corner(&var);
         Plot::new("variance_plot")
             .height(140.0)
-            .legend(Legend::default())
+            .include_x(0.0)
+            .include_x(last)
+            .legend(Legend::default().position(corner))
             .x_axis_label("position t in the window")
             .y_axis_label(if log {
                 "log₁₀ Var(Â_t)"

@@ -87,7 +87,7 @@ impl Cell for CompareCell {
                     .text(format!("{}: {done} of {total} env steps", arm_label(a))),
             );
         }
-        ui.horizontal(|ui| {
+        ui.horizontal_wrapped(|ui| {
             stop = ui
                 .button("■ Stop")
                 .on_hover_text("ends both runs")

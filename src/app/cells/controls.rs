@@ -145,7 +145,7 @@ impl Cell for ControlsCell {
                 ));
             }
             window_changed |= released(&r);
-            ui.horizontal(|ui| {
+            ui.horizontal_wrapped(|ui| {
                 let mut auto = s.partial == PartialRule::Auto;
                 let mut eps = match s.partial {
                     PartialRule::Fixed(e) => e,
@@ -250,7 +250,7 @@ impl Cell for ControlsCell {
             self.send(cx, c, what);
         }
 
-        ui.horizontal(|ui| {
+        ui.horizontal_wrapped(|ui| {
             let paused = cx
                 .live
                 .acks

@@ -110,7 +110,7 @@ impl ExperimentsCell {
 
     fn chooser(&mut self, ui: &mut egui::Ui) {
         let found = self.found.get_or_insert_with(find_sweeps).clone();
-        ui.horizontal(|ui| {
+        ui.horizontal_wrapped(|ui| {
             ui.label("sweep folder");
             let edit = ui.add(
                 egui::TextEdit::singleline(&mut self.path)
@@ -127,7 +127,7 @@ impl ExperimentsCell {
         if !found.is_empty() {
             // A closed combo box: the cell looks the same whatever folders exist.
             let mut pick: Option<PathBuf> = None;
-            ui.horizontal(|ui| {
+            ui.horizontal_wrapped(|ui| {
                 egui::ComboBox::from_id_salt("experiment_found")
                     .selected_text(format!("sweeps under {}/ …", SEARCHED.join("/, ")))
                     .width(320.0)

@@ -26,7 +26,7 @@ impl Cell for RolloutCell {
     }
 
     fn ui(&mut self, ui: &mut egui::Ui, cx: &mut CellCtx) {
-        ui.horizontal(|ui| {
+        ui.horizontal_wrapped(|ui| {
             #[cfg(not(target_arch = "wasm32"))]
             {
                 if ui.button("Open in Rerun").clicked() {
