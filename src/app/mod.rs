@@ -430,6 +430,7 @@ impl PgaeApp {
                     (i.time, moved)
                 });
                 let focus = self.lesson.take_focus(now, reader_moved);
+                let narrow = ui.available_width() < 560.0;
                 #[cfg(not(target_arch = "wasm32"))]
                 let open_only = self.screenshot.as_ref().and_then(|s| s.cells.clone());
                 #[cfg(target_arch = "wasm32")]
@@ -438,24 +439,31 @@ impl PgaeApp {
                     // A screenshot's choice overrides the stored open/closed state.
                     let forced = open_only.as_ref().map(|c| c.iter().any(|c| c == cell.id()));
                     let focused = focus == Some(cell.id());
-                    let shown =
-                        egui::CollapsingHeader::new(egui::RichText::new(cell.title()).heading())
-                            .id_salt(cell.id())
-                            .default_open(true)
-                            .open(forced.or(focused.then_some(true)))
-                            .show(ui, |ui| {
-                                math::markdown(ui, &mut self.md, cell.explanation());
-                                let mut cx = CellCtx {
-                                    live: &self.live,
-                                    runner: &mut self.runner,
-                                    settings: &mut self.settings,
-                                    md: &mut self.md,
-                                    requests: &mut requests,
-                                    lesson: &mut self.lesson,
-                                    compare: &mut self.compare,
-                                };
-                                cell.ui(ui, &mut cx);
-                            });
+                    // A header does not wrap: on a phone's width a heading-sized title would
+                    // widen every cell below it past the screen, so there it is body-sized.
+                    let title = egui::RichText::new(cell.title());
+                    let title = if narrow {
+                        title.strong()
+                    } else {
+                        title.heading()
+                    };
+                    let shown = egui::CollapsingHeader::new(title)
+                        .id_salt(cell.id())
+                        .default_open(true)
+                        .open(forced.or(focused.then_some(true)))
+                        .show(ui, |ui| {
+                            math::markdown(ui, &mut self.md, cell.explanation());
+                            let mut cx = CellCtx {
+                                live: &self.live,
+                                runner: &mut self.runner,
+                                settings: &mut self.settings,
+                                md: &mut self.md,
+                                requests: &mut requests,
+                                lesson: &mut self.lesson,
+                                compare: &mut self.compare,
+                            };
+                            cell.ui(ui, &mut cx);
+                        });
                     if focused {
                         shown.header_response.scroll_to_me(Some(egui::Align::Min));
                     }

@@ -56,6 +56,23 @@ pub fn hover(x: &'static str, y: &'static str) -> impl Fn(&HoverPosition<'_>) ->
     }
 }
 
+/// A plot of `quantity` (its log₁₀ with `log`; both spellings given, as labels are
+/// `'static`) over the positions t of the window: both axes named, the hover saying both,
+/// the mouse wheel left to the page.
+pub fn by_position<'a>(
+    id: &'a str,
+    quantity: &'static str,
+    log_quantity: &'static str,
+    log: bool,
+) -> egui_plot::Plot<'a> {
+    let y = if log { log_quantity } else { quantity };
+    egui_plot::Plot::new(id)
+        .x_axis_label("position t in the window")
+        .y_axis_label(y)
+        .label_formatter(hover("position t", y))
+        .allow_scroll(false)
+}
+
 /// A value as a label shows it: integers whole, others to 4 significant digits.
 /// A number with about four significant digits (scientific below 10⁻³ and from 10⁶).
 pub fn num(v: f64) -> String {

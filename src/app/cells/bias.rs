@@ -1,8 +1,8 @@
 //! Cell 4: mean B_t by position in the window, with the theory (γλ)^{T−t}·B_T.
 
 use super::{Cell, CellCtx};
-use crate::app::plot_style::{self as style, hover};
-use egui_plot::{Legend, Line, Plot, PlotPoints, Points};
+use crate::app::plot_style as style;
+use egui_plot::{Legend, Line, PlotPoints, Points};
 
 pub struct BiasCell;
 
@@ -83,26 +83,11 @@ impl Cell for BiasCell {
         // made a plot of 15.0–15.9), and the legend above the lower end of the data.
         let last = cx.settings.horizon.saturating_sub(1) as f64;
         let corner = style::quiet_top_corner(&measured);
-        Plot::new("bias_plot")
+        style::by_position("bias_plot", "mean |B_t|", "log₁₀ mean |B_t|", log)
             .height(220.0)
             .include_x(0.0)
             .include_x(last)
             .legend(Legend::default().position(corner))
-            .x_axis_label("position t in the window")
-            .y_axis_label(if log {
-                "log₁₀ mean |B_t|"
-            } else {
-                "mean |B_t|"
-            })
-            .label_formatter(hover(
-                "position t",
-                if log {
-                    "log₁₀ mean |B_t|"
-                } else {
-                    "mean |B_t|"
-                },
-            ))
-            .allow_scroll(false)
             .show(ui, |p| {
                 p.points(
                     Points::new(
@@ -168,26 +153,11 @@ impl Cell for BiasCell {
             "Var(Â_t) of the used advantages by position (Eq. 24 predicts it grows with T − t)"
         });
         let corner = style::quiet_top_corner(&var);
-        Plot::new("variance_plot")
+        style::by_position("variance_plot", "Var(Â_t)", "log₁₀ Var(Â_t)", log)
             .height(140.0)
             .include_x(0.0)
             .include_x(last)
             .legend(Legend::default().position(corner))
-            .x_axis_label("position t in the window")
-            .y_axis_label(if log {
-                "log₁₀ Var(Â_t)"
-            } else {
-                "Var(Â_t)"
-            })
-            .label_formatter(hover(
-                "position t",
-                if log {
-                    "log₁₀ Var(Â_t)"
-                } else {
-                    "Var(Â_t)"
-                },
-            ))
-            .allow_scroll(false)
             .show(ui, |p| {
                 p.points(
                     Points::new("Var(Â_t)", PlotPoints::from(var))

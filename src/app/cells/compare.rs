@@ -5,7 +5,7 @@
 use super::{Cell, CellCtx};
 use crate::app::Request;
 use crate::app::compare::{self, Arm};
-use crate::app::plot_style::{PARTIAL, PLAIN, hover};
+use crate::app::plot_style::{PARTIAL, PLAIN, by_position, hover};
 use crate::events::Command;
 use egui_plot::{Corner, Legend, Line, Plot, PlotPoints, Points, VLine};
 
@@ -136,25 +136,10 @@ impl Cell for CompareCell {
         } else {
             "Mean |B_t| by position in the window (measured, episodes that ended)"
         });
-        Plot::new("compare_bias")
+        by_position("compare_bias", "mean |B_t|", "log₁₀ mean |B_t|", log)
             .width(w)
             .height(180.0)
             .legend(Legend::default().position(Corner::LeftTop))
-            .x_axis_label("position t in the window")
-            .y_axis_label(if log {
-                "log₁₀ mean |B_t|"
-            } else {
-                "mean |B_t|"
-            })
-            .label_formatter(hover(
-                "position t",
-                if log {
-                    "log₁₀ mean |B_t|"
-                } else {
-                    "mean |B_t|"
-                },
-            ))
-            .allow_scroll(false)
             .show(ui, |p| {
                 for (i, a) in c.arms.iter().enumerate() {
                     let Some(b) = &a.live.bias else { continue };
