@@ -55,7 +55,7 @@ pub const STEPS: [Step; 7] = [
         setup: problem(64, 64, 0.95, Bootstrap::Value),
     },
     Step {
-        title: "The bias decays as (γλ)^(T−t) away from the window's end (Eq. 19)",
+        title: "The bias shrinks by γλ with each step back from the window's end (Eq. 19)",
         cell: "problem",
         see: "Windows of T = 16 with γ = 0.99, λ = 0.95: the bias reaches back across most of each window.",
         try_this: "Lower **λ** to 0.5.",
@@ -90,7 +90,7 @@ pub const STEPS: [Step; 7] = [
         },
     },
     Step {
-        title: "Var(Â_t) grows with the look-ahead (Eq. 24)",
+        title: "The variance of Â grows with the look-ahead (Eq. 24)",
         cell: "bias",
         see: "The lower plot of cell 4: the variance of the advantages by position.",
         try_this: "Compare the first positions of the window with the last.",
@@ -100,7 +100,7 @@ pub const STEPS: [Step; 7] = [
     Step {
         title: "Does it help?",
         cell: "compare",
-        see: "Cell 7 trains plain PPO (ε = T = 32) and partial GAE (ε = 16) on CartPole at once, same seed and budget, and overlays their learning curves and their measured |B_t| by position.",
+        see: "Cell 7 trains plain PPO (ε = T = 32) and partial GAE (ε = 16) on CartPole at once, same seed and budget, and overlays their learning curves and their measured $|B_t|$ by position.",
         try_this: "Press **Train both** and watch the two curves; then change the seed in cell 2 and train both again.",
         notice: "Partial GAE's mean $|B_t|$ over the positions it trains on is smaller: it leaves out the biased tail. Whether its return is higher depends on the seed: one seed is a demonstration, not a result, since runs of one setting differ from seed to seed by more than partial GAE's effect. pgae's answer comes from declared studies (10 seeds a cell, a paired test fixed before the runs, Holm's correction): with the paper's zero bootstrap partial GAE helped on Walker2d, and with the critic's value it did not (docs/results.md, \"Should I use partial GAE?\").",
         setup: Setup::Training {

@@ -548,3 +548,35 @@ fn the_notebook_fits_a_phone_s_width() {
         used.width()
     );
 }
+
+#[test]
+fn each_lesson_step_as_a_reader_sees_it() {
+    // One picture per step of the lesson's own panel (its title, what you see, what to try,
+    // what to notice, with the typeset inline formulas, and the step's link), the way the
+    // notebook draws it at the top: a changed text, a formula that no longer typesets or a
+    // moved button shows as a different picture. (The cells a step sets up are checked by
+    // the_lesson_walks_its_steps_and_sets_each_one_up; they train, so their pictures move.)
+    let mut results = egui_kittest::SnapshotResults::new();
+    for n in 1..=pgae::app::lesson::STEPS.len() {
+        let settings = Settings {
+            lesson: Some(n),
+            ..Settings::default()
+        };
+        let mut h = Harness::builder().with_size([1000.0, 210.0]).build_ui_state(
+            |ui, (settings, md): &mut (Settings, egui_commonmark::CommonMarkCache)| {
+                ui.ctx().set_fonts(pgae::app::fonts::definitions());
+                pgae::app::lesson::panel(ui, settings, md);
+            },
+            (settings, egui_commonmark::CommonMarkCache::default()),
+        );
+        h.run_steps(2);
+        h.get_by_label(&format!("Lesson · step {n} of 7"));
+        h.snapshot_options(
+            &format!("lesson_step_{n}"),
+            // The same tolerance as the layout snapshot, for the same reason (nothing here
+            // moves between runs; another Mesa build may anti-alias a few glyphs otherwise).
+            &egui_kittest::SnapshotOptions::new().max_failed_pixels(500),
+        );
+        results.extend_harness(&mut h);
+    }
+}
