@@ -111,6 +111,26 @@ try {
     if (!hash2.includes(kv)) fail(`the link's ${kv} was not restored (${hash2})`);
   }
 
+  // Every step of the lesson, linked from a notebook on plain PPO at T = 64: each loads as
+  // that step, and the steps that set up the training run (5 and 7: T = 32, ε = 16) do.
+  const stepBase = url.replace(/#.*$/, "") + "#horizon=64&partial=64&lesson=";
+  for (let n = 1; n <= 7; n++) {
+    const p = await browser.newPage();
+    await p.goto(stepBase + n);
+    await p.waitForFunction(() => document.title.startsWith("pgae · step"), null, { timeout: 30000 })
+      .catch(() => fail(`#lesson=${n}: the app did not start`));
+    await p.waitForTimeout(1000);
+    const h = await p.evaluate(() => location.hash);
+    const trains = n === 5 || n === 7;
+    const want = trains ? ["horizon=32", "partial=16"] : ["horizon=64"];
+    for (const kv of [`lesson=${n}`, ...want]) {
+      if (!h.includes(kv)) fail(`#lesson=${n}: ${kv} expected in ${h}`);
+    }
+    if (!trains && !/partial=(64|T)(&|$)/.test(h)) fail(`#lesson=${n}: the run's ε changed (${h})`);
+    await p.close();
+  }
+  console.log("each of the 7 lesson steps loads from its link with its setup");
+
   // The lesson's last step, linked: plain PPO and partial GAE trained side by side.
   const base = url.replace(/#.*$/, "");
   const arms = (t) => {
