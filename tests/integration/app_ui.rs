@@ -562,13 +562,15 @@ fn each_lesson_step_as_a_reader_sees_it() {
             lesson: Some(n),
             ..Settings::default()
         };
-        let mut h = Harness::builder().with_size([1000.0, 210.0]).build_ui_state(
-            |ui, (settings, md): &mut (Settings, egui_commonmark::CommonMarkCache)| {
-                ui.ctx().set_fonts(pgae::app::fonts::definitions());
-                pgae::app::lesson::panel(ui, settings, md);
-            },
-            (settings, egui_commonmark::CommonMarkCache::default()),
-        );
+        let mut h = Harness::builder()
+            .with_size([1000.0, 210.0])
+            .build_ui_state(
+                |ui, (settings, md): &mut (Settings, egui_commonmark::CommonMarkCache)| {
+                    ui.ctx().set_fonts(pgae::app::fonts::definitions());
+                    pgae::app::lesson::panel(ui, settings, md);
+                },
+                (settings, egui_commonmark::CommonMarkCache::default()),
+            );
         h.run_steps(2);
         h.get_by_label(&format!("Lesson · step {n} of 7"));
         h.snapshot_options(

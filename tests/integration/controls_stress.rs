@@ -299,3 +299,41 @@ fn thousands_of_random_commands_while_training_are_each_answered() {
         st.iterations
     );
 }
+
+#[test]
+fn a_live_window_that_cannot_fit_this_machine_is_refused_before_allocating() {
+    // A live T is bounded by this machine's memory as a new run's settings are: 16 384 envs ×
+    // T = 2²⁰ (each within its own bound) needs terabytes for the rollout buffer. Before the
+    // check (docs/reliability.md, "A live Set …"), the trainer resized its buffer to it and the
+    // process died allocating (seen: this test aborted with "memory allocation … failed").
+    let mut cfg = PpoConfig::for_env("CartPole-v1");
+    cfg.num_envs = 16_384;
+    cfg.horizon = 8;
+    cfg.partial = PartialRule::Full;
+    cfg.total_steps = 1 << 30;
+    let mut t = Trainer::new(RunConfig::new("CartPole-v1", cfg)).unwrap();
+    let tx = t.commands();
+    let events = t.events();
+    let id = tx.send(Command::Set(PpoOverrides {
+        horizon: Some(1 << 20),
+        ..Default::default()
+    }));
+    let t0 = Instant::now();
+    loop {
+        t.step_for(Duration::from_millis(20)).unwrap();
+        for e in events.drain() {
+            if let Event::Ack(a) = e
+                && a.id == id
+            {
+                let why = a.result.expect_err("T = 2^20 with 16 384 envs was applied");
+                assert!(why.contains("this machine has"), "{why}");
+                assert_eq!(t.config().horizon, 8, "the window stayed as it was");
+                return;
+            }
+        }
+        assert!(
+            t0.elapsed() < Duration::from_secs(120),
+            "the Set was not answered"
+        );
+    }
+}
