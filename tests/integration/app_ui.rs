@@ -532,8 +532,8 @@ fn plain_ppo_and_partial_gae_train_side_by_side() {
 fn the_notebook_fits_a_phone_s_width() {
     // At 390 points (a phone) nothing may widen the notebook past the screen: before, a
     // heading-sized cell title and a row of four sliders (neither wraps) laid every cell out
-    // 724 points wide, its text running off the screen. What is left: the environment row's
-    // two combo boxes (a combo box does not wrap either) reach 413.
+    // 724 points wide, its text running off the screen (and the environment row's two combo
+    // boxes, which do not wrap either, 413).
     let mut h = Harness::builder()
         .with_size([390.0, 3000.0])
         .build_ui_state(
@@ -543,7 +543,7 @@ fn the_notebook_fits_a_phone_s_width() {
     h.run_steps(6);
     let used = h.ctx.globally_used_rect();
     assert!(
-        used.width() <= 420.0,
+        used.width() <= 390.0,
         "the notebook is {} points wide",
         used.width()
     );

@@ -78,7 +78,9 @@ impl Cell for ControlsCell {
                 cx.settings.seed,
             )
         });
-        ui.horizontal_wrapped(|ui| {
+        // (Below 560 points, a phone, one control under the other: a combo box does not wrap.)
+        let narrow = ui.available_width() < 560.0;
+        let row = |ui: &mut egui::Ui| {
             ui.label("environment");
             egui::ComboBox::from_id_salt("env")
                 .selected_text(env.clone())
@@ -120,7 +122,12 @@ impl Cell for ControlsCell {
             } else {
                 self.draft = changed.then(|| (env.clone(), preset, seed));
             }
-        });
+        };
+        if narrow {
+            ui.vertical(row);
+        } else {
+            ui.horizontal_wrapped(row);
+        }
         #[cfg(target_arch = "wasm32")]
         ui.small("MuJoCo tasks (Hopper, Walker2d, HalfCheetah, Ant) need MuJoCo's native library and are offered only in the desktop app.");
         #[cfg(all(not(target_arch = "wasm32"), not(feature = "mujoco")))]
