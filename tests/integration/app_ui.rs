@@ -574,7 +574,7 @@ fn each_lesson_step_as_a_reader_sees_it() {
         h.run_steps(2);
         h.get_by_label(&format!("Lesson · step {n} of 7"));
         h.snapshot_options(
-            &format!("lesson_step_{n}"),
+            format!("lesson_step_{n}"),
             // The same tolerance as the layout snapshot, for the same reason (nothing here
             // moves between runs; another Mesa build may anti-alias a few glyphs otherwise).
             &egui_kittest::SnapshotOptions::new().max_failed_pixels(500),
