@@ -430,7 +430,7 @@ impl PgaeApp {
                     (i.time, moved)
                 });
                 let focus = self.lesson.take_focus(now, reader_moved);
-                let narrow = ui.available_width() < 560.0;
+                let narrow = cells::narrow(ui);
                 #[cfg(not(target_arch = "wasm32"))]
                 let open_only = self.screenshot.as_ref().and_then(|s| s.cells.clone());
                 #[cfg(target_arch = "wasm32")]

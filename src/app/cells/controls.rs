@@ -78,9 +78,7 @@ impl Cell for ControlsCell {
                 cx.settings.seed,
             )
         });
-        // (Below 560 points, a phone, one control under the other: a combo box does not wrap.)
-        let narrow = ui.available_width() < 560.0;
-        let row = |ui: &mut egui::Ui| {
+        super::controls_row(ui, |ui| {
             ui.label("environment");
             egui::ComboBox::from_id_salt("env")
                 .selected_text(env.clone())
@@ -122,12 +120,7 @@ impl Cell for ControlsCell {
             } else {
                 self.draft = changed.then(|| (env.clone(), preset, seed));
             }
-        };
-        if narrow {
-            ui.vertical(row);
-        } else {
-            ui.horizontal_wrapped(row);
-        }
+        });
         #[cfg(target_arch = "wasm32")]
         ui.small("MuJoCo tasks (Hopper, Walker2d, HalfCheetah, Ant) need MuJoCo's native library and are offered only in the desktop app.");
         #[cfg(all(not(target_arch = "wasm32"), not(feature = "mujoco")))]

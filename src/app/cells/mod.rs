@@ -24,6 +24,25 @@ use super::live::LiveState;
 use super::runner::Runner;
 use super::settings::Settings;
 
+/// Below this width (points: a phone) rows of controls stack and cell titles are body-sized:
+/// a slider with its value, a combo box and a header do not wrap, and one that runs past the
+/// screen widens every cell below it.
+pub const NARROW: f32 = 560.0;
+
+/// Whether `ui` is narrower than [`NARROW`].
+pub fn narrow(ui: &egui::Ui) -> bool {
+    ui.available_width() < NARROW
+}
+
+/// A row of controls: wrapped where there is room, one under the other below [`NARROW`].
+pub fn controls_row<R>(ui: &mut egui::Ui, add: impl FnOnce(&mut egui::Ui) -> R) -> R {
+    if narrow(ui) {
+        ui.vertical(add).inner
+    } else {
+        ui.horizontal_wrapped(add).inner
+    }
+}
+
 /// What a cell may read and change while it draws.
 pub struct CellCtx<'a> {
     pub live: &'a LiveState,

@@ -101,20 +101,13 @@ impl Cell for ProblemCell {
             (self.gamma, self.gae_lambda) = (p.gamma, p.gae_lambda);
             (self.horizon, self.partial, self.bootstrap) = (p.horizon, p.partial, p.bootstrap);
         }
-        let sliders = |ui: &mut egui::Ui| {
+        super::controls_row(ui, |ui| {
             ui.add(egui::Slider::new(&mut self.gamma, 0.0..=1.0).text("γ"));
             ui.add(egui::Slider::new(&mut self.gae_lambda, 0.0..=1.0).text("λ"));
             ui.add(egui::Slider::new(&mut self.horizon, 1..=64).text("T"));
             self.partial = self.partial.min(self.horizon);
             ui.add(egui::Slider::new(&mut self.partial, 1..=self.horizon).text("ε"));
-        };
-        // A slider with its value and name does not wrap as one piece: on a phone's width
-        // they go one under the other (in a row they would widen the notebook past the screen).
-        if ui.available_width() < 560.0 {
-            ui.vertical(sliders);
-        } else {
-            ui.horizontal_wrapped(sliders);
-        }
+        });
         ui.horizontal_wrapped(|ui| {
             ui.label("bootstrap:");
             ui.radio_value(&mut self.bootstrap, Bootstrap::Value, "the critic's value");
