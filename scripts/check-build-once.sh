@@ -25,8 +25,15 @@ compare() { awk '
   END { for (k in main) if ((k in test) && main[k] != test[k] && k !~ /^pgae /) print k ":" main[k] " vs" test[k] }
 ' "$main" "$1"; }
 differ=$( (compare "$tests"; compare "$wheel") | sort -u)
+# ... and they build into one target folder: every script that builds defaults
+# CARGO_TARGET_DIR to the README's ./target (.ci/run alone points all of them at a cache).
+other=$(grep -Ho 'CARGO_TARGET_DIR:-[^}]*}' scripts/*.sh | grep -v -e ':CARGO_TARGET_DIR:-$PWD/target}$' -e ':CARGO_TARGET_DIR:-target}$' -e '^scripts/check-build-once.sh:' || true)
+if [ -n "$other" ]; then
+  differ="$differ
+scripts whose target folder is not the main command's ./target (so they would compile every dependency again): $other"
+fi
 if [ -z "$differ" ]; then
-  echo "build-once: the main, the tests' and the wheel's builds agree on every shared dependency's features"
+  echo "build-once: the main, the tests' and the wheel's builds agree on every shared dependency's features and build into one target folder"
   echo "test result: build-once. 1 passed; 0 failed"
 else
   echo "build-once: these dependencies would be compiled again by the tests or the wheel (main vs their features):"

@@ -482,3 +482,47 @@ mod threads_tests {
         let _ = cores;
     }
 }
+
+#[cfg(test)]
+mod drive_tests {
+    use super::{RunDir, drive};
+    use pgae::events::FanOut;
+    use pgae::ppo::PpoConfig;
+    use pgae::telemetry::MetricsCsv;
+    use pgae::trainer::{RunConfig, Trainer};
+    use std::sync::atomic::AtomicBool;
+
+    /// A metrics row that cannot be written (here every write: `metrics.csv` is /dev/full)
+    /// stops the run before its next checkpoint, which would claim that row: before, the
+    /// failure was a warning and the checkpoint was written anyway, so a `--resume` from it
+    /// would have gone on with those rows lost for good.
+    #[test]
+    fn a_failed_metrics_write_stops_the_run_before_the_checkpoint_that_would_claim_it() {
+        let path = std::env::temp_dir().join(format!("pgae-drive-full-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&path);
+        std::fs::create_dir_all(&path).unwrap();
+        let run = RunDir::new(&path);
+        std::os::unix::fs::symlink("/dev/full", run.metrics()).unwrap();
+        let mut cfg = PpoConfig::for_env("CartPole-v1");
+        cfg.num_envs = 2;
+        cfg.horizon = 16;
+        cfg.partial = pgae::gae::PartialRule::Fixed(8);
+        cfg.hidden = 8;
+        cfg.total_steps = 256;
+        let mut t = Trainer::new(RunConfig::new("CartPole-v1", cfg)).unwrap();
+        let mut sinks = FanOut::new();
+        sinks.push(Box::new(MetricsCsv::append(&run.metrics()).unwrap()));
+        let r = drive(&mut t, &run, &mut sinks, 1, &AtomicBool::new(false));
+        let e = format!("{:#}", r.err().expect("the run must stop"));
+        assert!(e.contains("No space left on device"), "{e}");
+        assert!(
+            e.contains("stopped at iteration") && e.contains("--resume"),
+            "{e}"
+        );
+        assert!(
+            !run.checkpoint().exists(),
+            "a checkpoint was written past metrics rows that never reached the disk"
+        );
+        std::fs::remove_dir_all(&path).unwrap();
+    }
+}

@@ -122,3 +122,103 @@ fn std_dev(x: &[f32]) -> f64 {
     let m = x.iter().map(|v| *v as f64).sum::<f64>() / n;
     (x.iter().map(|v| (*v as f64 - m).powi(2)).sum::<f64>() / n).sqrt()
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ppo::PpoConfig;
+    use crate::trainer::RunConfig;
+
+    /// A critic that diverged (V(s) NaN from finite observations) is named as the networks',
+    /// not the environment's: before, every non-finite number in the GAE's inputs was reported
+    /// as "the environment returned a non-finite number".
+    #[test]
+    fn a_diverged_critic_is_named_not_the_environment() {
+        let mut cfg = PpoConfig::for_env("CartPole-v1");
+        cfg.num_envs = 2;
+        cfg.horizon = 16;
+        cfg.partial = gae::PartialRule::Fixed(8);
+        cfg.hidden = 8;
+        let mut t = Trainer::new(RunConfig::new("CartPole-v1", cfg)).unwrap();
+        while !t.state.buffer.all_full() {
+            t.collect_step().unwrap();
+        }
+        assert!(t.state.buffer.obs.iter().all(|x| x.is_finite()));
+        t.agent.diverge_critic_for_test();
+        assert!(t.agent.values(&t.state.obs).iter().all(|v| v.is_nan()));
+        let e = t.begin_update().unwrap_err();
+        assert!(matches!(e, TrainError::CriticNonFinite(_)), "{e:?}");
+        let msg = e.to_string();
+        assert!(
+            msg.contains("the critic's value estimate") && msg.contains("lower the learning rate"),
+            "{msg}"
+        );
+        assert!(!msg.contains("environment"), "{msg}");
+    }
+
+    /// A trainer that stopped with an error still answers every command sent to it: `Reset`
+    /// starts over and trains again, anything else is refused with the failure's reason.
+    /// Before, commands sent after a failure were never answered (a UI waiting on one waited
+    /// for good).
+    #[test]
+    fn a_failed_trainer_answers_every_command_and_reset_starts_over() {
+        use crate::events::{Command, Event};
+        use std::time::Duration;
+        let mut cfg = PpoConfig::for_env("CartPole-v1");
+        cfg.num_envs = 2;
+        cfg.horizon = 16;
+        cfg.partial = gae::PartialRule::Fixed(8);
+        cfg.hidden = 8;
+        let mut t = Trainer::new(RunConfig::new("CartPole-v1", cfg)).unwrap();
+        while !t.state.buffer.all_full() {
+            t.collect_step().unwrap();
+        }
+        t.agent.diverge_critic_for_test();
+        let slice = Duration::from_millis(20);
+        assert!(matches!(
+            t.step_for(slice),
+            Err(TrainError::CriticNonFinite(_))
+        ));
+        let commands = t.commands();
+        let set = commands.send(Command::Set(crate::ppo::PpoOverrides {
+            learning_rate: Some(1e-4),
+            ..Default::default()
+        }));
+        let pause = commands.send(Command::Pause);
+        let reset = commands.send(Command::Reset);
+        let after_reset = t.step_for(slice);
+        let acks: Vec<_> = t
+            .events()
+            .drain()
+            .into_iter()
+            .filter_map(|e| match e {
+                Event::Ack(a) => Some(a),
+                _ => None,
+            })
+            .collect();
+        let ids: Vec<u64> = acks.iter().map(|a| a.id).collect();
+        assert_eq!(
+            ids,
+            [set, pause, reset],
+            "each command answered once, in order"
+        );
+        for a in &acks[..2] {
+            let why = a.result.as_ref().unwrap_err();
+            assert!(
+                why.contains("training stopped") && why.contains("send Reset"),
+                "{why}"
+            );
+        }
+        assert_eq!(acks[2].result, Ok(()));
+        assert!(after_reset.is_ok(), "{after_reset:?}");
+        assert!(t.failure().is_none());
+        let until = std::time::Instant::now() + Duration::from_secs(60);
+        while t.iteration() < 2 {
+            t.step_for(slice).unwrap();
+            assert!(
+                std::time::Instant::now() < until,
+                "no iteration after the reset"
+            );
+        }
+    }
+}

@@ -200,3 +200,40 @@ fn the_import_reader_resolves_super_and_crate_paths() {
         "{climbs:?}"
     );
 }
+
+/// Lines of a source file before its tests (its first `#[cfg(test)]` line), the measure of
+/// #48's "no source file over 600 lines before its tests".
+fn lines_before_tests(text: &str) -> usize {
+    text.lines()
+        .position(|l| l.trim_start().starts_with("#[cfg(test)]"))
+        .unwrap_or_else(|| text.lines().count())
+}
+
+/// Every room fits: no `.rs` file of the library, the binary or the Python crate holds more
+/// than 600 lines before its tests (a file that grows past it is split along its concepts,
+/// as ARCHITECTURE.md's map names them).
+#[test]
+fn no_source_file_is_over_600_lines_before_its_tests() {
+    const MOST: usize = 600;
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let mut all = vec![];
+    files(&root.join("src"), &mut all);
+    files(&root.join("python/src"), &mut all);
+    assert!(all.len() > 50, "the walk found {} files", all.len());
+    let mut long: Vec<String> = all
+        .iter()
+        .filter_map(|f| {
+            let n = lines_before_tests(&std::fs::read_to_string(f).unwrap());
+            (n > MOST).then(|| format!("{} ({n} lines)", f.strip_prefix(root).unwrap().display()))
+        })
+        .collect();
+    long.sort();
+    assert!(
+        long.is_empty(),
+        "over {MOST} lines before their tests: split each along its concepts\n{}",
+        long.join("\n")
+    );
+    // The measure itself: lines up to the first `#[cfg(test)]`, or the whole file.
+    assert_eq!(lines_before_tests("a\nb\n#[cfg(test)]\nmod t {}\n"), 2);
+    assert_eq!(lines_before_tests("a\nb\nc"), 3);
+}

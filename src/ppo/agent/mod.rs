@@ -266,6 +266,17 @@ impl Agent {
         }
     }
 
+    /// For the trainer's tests: a diverged critic (its output layer's bias set to NaN), the
+    /// actor untouched, so that acting still works and only V(s) is non-finite.
+    #[cfg(test)]
+    pub(crate) fn diverge_critic_for_test(&mut self) {
+        if let Net::Mlp(m) = &mut self.model {
+            let out = m.critic.last_mut().expect("a critic has an output layer");
+            out.bias = out.bias.take().map(|b| b.map(|t| t.mul_scalar(f32::NAN)));
+        }
+        self.sync();
+    }
+
     /// Whether every parameter is finite.
     pub fn params_finite(&self) -> bool {
         struct Finite(bool);
