@@ -513,7 +513,10 @@ mod drive_tests {
         let mut sinks = FanOut::new();
         sinks.push(Box::new(MetricsCsv::append(&run.metrics()).unwrap()));
         let r = drive(&mut t, &run, &mut sinks, 1, &AtomicBool::new(false));
-        let e = format!("{:#}", r.err().expect("the run must stop"));
+        let e = match r {
+            Ok(_) => panic!("the run must stop"),
+            Err(e) => format!("{e:#}"),
+        };
         assert!(e.contains("No space left on device"), "{e}");
         assert!(
             e.contains("stopped at iteration") && e.contains("--resume"),

@@ -129,11 +129,9 @@ mod tests {
     use crate::ppo::PpoConfig;
     use crate::trainer::RunConfig;
 
-    /// A critic that diverged (V(s) NaN from finite observations) is named as the networks',
-    /// not the environment's: before, every non-finite number in the GAE's inputs was reported
-    /// as "the environment returned a non-finite number".
-    #[test]
-    fn a_diverged_critic_is_named_not_the_environment() {
+    /// A small CartPole trainer with every env's window collected (finite observations), whose
+    /// critic has then diverged: the next step is the estimate, which meets V(s) = NaN.
+    fn a_full_window_and_a_diverged_critic() -> Trainer {
         let mut cfg = PpoConfig::for_env("CartPole-v1");
         cfg.num_envs = 2;
         cfg.horizon = 16;
@@ -145,6 +143,15 @@ mod tests {
         }
         assert!(t.state.buffer.obs.iter().all(|x| x.is_finite()));
         t.agent.diverge_critic_for_test();
+        t
+    }
+
+    /// A critic that diverged (V(s) NaN from finite observations) is named as the networks',
+    /// not the environment's: before, every non-finite number in the GAE's inputs was reported
+    /// as "the environment returned a non-finite number".
+    #[test]
+    fn a_diverged_critic_is_named_not_the_environment() {
+        let mut t = a_full_window_and_a_diverged_critic();
         assert!(t.agent.values(&t.state.obs).iter().all(|v| v.is_nan()));
         let e = t.begin_update().unwrap_err();
         assert!(matches!(e, TrainError::CriticNonFinite(_)), "{e:?}");
@@ -164,16 +171,7 @@ mod tests {
     fn a_failed_trainer_answers_every_command_and_reset_starts_over() {
         use crate::events::{Command, Event};
         use std::time::Duration;
-        let mut cfg = PpoConfig::for_env("CartPole-v1");
-        cfg.num_envs = 2;
-        cfg.horizon = 16;
-        cfg.partial = gae::PartialRule::Fixed(8);
-        cfg.hidden = 8;
-        let mut t = Trainer::new(RunConfig::new("CartPole-v1", cfg)).unwrap();
-        while !t.state.buffer.all_full() {
-            t.collect_step().unwrap();
-        }
-        t.agent.diverge_critic_for_test();
+        let mut t = a_full_window_and_a_diverged_critic();
         let slice = Duration::from_millis(20);
         assert!(matches!(
             t.step_for(slice),
