@@ -16,7 +16,8 @@ trap 'rm -f "$log"' EXIT
 status=0
 RUST_BACKTRACE=0 PGAE_FUZZ_SECONDS="$seconds" cargo test --release --features "$features" --test integration fuzz:: \
   -- --nocapture --test-threads "$jobs" 2>&1 | tee "$log" | grep -E "^fuzz |panicked|^test fuzz" || status=$?
-targets=$(grep -c "^test fuzz::" "$log" || true)
+# Each target prints one count line, "fuzz NAME: N cases, M failures, R cases/s".
+targets=$(grep -c "^fuzz [^ ]*: [0-9]* cases" "$log" || true)
 # (With --nocapture a test's "ok" / "FAILED" may land on a later line: count from the summary.)
 failed=$(sed -n 's/^test result: .* \([0-9][0-9]*\) failed.*/\1/p' "$log" | head -1)
 failed=${failed:-1}
