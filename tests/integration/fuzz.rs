@@ -6,7 +6,8 @@
 //! knows it). Seeded, so a failure reproduces: the failing input is written to the target's
 //! tmp folder and named in the message.
 //!
-//! The test command runs each target for `PGAE_FUZZ_SECONDS` (default 2) seconds;
+//! The test command runs each target for `PGAE_FUZZ_SECONDS` (default 2) seconds and at least
+//! [`MIN_CASES`] cases;
 //! `scripts/fuzz.sh` runs them longer and prints cases/s and failures per target.
 
 use pgae::ppo::PpoConfig;
@@ -18,6 +19,11 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 const ROOT: &str = env!("CARGO_MANIFEST_DIR");
+
+/// Each target runs at least this many cases, however short its time (#47: "some thousands
+/// of cases each within the test command's budget"; the slowest target, a process per case,
+/// runs 170–290 cases/s on a 2-core machine).
+const MIN_CASES: usize = 1000;
 
 fn budget() -> Duration {
     let s: f64 = std::env::var("PGAE_FUZZ_SECONDS")
@@ -95,7 +101,7 @@ fn fuzz(
             panic!("{name}: a valid input is refused: {e}");
         }
     }
-    while start.elapsed() < budget || cases < 200 {
+    while start.elapsed() < budget || cases < MIN_CASES {
         let base = &bases[rng.random_range(0..bases.len())];
         let input = mutate(&mut rng, base);
         let t = Instant::now();
