@@ -55,11 +55,7 @@ fn files(dir: &Path, out: &mut Vec<PathBuf>) {
 /// The module paths a file's code names: `crate::a::b…` as `[a, b, …]`, `super::x` resolved
 /// against the file's own module.
 fn imports(module: &[String], text: &str) -> Vec<Vec<String>> {
-    let code: String = text
-        .split("#[cfg(test)]")
-        .next()
-        .unwrap()
-        .lines()
+    let code: String = code_before_tests(text)
         .filter(|l| !l.trim_start().starts_with("//"))
         .collect::<Vec<_>>()
         .join("\n");
@@ -201,12 +197,16 @@ fn the_import_reader_resolves_super_and_crate_paths() {
     );
 }
 
-/// Lines of a source file before its tests (its first `#[cfg(test)]` line), the measure of
-/// #48's "no source file over 600 lines before its tests".
-fn lines_before_tests(text: &str) -> usize {
+/// The lines of a source file before its tests (its first line that starts with
+/// `#[cfg(test)]`): what the floors check, and #48's measure, "no source file over 600 lines
+/// before its tests".
+fn code_before_tests(text: &str) -> impl Iterator<Item = &str> {
     text.lines()
-        .position(|l| l.trim_start().starts_with("#[cfg(test)]"))
-        .unwrap_or_else(|| text.lines().count())
+        .take_while(|l| !l.trim_start().starts_with("#[cfg(test)]"))
+}
+
+fn lines_before_tests(text: &str) -> usize {
+    code_before_tests(text).count()
 }
 
 /// Every room fits: no `.rs` file of the library, the binary or the Python crate holds more

@@ -266,17 +266,6 @@ impl Agent {
         }
     }
 
-    /// For the trainer's tests: a diverged critic (its output layer's bias set to NaN), the
-    /// actor untouched, so that acting still works and only V(s) is non-finite.
-    #[cfg(test)]
-    pub(crate) fn diverge_critic_for_test(&mut self) {
-        if let Net::Mlp(m) = &mut self.model {
-            let out = m.critic.last_mut().expect("a critic has an output layer");
-            out.bias = out.bias.take().map(|b| b.map(|t| t.mul_scalar(f32::NAN)));
-        }
-        self.sync();
-    }
-
     /// Whether every parameter is finite.
     pub fn params_finite(&self) -> bool {
         struct Finite(bool);
@@ -326,6 +315,21 @@ impl Agent {
 fn decode<T>(what: &str, f: impl FnOnce() -> Result<T, String>) -> Result<T, String> {
     std::panic::catch_unwind(std::panic::AssertUnwindSafe(f))
         .unwrap_or_else(|_| Err(format!("{what}: malformed (its decoder gave up on it)")))
+}
+
+// After the code, like every test item: the house's checks (tests/integration/layers.rs) read a
+// file up to its first test attribute.
+#[cfg(test)]
+impl Agent {
+    /// For the trainer's tests: a diverged critic (its output layer's bias set to NaN), the
+    /// actor untouched, so that acting still works and only V(s) is non-finite.
+    pub(crate) fn diverge_critic_for_test(&mut self) {
+        if let Net::Mlp(m) = &mut self.model {
+            let out = m.critic.last_mut().expect("a critic has an output layer");
+            out.bias = out.bias.take().map(|b| b.map(|t| t.mul_scalar(f32::NAN)));
+        }
+        self.sync();
+    }
 }
 
 #[cfg(all(test, not(target_arch = "wasm32")))]
